@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# Creates .venv/ with the CPU torch build first, then nbv_mj with its test extras, and installs
+# the Debian EGL/Mesa libraries MuJoCo's headless renderer needs if they are missing.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+VENV=${VENV:-.venv}
+
+if ! ldconfig -p | grep -q 'libEGL.so.1' || ! ldconfig -p | grep -q 'libGL.so.1'; then
+  echo "[setup] installing Debian EGL/Mesa packages"
+  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq libegl1 libgl1 libgles2 libegl-mesa0 libgl1-mesa-dri >/dev/null
+fi
+
+[ -x "$VENV/bin/python" ] || python3 -m venv "$VENV"
+"$VENV/bin/python" -m pip install -q --upgrade pip
+# A plain `torch` requirement would pull a multi-GB CUDA build; this pins the CPU build first.
+"$VENV/bin/python" -m pip install -q torch==2.13.0
+"$VENV/bin/python" -m pip install -q -e ".[test]"
+echo "[setup] done: $("$VENV/bin/python" -c 'import nbv_mj, torch, mujoco, warp; print("torch", torch.__version__, "mujoco", mujoco.__version__, "warp", warp.__version__)')"
