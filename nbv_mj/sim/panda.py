@@ -47,8 +47,9 @@ DH_D = np.array([0.333, 0.0, 0.316, 0.0, 0.384, 0.0, 0.0])
 DH_ALPHA = np.array([0.0, -np.pi / 2, np.pi / 2, np.pi / 2, -np.pi / 2, np.pi / 2, np.pi / 2])
 FLANGE_D = 0.107
 
-# Home: the camera looks down at the workspace centre (see HOME in the README of the sim).
-HOME = np.array([0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398])
+# Home: the wrist camera looks at the workspace centre (0.5, 0, 0.1) from 0.55 m, tilted 20 deg
+# from vertical towards +x, fingers along the base y axis (solved once with the MJCF kinematics).
+HOME = np.array([0.0, -1.062, 0.0, -2.415, 0.0, 1.702, 0.785])
 
 HAND_YAW = -np.pi / 4  # the hand is mounted on the flange rotated -45 deg about z
 TCP_OFFSET = 0.1034  # flange -> TCP along z (m), Franka's value
