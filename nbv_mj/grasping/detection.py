@@ -1,0 +1,288 @@
+"""VGN post-processing (smoothing, surface mask, threshold, NMS) and the inference class.
+
+Detection follows VGN's published procedure, on whichever device holds the volumes:
+
+1. **Smooth** the quality with a Gaussian (sigma = 1 voxel, kernel radius 4 sigma, edge values
+   replicated).
+2. **Mask** voxels that cannot hold the TCP (the point between the fingertips, which sits at
+   the object's surface or inside it). A voxel is kept when either
+
+   * it is observed (``weight > 0``) and ``value <= front_band``: in the truncation band behind
+     a surface, or at most ``front_band`` truncation distances in front of one (rims and
+     edges; 2 voxels at the default 0.5 and a 4-voxel truncation), or
+   * it is unobserved and within ``interior_dilation`` voxels (chessboard distance, grown
+     through unobserved voxels only) of an observed voxel behind a surface: the unseen
+     interior just past the truncation band, where deep grasps put the TCP.
+
+   Free space further out and unobserved space not adjoining a seen surface get quality 0.
+3. **Threshold** (keep quality >= ``threshold``, 0.9 in the paper) and drop voxels whose
+   predicted width is outside ``[min_width, max_width]``.
+4. **NMS**: keep voxels equal to the maximum of their ``nms_window``^3 neighbourhood.
+5. **Poses**: position = voxel centre ``(idx + 0.5) * voxel_size`` in the task frame,
+   orientation from the predicted quaternion, then ``T_base_task @ T_task_tcp``; sorted by
+   decreasing quality.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from scipy.spatial.transform import Rotation
+from torch import Tensor
+
+from nbv_mj.errors import ConfigError, InputError
+from nbv_mj.geometry import check_rigid
+from nbv_mj.grasping.checkpoint import load_checkpoint
+from nbv_mj.grasping.grasp import Grasp
+from nbv_mj.grasping.network import (
+    DEFAULT_VOXEL_SIZE,
+    GRID_SIZE,
+    FoldedVGN,
+    VGNNet,
+    VGNOutput,
+    check_tsdf,
+    fast_conv3d,
+    resolve_device,
+    split_heads,
+    tsdf_to_network_input,
+)
+
+
+@dataclass(frozen=True)
+class DetectionConfig:
+    """Post-processing parameters (VGN's defaults where the paper gives them).
+
+    Attributes:
+        threshold: Minimum smoothed quality of a grasp (paper: 0.9).
+        sigma: Gaussian smoothing of the quality, in voxels (paper: 1).
+        front_band: Largest TSDF value (in truncation units) of an observed voxel that may hold
+            the TCP; 0.5 = up to half the truncation in front of the surface.
+        interior_dilation: How many voxels the mask grows from observed voxels behind a surface
+            into unobserved ones.
+        nms_window: Odd side of the cubic local-maximum window, in voxels.
+        min_width: Smallest accepted predicted width, metres.
+        max_width: Largest accepted predicted width, metres (the Panda opens 0.08 m).
+        max_grasps: Keep at most this many grasps (None = all).
+    """
+
+    threshold: float = 0.9
+    sigma: float = 1.0
+    front_band: float = 0.5
+    interior_dilation: int = 2
+    nms_window: int = 5
+    min_width: float = 0.01
+    max_width: float = 0.08
+    max_grasps: int | None = None
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.threshold <= 1.0:
+            raise ConfigError(f"DetectionConfig.threshold must be in [0, 1], got {self.threshold}")
+        if not self.sigma >= 0:
+            raise ConfigError(f"DetectionConfig.sigma must be >= 0 voxels, got {self.sigma}")
+        if not -1.0 <= self.front_band <= 1.0:
+            raise ConfigError(f"DetectionConfig.front_band must be in [-1, 1], got {self.front_band}")
+        if int(self.interior_dilation) != self.interior_dilation or self.interior_dilation < 0:
+            raise ConfigError(f"DetectionConfig.interior_dilation must be an int >= 0, got {self.interior_dilation}")
+        if int(self.nms_window) != self.nms_window or self.nms_window < 1 or self.nms_window % 2 == 0:
+            raise ConfigError(f"DetectionConfig.nms_window must be an odd int >= 1, got {self.nms_window}")
+        if not 0 <= self.min_width <= self.max_width:
+            raise ConfigError(f"DetectionConfig needs 0 <= min_width <= max_width, got "
+                              f"{self.min_width}, {self.max_width}")
+        if self.max_grasps is not None and (int(self.max_grasps) != self.max_grasps or self.max_grasps < 1):
+            raise ConfigError(f"DetectionConfig.max_grasps must be None or an int >= 1, got {self.max_grasps}")
+
+
+def smooth_quality(quality: Tensor, sigma: float) -> Tensor:
+    """Separable Gaussian blur of a ``(D, H, W)`` volume with replicated edges (scipy's "nearest")."""
+    if sigma == 0:
+        return quality
+    radius = int(4.0 * sigma + 0.5)
+    x = torch.arange(-radius, radius + 1, device=quality.device, dtype=quality.dtype)
+    k = torch.exp(-0.5 * (x / sigma) ** 2)
+    k = k / k.sum()
+    v = F.pad(quality[None, None], (radius,) * 6, mode="replicate")
+    for shape in ((-1, 1, 1), (1, -1, 1), (1, 1, -1)):
+        v = fast_conv3d(v, k.view(1, 1, *shape), None, padding=0)
+    return v[0, 0]
+
+
+def box_max(volume: Tensor, radius: int) -> Tensor:
+    """Maximum over the ``(2r+1)^3`` cube around each voxel of a ``(D, H, W)`` float volume.
+
+    Separable (three 1-D passes); several times faster than ``max_pool3d`` on CPU.
+    """
+    if radius == 0:
+        return volume
+    v = F.pad(volume[None, None], (radius,) * 6, value=-math.inf)[0, 0]
+    for dim in range(3):
+        v = v.unfold(dim, 2 * radius + 1, 1).amax(-1)
+    return v
+
+
+def surface_mask(values: Tensor, weights: Tensor, config: DetectionConfig) -> Tensor:
+    """Boolean ``(40, 40, 40)`` mask of the voxels that may hold a TCP (see the module docstring)."""
+    observed = weights > 0
+    keep = observed & (values <= config.front_band)
+    grown = observed & (values < 0)
+    for _ in range(config.interior_dilation):
+        dilated = box_max(grown.float(), 1) > 0
+        grown = grown | (dilated & ~observed)
+    return keep | (grown & ~observed)
+
+
+def select_voxels(quality: Tensor, values: Tensor, weights: Tensor, config: DetectionConfig,
+                  width_at: Callable[[Tensor], Tensor]) -> tuple[Tensor, Tensor]:
+    """Steps 1-4: ``(N, 3)`` voxel indices and their smoothed qualities, best first.
+
+    ``width_at(idx)`` returns predicted widths in metres at ``(M, 3)`` voxels; it is called only
+    for the voxels that pass the threshold, so callers can evaluate the width head sparsely.
+    """
+    q = smooth_quality(quality.float(), config.sigma)
+    q = torch.where(surface_mask(values, weights, config) & (q >= config.threshold), q, 0.0)
+    idx = torch.nonzero(q)
+    if idx.shape[0]:
+        w = width_at(idx)
+        bad = idx[(w < config.min_width) | (w > config.max_width)]
+        q[bad[:, 0], bad[:, 1], bad[:, 2]] = 0.0
+    idx = torch.nonzero((q == box_max(q, config.nms_window // 2)) & (q > 0))
+    score = q[idx[:, 0], idx[:, 1], idx[:, 2]]
+    order = torch.argsort(score, descending=True, stable=True)[: config.max_grasps]
+    return idx[order], score[order]
+
+
+def grasps_from_voxels(idx: Tensor, score: Tensor, quaternion: Tensor, width: Tensor,
+                       T_base_task: np.ndarray, voxel_size: float) -> list[Grasp]:
+    """Step 5: build :class:`Grasp` objects from voxel indices, scores, xyzw quaternions, widths (m)."""
+    idx_np = idx.cpu().numpy()
+    n = idx_np.shape[0]
+    T = np.tile(np.eye(4), (n, 1, 1))
+    if n:
+        T[:, :3, :3] = Rotation.from_quat(quaternion.double().cpu().numpy()).as_matrix()
+        T[:, :3, 3] = (idx_np + 0.5) * voxel_size
+    T_base = T_base_task @ T
+    score_np, width_np = score.cpu().numpy(), width.cpu().numpy()
+    return [Grasp(T[i], T_base[i], float(width_np[i]), float(score_np[i]), tuple(int(v) for v in idx_np[i]))
+            for i in range(n)]
+
+
+def _check_voxel_size(voxel_size: float) -> float:
+    if not (isinstance(voxel_size, (int, float, np.floating)) and math.isfinite(voxel_size) and voxel_size > 0):
+        raise InputError(f"voxel_size must be a positive number of metres, got {voxel_size!r}")
+    return float(voxel_size)
+
+
+def _as_tensor(a, device: torch.device) -> Tensor:
+    return (a if isinstance(a, Tensor) else torch.from_numpy(np.ascontiguousarray(a))).to(device)
+
+
+def _check_outputs(outputs) -> VGNOutput:
+    try:
+        quality, rotation, width = outputs
+    except (TypeError, ValueError) as exc:
+        raise InputError("outputs must be (quality, rotation, width) as returned by VGN.predict") from exc
+    grid = (GRID_SIZE,) * 3
+    for name, arr, shape in (("quality", quality, grid), ("rotation", rotation, (4, *grid)), ("width", width, grid)):
+        if tuple(getattr(arr, "shape", ())) != shape:
+            raise InputError(f"outputs.{name} must have shape {shape}, got {tuple(getattr(arr, 'shape', ()))}; "
+                             "pass VGN.predict's result for one scene")
+    return VGNOutput(quality, rotation, width)
+
+
+@torch.inference_mode()
+def detect_grasps(outputs, values, weights, T_base_task, voxel_size: float,
+                  config: DetectionConfig | None = None) -> list[Grasp]:
+    """Grasps from dense network outputs (``VGN.predict``'s, width in metres), best first.
+
+    Args:
+        outputs: ``(quality (40,40,40), rotation (4,40,40,40) xyzw, width (40,40,40) metres)``.
+        values, weights: The TSDF the outputs were computed from (kernels' convention).
+        T_base_task: 4x4 pose of the task frame (TSDF min corner) in the base frame.
+        voxel_size: Edge of one voxel in metres.
+        config: Post-processing parameters (defaults: :class:`DetectionConfig`).
+    """
+    config = config or DetectionConfig()
+    check_tsdf(values, weights)
+    quality, rotation, width = _check_outputs(outputs)
+    T_base_task = check_rigid(T_base_task, "T_base_task")
+    voxel_size = _check_voxel_size(voxel_size)
+    dev = quality.device if isinstance(quality, Tensor) else torch.device("cpu")
+    quality, rotation, width = (_as_tensor(a, dev).float() for a in (quality, rotation, width))
+    values, weights = _as_tensor(values, dev).float(), _as_tensor(weights, dev).float()
+
+    def gather_width(i: Tensor) -> Tensor:
+        return width[i[:, 0], i[:, 1], i[:, 2]]
+
+    idx, score = select_voxels(quality, values, weights, config, gather_width)
+    quat = rotation[:, idx[:, 0], idx[:, 1], idx[:, 2]].T
+    return grasps_from_voxels(idx, score, quat, gather_width(idx), T_base_task, voxel_size)
+
+
+class VGN:
+    """VGN inference: dense prediction and fast grasp detection on CPU or CUDA.
+
+    Args:
+        checkpoint: Checkpoint path; None loads the shipped ``assets/weights/vgn.pt``.
+        device: ``"cpu"``, ``"cuda"`` or ``"auto"``.
+
+    Inference uses :class:`FoldedVGN` (an exact rewrite of the network with ~5x fewer
+    multiply-adds) under ``torch.inference_mode``. :meth:`detect` evaluates only the quality
+    head densely and the width/orientation heads at the few voxels post-processing needs.
+    """
+
+    def __init__(self, checkpoint: str | os.PathLike | None = None, device: str | torch.device = "cpu") -> None:
+        net, self.metadata = load_checkpoint(checkpoint, device)
+        self._setup(net)
+
+    @classmethod
+    def from_network(cls, net: VGNNet, device: str | torch.device = "cpu") -> VGN:
+        """Wrap an in-memory network (e.g. fresh from training) without a checkpoint file."""
+        self = cls.__new__(cls)
+        self.metadata = {}
+        self._setup(net.to(resolve_device(device)))
+        return self
+
+    def _setup(self, net: VGNNet) -> None:
+        self.network = net.eval()
+        self.device = next(net.parameters()).device
+        self._fast = FoldedVGN(self.network).eval()
+
+    def _input(self, values, weights) -> tuple[Tensor, Tensor, Tensor]:
+        check_tsdf(values, weights)
+        v = _as_tensor(values, self.device).float()
+        w = _as_tensor(weights, self.device).float()
+        return tsdf_to_network_input(v, w)[None, None], v, w
+
+    def predict(self, values, weights, voxel_size: float = DEFAULT_VOXEL_SIZE) -> VGNOutput:
+        """Dense outputs as float32 numpy: quality (40,40,40), rotation (4,40,40,40) xyzw, width in
+        metres (40,40,40), for a TSDF in the kernels' convention with the given voxel size."""
+        voxel_size = _check_voxel_size(voxel_size)
+        with torch.inference_mode():
+            x, _, _ = self._input(values, weights)
+            out = split_heads(self._fast.dense(self._fast.coarse_features(x))[0], dim=0)
+            return VGNOutput(out.quality.cpu().numpy(), out.rotation.cpu().numpy(),
+                             (out.width * voxel_size).cpu().numpy())
+
+    def detect(self, values, weights, T_base_task, voxel_size: float,
+               config: DetectionConfig | None = None) -> list[Grasp]:
+        """Grasps for one TSDF, best first; same result as ``detect_grasps(predict(...), ...)``."""
+        config = config or DetectionConfig()
+        T_base_task = check_rigid(T_base_task, "T_base_task")
+        voxel_size = _check_voxel_size(voxel_size)
+        with torch.inference_mode():
+            x, v, w = self._input(values, weights)
+            coarse = self._fast.coarse_features(x)
+            quality = torch.sigmoid(self._fast.dense(coarse, ("quality",))[0, 0])
+
+            def width_at(i: Tensor) -> Tensor:
+                return self._fast.heads_at(coarse, i, ("width",))[:, 0] * voxel_size
+
+            idx, score = select_voxels(quality, v, w, config, width_at)
+            raw = self._fast.heads_at(coarse, idx, ("rotation", "width"))
+            quat = F.normalize(raw[:, :4], dim=1)
+            return grasps_from_voxels(idx, score, quat, raw[:, 4] * voxel_size, T_base_task, voxel_size)

@@ -1,0 +1,287 @@
+"""VGN's 3D fully convolutional grasp network, and an exact faster rewrite for inference.
+
+Conventions (shared by training, checkpoints and detection):
+
+* **Input.** A 40^3 TSDF in the kernels' convention (``values`` in [-1, 1], positive in free
+  space, ``weights == 0`` unobserved) is mapped by :func:`tsdf_to_network_input` to one channel
+  in [0, 1]: an observed voxel becomes ``0.5 * (value + 1)`` (0.5 on the surface, 1 in free
+  space), an unobserved voxel becomes 0. As in VGN's grids, 0 means "nothing known".
+* **Outputs**, per voxel of the 40^3 grid: quality in [0, 1] (sigmoid), orientation as a unit
+  quaternion in **(x, y, z, w)** order (scipy's) of ``R_task_tcp``, and width in **voxel units**
+  (multiply by the voxel size for metres). Voxel units keep the network scale-free: it only
+  ever sees voxels, since the TSDF values are normalised by a truncation given in voxels.
+* The TCP is the point between the fingertips, z = approach, x = closing direction.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from nbv_mj.errors import InputError
+
+GRID_SIZE = 40
+WORKSPACE_SIZE = 0.3
+DEFAULT_VOXEL_SIZE = WORKSPACE_SIZE / GRID_SIZE
+QUATERNION_ORDER = "xyzw"
+
+# Everything a checkpoint must agree on to be loadable by this code.
+ARCHITECTURE: dict = {
+    "name": "vgn-fcn",
+    "grid_size": GRID_SIZE,
+    "encoder": [[1, 16, 5], [16, 32, 3], [32, 64, 3]],  # [in, out, kernel], stride 2
+    "decoder": [[64, 64, 3], [64, 32, 3], [32, 16, 5]],  # each followed by a 2x upsample
+    "upsample": "nearest",
+    "head_kernel": 5,
+    "heads": {"quality": 1, "rotation": 4, "width": 1},
+    "quaternion_order": QUATERNION_ORDER,
+    "width_unit": "voxel",
+    "input_mapping": "observed: 0.5*(value+1); unobserved: 0",
+}
+
+_HEAD_NAMES = ("quality", "rotation", "width")
+
+
+class VGNOutput(NamedTuple):
+    """Per-voxel network outputs (leading batch dimension in torch, none in numpy results).
+
+    Attributes:
+        quality: ``(40, 40, 40)`` grasp success probability.
+        rotation: ``(4, 40, 40, 40)`` unit quaternion (x, y, z, w) of the TCP in the task frame.
+        width: ``(40, 40, 40)`` opening width (voxel units from the network; metres from
+            :meth:`nbv_mj.grasping.detection.VGN.predict`).
+    """
+
+    quality: Tensor | np.ndarray
+    rotation: Tensor | np.ndarray
+    width: Tensor | np.ndarray
+
+
+def resolve_device(device: str | torch.device) -> torch.device:
+    """``"auto"`` picks CUDA when available; ``"cpu"``/``"cuda[:n]"`` are checked for availability."""
+    if isinstance(device, torch.device):
+        dev = device
+    elif device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    else:
+        try:
+            dev = torch.device(device)
+        except (RuntimeError, TypeError) as exc:
+            raise InputError(f"device {device!r} is not a torch device; use 'auto', 'cpu' or 'cuda'") from exc
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise InputError(f"device {device!r} requested but CUDA is not available; use 'cpu' or 'auto'")
+    if dev.type not in ("cpu", "cuda"):
+        raise InputError(f"device {device!r} is not supported; use 'auto', 'cpu' or 'cuda'")
+    return dev
+
+
+def check_tsdf(values, weights, name: str = "tsdf") -> None:
+    """Raise :class:`InputError` unless ``values``/``weights`` are a valid 40^3 TSDF.
+
+    Accepts numpy arrays or torch tensors (any device). Requires floating dtypes, the
+    ``(40, 40, 40)`` shape, finite entries, values in [-1, 1] and non-negative weights.
+    """
+    expected = (GRID_SIZE,) * 3
+    for label, arr in (("values", values), ("weights", weights)):
+        if not isinstance(arr, (np.ndarray, Tensor)):
+            raise InputError(f"{name} {label} must be a numpy array or torch tensor, got {type(arr).__name__}")
+        if tuple(arr.shape) != expected:
+            raise InputError(f"{name} {label} must have shape {expected} (VGN's grid), got {tuple(arr.shape)}; "
+                             "integrate the TSDF with 40 voxels per side")
+        floating = arr.dtype.is_floating_point if isinstance(arr, Tensor) else np.issubdtype(arr.dtype, np.floating)
+        if not floating:
+            raise InputError(f"{name} {label} has dtype {arr.dtype}; pass float32 (the kernels' TSDF output)")
+    lib = torch if isinstance(values, Tensor) else np
+    if not bool(lib.isfinite(values).all()):
+        raise InputError(f"{name} values contain NaN or inf; the kernels store 0 for unobserved voxels, "
+                         "so check the fusion inputs (depth, poses)")
+    if not bool(lib.isfinite(weights).all()):
+        raise InputError(f"{name} weights contain NaN or inf; pass the kernels' integration weights")
+    if float(values.min()) < -1.001 or float(values.max()) > 1.001:
+        raise InputError(f"{name} values span [{float(values.min()):.3g}, {float(values.max()):.3g}] but must lie in "
+                         "[-1, 1] (signed distance / truncation); normalise by the truncation distance")
+    if float(weights.min()) < 0:
+        raise InputError(f"{name} weights must be >= 0 (0 = unobserved), got min {float(weights.min()):.3g}")
+
+
+def tsdf_to_network_input(values, weights):
+    """Map a TSDF in the kernels' convention to VGN's one-channel [0, 1] grid (same type as input).
+
+    Observed voxels (``weights > 0``) become ``0.5 * (value + 1)``; unobserved ones become 0.
+    Works on numpy arrays and torch tensors of any shape; no validation (see :func:`check_tsdf`).
+    """
+    if isinstance(values, Tensor):
+        return torch.where(weights > 0, 0.5 * (values.float() + 1.0), torch.zeros((), device=values.device))
+    return np.where(np.asarray(weights) > 0, 0.5 * (np.asarray(values, dtype=np.float32) + 1.0),
+                    np.float32(0.0)).astype(np.float32)
+
+
+def _conv(c_in: int, c_out: int, k: int, stride: int = 1) -> nn.Conv3d:
+    return nn.Conv3d(c_in, c_out, k, stride=stride, padding=k // 2)
+
+
+class VGNNet(nn.Module):
+    """VGN's FCN: a 3-level strided encoder, a decoder with nearest 2x upsampling, three heads.
+
+    313,238 parameters. ``forward`` takes ``(B, 1, 40, 40, 40)`` network inputs (see
+    :func:`tsdf_to_network_input`) and returns a :class:`VGNOutput` of batched tensors.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.encoder = nn.ModuleList(_conv(i, o, k, stride=2) for i, o, k in ARCHITECTURE["encoder"])
+        self.decoder = nn.ModuleList(_conv(i, o, k) for i, o, k in ARCHITECTURE["decoder"])
+        k, c = ARCHITECTURE["head_kernel"], ARCHITECTURE["decoder"][-1][1]
+        self.heads = nn.ModuleDict({n: _conv(c, o, k) for n, o in ARCHITECTURE["heads"].items()})
+
+    def trunk(self, x: Tensor) -> Tensor:
+        """Shared features at full resolution, ``(B, 16, 40, 40, 40)``."""
+        for conv in self.encoder:
+            x = F.relu(conv(x))
+        for conv in self.decoder:
+            x = F.interpolate(F.relu(conv(x)), scale_factor=2, mode="nearest")
+        return x
+
+    def head_logits(self, features: Tensor) -> Tensor:
+        """Raw dense head outputs, ``(B, 6, 40, 40, 40)``: quality logit, quaternion, width."""
+        return torch.cat([self.heads[n](features) for n in _HEAD_NAMES], dim=1)
+
+    def heads_at(self, features: Tensor, index: Tensor) -> Tensor:
+        """Raw head outputs ``(N, 6)`` at voxels ``index`` = ``(N, 4)`` rows ``(b, i, j, k)``.
+
+        Equal to gathering :meth:`head_logits` but costs O(N) instead of O(40^3): training
+        needs the heads only at the labelled grasps.
+        """
+        k = ARCHITECTURE["head_kernel"]
+        r = k // 2
+        fp = F.pad(features, (r,) * 6)
+        d = torch.arange(k, device=features.device)
+        off = torch.stack(torch.meshgrid(d, d, d, indexing="ij"), dim=-1).reshape(-1, 3)  # (k^3, 3)
+        b = index[:, 0:1]
+        ijk = index[:, None, 1:] + off[None]  # (N, k^3, 3) in padded coordinates
+        patches = fp[b, :, ijk[..., 0], ijk[..., 1], ijk[..., 2]]  # (N, k^3, C)
+        patches = patches.transpose(1, 2).reshape(index.shape[0], features.shape[1] * k**3)
+        weight = torch.cat([self.heads[n].weight for n in _HEAD_NAMES]).flatten(1)
+        bias = torch.cat([self.heads[n].bias for n in _HEAD_NAMES])
+        return torch.addmm(bias, patches, weight.t())
+
+    def forward(self, x: Tensor) -> VGNOutput:
+        return split_heads(self.head_logits(self.trunk(x)), dim=1)
+
+
+def split_heads(raw: Tensor, dim: int) -> VGNOutput:
+    """Turn raw head outputs (6 entries along ``dim``) into quality, unit quaternion and width."""
+    quality, rotation, width = torch.split(raw, [1, 4, 1], dim=dim)
+    return VGNOutput(torch.sigmoid(quality).squeeze(dim), F.normalize(rotation, dim=dim), width.squeeze(dim))
+
+
+# --- Exact fast rewrite for inference -------------------------------------------------------
+#
+# A kernel-5 conv after a nearest 2x upsample reads, for each output parity (even/odd index),
+# only 3 distinct coarse voxels per axis. Summing the fine taps that hit the same coarse voxel
+# turns it into a kernel-3 conv on the coarse grid with 8x the output channels, followed by a
+# 3D pixel shuffle. For VGN this removes ~80% of the multiply-adds (decoder conv 3 and heads).
+
+# _FOLD[p][t, u] = 1 when fine tap t (offset t-2) of an output with parity p reads coarse tap u
+# (offset u-1): floor((2c + p + t - 2) / 2) - c + 1 = u.
+_FOLD = torch.tensor([[[1 if (p + t - 2) // 2 + 1 == u else 0 for u in range(3)] for t in range(5)]
+                      for p in range(2)], dtype=torch.float32)
+
+
+def fold_upsampled_conv(weight: Tensor, bias: Tensor) -> tuple[Tensor, Tensor]:
+    """Kernel-3 weights ``(8*O, I, 3, 3, 3)`` equivalent to ``conv_k5(upsample2x(x))``.
+
+    Output channel ``p * O + o`` holds parity ``p = 4*pi + 2*pj + pk``; undo with
+    :func:`pixel_shuffle3d`.
+    """
+    if tuple(weight.shape[2:]) != (5, 5, 5):
+        raise InputError(f"fold_upsampled_conv needs a kernel-5 conv, got kernel {tuple(weight.shape[2:])}")
+    A = _FOLD.to(weight)
+    folded = torch.einsum("oiabc,pax,qby,rcz->pqroixyz", weight, A, A, A)
+    return folded.reshape(8 * weight.shape[0], *folded.shape[4:]), bias.repeat(8)
+
+
+def fast_conv3d(x: Tensor, weight: Tensor, bias: Tensor | None, stride: int = 1, padding: int = 1) -> Tensor:
+    """conv3d that always takes oneDNN on CPU: PyTorch's heuristic sends VGN's small batch-1
+    kernel-3 convs to a slow im2col path that is 2-7x slower here."""
+    if x.device.type == "cpu" and x.dtype == torch.float32 and torch.backends.mkldnn.is_available():
+        return torch.ops.aten.mkldnn_convolution(x.contiguous(), weight, bias, [padding] * 3, [stride] * 3,
+                                                 [1] * 3, 1)
+    return F.conv3d(x, weight, bias, stride=stride, padding=padding)
+
+
+def pixel_shuffle3d(x: Tensor) -> Tensor:
+    """``(B, 8*C, n, n, n)`` parity-major channels to ``(B, C, 2n, 2n, 2n)``."""
+    B, C8, n, m, l = x.shape
+    C = C8 // 8
+    x = x.view(B, 2, 2, 2, C, n, m, l).permute(0, 4, 5, 1, 6, 2, 7, 3)
+    return x.reshape(B, C, 2 * n, 2 * m, 2 * l)
+
+
+class FoldedVGN(nn.Module):
+    """Inference-only VGN with the upsample+k5 convs folded; numerically equal to :class:`VGNNet`.
+
+    ``coarse_features`` returns the decoder's last features at 20^3 (before the final
+    upsample); ``dense`` evaluates chosen heads on the whole 40^3 grid from them, and
+    ``heads_at`` evaluates heads only at given 40^3 voxels, for post-processing that needs
+    orientation and width at a few candidates only.
+    """
+
+    def __init__(self, net: VGNNet) -> None:
+        super().__init__()
+        self.encoder = net.encoder
+        self.dec1, self.dec2 = net.decoder[0], net.decoder[1]
+        w3, b3 = fold_upsampled_conv(net.decoder[2].weight.detach(), net.decoder[2].bias.detach())
+        self.register_buffer("w3", w3)
+        self.register_buffer("b3", b3)
+        for name in _HEAD_NAMES:
+            w, b = fold_upsampled_conv(net.heads[name].weight.detach(), net.heads[name].bias.detach())
+            self.register_buffer(f"w_{name}", w)
+            self.register_buffer(f"b_{name}", b)
+
+    def coarse_features(self, x: Tensor) -> Tensor:
+        """``(B, 16, 20, 20, 20)`` features; upsampling them 2x gives :meth:`VGNNet.trunk`."""
+        for conv in self.encoder:
+            x = F.relu(fast_conv3d(x, conv.weight, conv.bias, stride=2, padding=conv.padding[0]))
+        x = F.interpolate(F.relu(fast_conv3d(x, self.dec1.weight, self.dec1.bias)), scale_factor=2, mode="nearest")
+        x = F.relu(fast_conv3d(x, self.dec2.weight, self.dec2.bias))  # the upsample to 20^3 is folded into w3
+        return F.relu(pixel_shuffle3d(fast_conv3d(x, self.w3, self.b3)))
+
+    def _head_params(self, names: tuple[str, ...]) -> tuple[Tensor, Tensor, list[int]]:
+        ws = [getattr(self, f"w_{n}") for n in names]
+        bs = [getattr(self, f"b_{n}") for n in names]
+        sizes = [w.shape[0] // 8 for w in ws]
+        # Regroup to parity-major over the concatenated heads so one pixel shuffle serves all.
+        w = torch.cat([w.view(8, s, *w.shape[1:]) for w, s in zip(ws, sizes)], dim=1)
+        b = torch.cat([b.view(8, s) for b, s in zip(bs, sizes)], dim=1)
+        return w.flatten(0, 1), b.flatten(), sizes
+
+    def dense(self, coarse: Tensor, names: tuple[str, ...] = _HEAD_NAMES) -> Tensor:
+        """Raw outputs of heads ``names`` on the full grid, ``(B, sum(sizes), 40, 40, 40)``."""
+        w, b, _ = self._head_params(names)
+        return pixel_shuffle3d(fast_conv3d(coarse, w, b))
+
+    def heads_at(self, coarse: Tensor, index: Tensor, names: tuple[str, ...] = ("rotation", "width")) -> Tensor:
+        """Raw outputs ``(N, sum(sizes))`` of heads ``names`` at fine voxels ``index`` ``(N, 3)``, batch 0."""
+        w, b, sizes = self._head_params(names)
+        n = coarse.shape[-1]
+        parity = (index[:, 0] % 2) * 4 + (index[:, 1] % 2) * 2 + index[:, 2] % 2
+        # Candidates cluster, so several fine voxels share a coarse cell: gather each cell once.
+        cell = index // 2
+        cells, inverse = torch.unique((cell[:, 0] * n + cell[:, 1]) * n + cell[:, 2], return_inverse=True)
+        c = torch.stack([cells // (n * n), (cells // n) % n, cells % n], dim=1)
+        fp = F.pad(coarse[0], (1,) * 6)
+        d = torch.arange(3, device=coarse.device)
+        off = torch.stack(torch.meshgrid(d, d, d, indexing="ij"), dim=-1).reshape(-1, 3)
+        ijk = c[:, None, :] + off[None]
+        patches = fp[:, ijk[..., 0], ijk[..., 1], ijk[..., 2]]  # (C, U, 27)
+        patches = patches.permute(1, 0, 2).reshape(c.shape[0], coarse.shape[1] * 27)
+        out = torch.addmm(b, patches, w.flatten(1).t()).view(-1, 8, sum(sizes))
+        return out[inverse, parity]
+
+    def forward(self, x: Tensor) -> VGNOutput:
+        return split_heads(self.dense(self.coarse_features(x)), dim=1)
