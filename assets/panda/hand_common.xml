@@ -4,16 +4,19 @@
   both models use the identical hand. The body tree is in hand_body.xml.
 -->
 <mujoco>
+  <!-- Finger damping sets the closing speed (force / damping: 0.1 m/s per finger at 20 N);
+       armature (reflected drive inertia) keeps damping * timestep / inertia small, which
+       the stiff pad contacts need to settle instead of chattering. -->
   <default>
     <default class="hand">
       <geom type="box" contype="2" conaffinity="1" group="0" rgba="0.9 0.9 0.9 1"
             friction="1 0.005 0.0001"/>
       <default class="pad">
-        <geom condim="4" friction="1 0.01 0.0001" solref="0.004 1" solimp="0.95 0.99 0.001"
+        <geom condim="4" friction="1 0.01 0.0001" solref="0.01 1" solimp="0.95 0.99 0.001"
               priority="1" rgba="0.15 0.15 0.15 1"/>
       </default>
       <default class="finger">
-        <joint type="slide" range="0 0.04" damping="200" armature="0.05" solreflimit="0.004 1"
+        <joint type="slide" range="0 0.04" damping="200" armature="0.3" solreflimit="0.004 1"
                solimplimit="0.99 0.999 0.001"/>
       </default>
     </default>
