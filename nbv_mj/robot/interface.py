@@ -65,8 +65,11 @@ class Robot(abc.ABC):
         """Track a camera twist [vx, vy, vz, wx, wy, wz] (base frame, m/s and rad/s) for ``duration`` s."""
 
     @abc.abstractmethod
-    def execute_joint_trajectory(self, waypoints: np.ndarray) -> None:
-        """Move through (M, 7) joint waypoints with a time-optimal, limit-respecting profile."""
+    def execute_joint_trajectory(self, waypoints: np.ndarray, speed_scale: float = 1.0) -> None:
+        """Move through (M, 7) joint waypoints with a time-optimal, limit-respecting profile.
+
+        ``speed_scale`` in (0, 1] scales the velocity, acceleration and jerk limits.
+        """
 
     @abc.abstractmethod
     def open_gripper(self, width: float = 0.08) -> None:

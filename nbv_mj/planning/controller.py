@@ -1,0 +1,66 @@
+"""The camera velocity controller of paper Sec. III-C.
+
+It commands a Cartesian velocity of fixed maximum magnitude towards the next-best view, adds a
+radial correction that keeps the camera on or outside the view sphere (the sensor's minimum
+range), and turns the camera so that it keeps looking at the box centre.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from nbv_mj.geometry import look_at
+from nbv_mj.planning.views import ViewSphere
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Paper: 5 cm/s linear velocity, 30 Hz."""
+
+    max_linear_velocity: float = 0.05
+    position_gain: float = 1.0  # 1/s, proportional gain before the velocity cap
+    radial_gain: float = 2.0  # 1/s, pushes the camera back out to the sphere
+    orientation_gain: float = 2.0  # 1/s
+    max_angular_velocity: float = 1.0  # rad/s
+    rate: float = 30.0
+    arrival_tolerance: float = 0.005  # m
+
+
+def rotation_vector(R: np.ndarray) -> np.ndarray:
+    """Axis-angle vector of a rotation matrix (log map of SO(3)), robust near pi."""
+    return Rotation.from_matrix(R).as_rotvec()
+
+
+def radial_correction(position: np.ndarray, sphere: ViewSphere, gain: float) -> np.ndarray:
+    """Outward velocity proportional to how far the camera sits inside the sphere (0 outside)."""
+    offset = position - sphere.centre
+    dist = float(np.linalg.norm(offset))
+    if dist >= sphere.radius or dist < 1e-9:
+        return np.zeros(3)
+    return gain * (sphere.radius - dist) * offset / dist
+
+
+def look_at_rotation(position: np.ndarray, target: np.ndarray, current_R: np.ndarray) -> np.ndarray:
+    """Rotation looking from ``position`` at ``target`` with the least roll change from ``current_R``."""
+    up = -current_R[:, 1]  # keep the current image "up" as the reference
+    return look_at(position, target, up)[:3, :3]
+
+
+def camera_twist(T_base_cam: np.ndarray, goal: np.ndarray, sphere: ViewSphere,
+                 config: ControllerConfig = ControllerConfig()) -> np.ndarray:
+    """Base-frame twist [v, w] for the camera at ``T_base_cam`` heading to ``goal`` (a position)."""
+    p, R = T_base_cam[:3, 3], T_base_cam[:3, :3]
+    v = config.position_gain * (np.asarray(goal, dtype=np.float64) - p)
+    speed = float(np.linalg.norm(v))
+    if speed > config.max_linear_velocity:
+        v *= config.max_linear_velocity / speed
+    v = v + radial_correction(p, sphere, config.radial_gain)
+    R_goal = look_at_rotation(p, sphere.centre, R)
+    w = config.orientation_gain * rotation_vector(R_goal @ R.T)
+    w_norm = float(np.linalg.norm(w))
+    if w_norm > config.max_angular_velocity:
+        w *= config.max_angular_velocity / w_norm
+    return np.concatenate([v, w])

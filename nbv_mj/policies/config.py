@@ -1,0 +1,82 @@
+"""One configuration for every policy; its defaults are the paper's Table I."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, fields
+
+from nbv_mj.errors import ConfigError
+
+POLICIES = ("nbv", "initial-view", "top-view", "top-trajectory")
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """Parameters of the closed-loop policy and its baselines (paper Table I unless noted)."""
+
+    tsdf_size: float = 0.3  # l, metres
+    tsdf_resolution: int = 40  # N voxels per side
+    task_floor_offset: float = 0.05  # the cube's floor lies this far below the box (paper's code)
+    view_thetas_deg: tuple[float, ...] = (15.0, 30.0)  # 2 x 8 = 16 view candidates
+    view_azimuths: int = 8
+    min_view_distance: float = 0.3  # sphere radius = 0.5 * box height + this
+    policy_rate: float = 4.0  # Hz
+    max_updates: int = 80  # T_max
+    min_gain: float = 10.0  # G_min
+    window: int = 12  # T
+    quality_threshold: float = 0.9  # epsilon_mu, also the detection threshold
+    linear_velocity: float = 0.05  # m/s
+    control_rate: float = 30.0  # Hz (camera rate)
+    ig_downsample: float = 10.0  # rays on a grid 1/10 of the camera resolution (paper's code)
+    ig_max_range: float = 1.0  # metres along each ray
+    cost: str = "constant"  # view cost model: constant (paper) or distance
+    arrival_tolerance: float = 0.01  # m, baselines reach the top view within this
+    max_search_time: float = 60.0  # s of simulated time, a safety net above T_max
+    device: str = "cpu"  # Warp/torch device for the TSDF, IG and VGN
+
+    def __post_init__(self) -> None:
+        if self.policy_rate <= 0 or self.policy_rate > self.control_rate:
+            raise ConfigError(f"policy_rate must be in (0, control_rate={self.control_rate}] Hz, got {self.policy_rate}")
+        if self.window < 1 or self.max_updates < 1:
+            raise ConfigError(f"window and max_updates must be >= 1, got {self.window}, {self.max_updates}")
+        if self.cost not in ("constant", "distance"):
+            raise ConfigError(f"cost must be 'constant' or 'distance', got {self.cost!r}")
+        if self.tsdf_resolution < 8 or self.tsdf_size <= 0:
+            raise ConfigError(f"invalid TSDF size {self.tsdf_size} m / resolution {self.tsdf_resolution}")
+
+    @property
+    def voxel_size(self) -> float:
+        return self.tsdf_size / self.tsdf_resolution
+
+    def with_overrides(self, assignments: list[str]) -> PolicyConfig:
+        """Apply ``name=value`` strings (the CLI's ``--set``), converting to each field's type."""
+        types = {f.name: f.type for f in fields(self)}
+        changes = {}
+        for item in assignments:
+            if "=" not in item:
+                raise ConfigError(f"--set expects name=value, got {item!r}")
+            name, raw = (s.strip() for s in item.split("=", 1))
+            if name not in types:
+                raise ConfigError(f"unknown parameter {name!r}; valid: {sorted(types)}")
+            changes[name] = _convert(name, raw, getattr(self, name))
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def _convert(name: str, raw: str, current):
+    try:
+        if isinstance(current, bool):
+            if raw.lower() not in ("true", "false", "1", "0"):
+                raise ValueError
+            return raw.lower() in ("true", "1")
+        if isinstance(current, int):
+            return int(raw)
+        if isinstance(current, float):
+            return float(raw)
+        if isinstance(current, tuple):
+            return tuple(float(x) for x in raw.split(",") if x.strip())
+        return raw
+    except ValueError:
+        raise ConfigError(f"--set {name}={raw!r}: expected {type(current).__name__}, like {current!r}") from None

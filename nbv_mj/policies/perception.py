@@ -1,0 +1,105 @@
+"""What every policy shares: the task-frame TSDF around the target, VGN, and grasp selection."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from nbv_mj.geometry import invert, make_pose
+from nbv_mj.grasping.detection import VGN, DetectionConfig
+from nbv_mj.grasping.grasp import Grasp
+from nbv_mj.kernels.tsdf import TSDFVolume
+from nbv_mj.policies.config import PolicyConfig
+from nbv_mj.robot.ik import PoseIK
+from nbv_mj.robot.interface import DepthFrame
+
+
+def task_frame(bbox_min: np.ndarray, bbox_max: np.ndarray, config: PolicyConfig) -> np.ndarray:
+    """T_base_task: the cube is centred on the box in x, y and its floor sits below the box."""
+    centre = (np.asarray(bbox_min) + np.asarray(bbox_max)) / 2.0
+    origin = [centre[0] - config.tsdf_size / 2, centre[1] - config.tsdf_size / 2,
+              bbox_min[2] - config.task_floor_offset]
+    return make_pose(np.eye(3), origin)
+
+
+@dataclass
+class SelectedGrasp:
+    """The best grasp of an update with the joint configuration that reaches it."""
+
+    grasp: Grasp
+    q: np.ndarray
+
+
+class Perception:
+    """TSDF fusion, VGN detection and target-grasp selection for one episode."""
+
+    def __init__(self, config: PolicyConfig, vgn: VGN, ik: PoseIK) -> None:
+        self.config = config
+        self.vgn = vgn
+        self.ik = ik
+        self.tsdf = TSDFVolume(config.tsdf_size, config.tsdf_resolution, device=config.device)
+        self.detection = DetectionConfig(threshold=config.quality_threshold)
+        self.T_base_task = np.eye(4)
+        self.bbox_min = self.bbox_max = np.zeros(3)
+
+    def reset(self, bbox_min: np.ndarray, bbox_max: np.ndarray) -> None:
+        self.bbox_min, self.bbox_max = np.asarray(bbox_min, float), np.asarray(bbox_max, float)
+        self.T_base_task = task_frame(self.bbox_min, self.bbox_max, self.config)
+        self.tsdf.reset()
+
+    @property
+    def bbox_task(self) -> tuple[np.ndarray, np.ndarray]:
+        t = self.T_base_task[:3, 3]
+        return self.bbox_min - t, self.bbox_max - t
+
+    def integrate(self, frame: DepthFrame) -> None:
+        self.tsdf.integrate(frame.depth, frame.intrinsics, invert(self.T_base_task) @ frame.T_base_cam)
+
+    def detect(self) -> tuple[list[Grasp], np.ndarray]:
+        """VGN grasps (best first) and the smoothed quality grid of this update."""
+        return self.vgn.detect_with_quality(self.tsdf.values, self.tsdf.weights, self.T_base_task,
+                                            self.config.voxel_size, self.detection)
+
+    def fingertips_in_box(self, grasp: Grasp) -> bool:
+        """Both fingertips (TCP +- width/2 along the closing axis) lie inside the target box."""
+        T = grasp.T_base_tcp
+        tips = T[:3, 3] + np.outer([-0.5, 0.5], T[:3, 0]) * grasp.width
+        return bool(np.all(tips >= self.bbox_min) and np.all(tips <= self.bbox_max))
+
+    def select(self, grasps: list[Grasp], q_seed: np.ndarray) -> SelectedGrasp | None:
+        """The highest-quality grasp on the target that has an IK solution."""
+        for grasp in grasps:
+            if not self.fingertips_in_box(grasp):
+                continue
+            for candidate in (grasp.T_base_tcp, _flipped(grasp.T_base_tcp)):
+                result = self.ik.solve(candidate, q_seed)
+                if result.reachable:
+                    chosen = Grasp(grasp.T_task_tcp @ invert(grasp.T_base_tcp) @ candidate, candidate,
+                                   grasp.width, grasp.quality, grasp.voxel)
+                    return SelectedGrasp(chosen, result.q)
+        return None
+
+
+def _flipped(T: np.ndarray) -> np.ndarray:
+    """The same parallel-jaw grasp rotated by pi about its approach axis (the hand is symmetric)."""
+    return T @ make_pose(np.diag([-1.0, -1.0, 1.0]), np.zeros(3))
+
+
+class StageTimer:
+    """Wall-clock milliseconds per named stage of one policy update."""
+
+    def __init__(self) -> None:
+        self.ms: dict[str, float] = {}
+        self._t0 = time.perf_counter()
+        self._last = self._t0
+
+    def lap(self, stage: str) -> None:
+        now = time.perf_counter()
+        self.ms[stage] = self.ms.get(stage, 0.0) + (now - self._last) * 1e3
+        self._last = now
+
+    def finish(self) -> dict[str, float]:
+        self.ms["total"] = (time.perf_counter() - self._t0) * 1e3
+        return self.ms

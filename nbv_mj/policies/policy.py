@@ -1,0 +1,194 @@
+"""The next-best-view policy (paper Sec. III) and the three baselines (Sec. IV-C).
+
+A policy is stepped by the episode loop at the policy rate: each :meth:`Policy.update` gets the
+latest depth frame and answers with a :class:`Decision` (keep moving towards a camera goal,
+grasp, or abort). Between updates the camera controller tracks the goal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from nbv_mj.geometry import invert
+from nbv_mj.grasping.detection import VGN
+from nbv_mj.kernels.information_gain import rear_side_gain
+from nbv_mj.planning.views import ViewSphere
+from nbv_mj.policies.config import POLICIES, PolicyConfig
+from nbv_mj.policies.perception import Perception, SelectedGrasp, StageTimer
+from nbv_mj.policies.stopping import QualityHistory, budget_spent, gain_exhausted, grasp_is_stable
+from nbv_mj.errors import ConfigError
+from nbv_mj.robot.ik import PoseIK
+from nbv_mj.robot.interface import DepthFrame
+
+
+@dataclass
+class Decision:
+    """What the policy wants next; ``goal`` is a base-frame camera position for ``move``."""
+
+    action: Literal["move", "grasp", "abort"]
+    goal: np.ndarray | None = None
+    grasp: SelectedGrasp | None = None
+    reason: str = ""
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+class Policy:
+    """Shared episode state: the perception pipeline, the view sphere and the update count."""
+
+    name = "policy"
+
+    def __init__(self, config: PolicyConfig, vgn: VGN, ik: PoseIK) -> None:
+        self.config = config
+        self.perception = Perception(config, vgn, ik)
+        self.ik = ik
+        self.views = 0  # integrated frames, the paper's "views"
+        self.updates = 0
+        self.sphere: ViewSphere | None = None
+        self.T_tcp_cam = np.eye(4)
+
+    def activate(self, bbox_min: np.ndarray, bbox_max: np.ndarray, T_tcp_cam: np.ndarray,
+                 q: np.ndarray) -> None:
+        """Start an episode for the target box (base frame); ``T_tcp_cam`` is the camera mount."""
+        self.perception.reset(bbox_min, bbox_max)
+        self.sphere = ViewSphere.around(bbox_min, bbox_max, self.config.min_view_distance)
+        self.T_tcp_cam = np.asarray(T_tcp_cam, dtype=np.float64)
+        self.views = self.updates = 0
+
+    def reachable(self, T_base_cam: np.ndarray, q_seed: np.ndarray) -> bool:
+        return self.ik.solve(T_base_cam @ invert(self.T_tcp_cam), q_seed).reachable
+
+    def integrate(self, frame: DepthFrame) -> None:
+        self.perception.integrate(frame)
+        self.views += 1
+
+    def update(self, frame: DepthFrame, q: np.ndarray) -> Decision:
+        raise NotImplementedError
+
+    def _detect_best(self, q: np.ndarray, timer: StageTimer) -> tuple[SelectedGrasp | None, np.ndarray]:
+        grasps, quality = self.perception.detect()
+        timer.lap("vgn")
+        best = self.perception.select(grasps, q)
+        timer.lap("select")
+        return best, quality
+
+    @staticmethod
+    def _finish(best: SelectedGrasp | None, reason: str, timer: StageTimer) -> Decision:
+        if best is None:
+            return Decision("abort", reason=f"no grasp on the target ({reason})", timings=timer.finish())
+        return Decision("grasp", grasp=best, reason=reason, timings=timer.finish())
+
+
+class NextBestViewPolicy(Policy):
+    """Closed-loop NBV: fuse, detect, score the 16 views by rear-side IG, stop when stable."""
+
+    name = "nbv"
+
+    def activate(self, bbox_min, bbox_max, T_tcp_cam, q) -> None:
+        super().activate(bbox_min, bbox_max, T_tcp_cam, q)
+        self.history = QualityHistory(self.config.window)
+        # The box is fixed during an episode, so the candidates and their IK are too.
+        candidates = self.sphere.candidates(self.config.view_thetas_deg, self.config.view_azimuths)
+        self.candidates = np.array([T for T in candidates if self.reachable(T, q)]).reshape(-1, 4, 4)
+
+    def update(self, frame: DepthFrame, q: np.ndarray) -> Decision:
+        cfg = self.config
+        timer = StageTimer()
+        self.integrate(frame)
+        timer.lap("tsdf")
+        best, quality = self._detect_best(q, timer)
+        self.history.push(quality)
+        self.updates += 1
+        views = self.candidates
+        timer.lap("views")
+        if grasp_is_stable(self.history, best.grasp.voxel if best else None, cfg.quality_threshold):
+            return self._finish(best, "stable grasp", timer)
+        if len(views) == 0:
+            return self._finish(best, "no reachable view candidate", timer)
+        gains = self._gains(views)
+        timer.lap("ig")
+        utility = gains / max(float(gains.max()), 1.0) - self._costs(views, frame.T_base_cam)
+        i = int(np.argmax(utility))
+        if gain_exhausted(self.updates, cfg.window, float(gains[i]), cfg.min_gain):
+            return self._finish(best, f"gain {int(gains[i])} < G_min", timer)
+        if budget_spent(self.updates, cfg.max_updates):
+            return self._finish(best, "T_max updates", timer)
+        return Decision("move", goal=views[i][:3, 3], grasp=best, timings=timer.finish())
+
+    def _gains(self, views: np.ndarray) -> np.ndarray:
+        p = self.perception
+        T_task_cams = invert(p.T_base_task)[None] @ views
+        lo, hi = p.bbox_task
+        intr = self.frame_intrinsics
+        return rear_side_gain(p.tsdf.values_wp, p.tsdf.weights_wp, self.config.voxel_size, T_task_cams, intr,
+                              self.config.ig_downsample, lo, hi, (intr.near, self.config.ig_max_range))
+
+    def _costs(self, views: np.ndarray, T_base_cam: np.ndarray) -> np.ndarray:
+        if self.config.cost == "constant":
+            return np.zeros(len(views))
+        dist = np.linalg.norm(views[:, :3, 3] - T_base_cam[:3, 3], axis=1)
+        return dist / max(float(dist.max()), 1e-9)
+
+    def integrate(self, frame: DepthFrame) -> None:
+        self.frame_intrinsics = frame.intrinsics
+        super().integrate(frame)
+
+
+class InitialViewPolicy(Policy):
+    """Detect grasps from the single initial image and execute the best one."""
+
+    name = "initial-view"
+
+    def update(self, frame: DepthFrame, q: np.ndarray) -> Decision:
+        timer = StageTimer()
+        self.integrate(frame)
+        self.updates += 1
+        timer.lap("tsdf")
+        best, _ = self._detect_best(q, timer)
+        return self._finish(best, "single view", timer)
+
+
+class TopViewPolicy(Policy):
+    """Move to the top of the view sphere, then detect from there.
+
+    ``top-view`` fuses only the image taken at the top; ``top-trajectory`` fuses one image per
+    policy update on the way up as well.
+    """
+
+    def __init__(self, config: PolicyConfig, vgn: VGN, ik: PoseIK, integrate_on_the_way: bool) -> None:
+        super().__init__(config, vgn, ik)
+        self.integrate_on_the_way = integrate_on_the_way
+        self.name = "top-trajectory" if integrate_on_the_way else "top-view"
+
+    def activate(self, bbox_min, bbox_max, T_tcp_cam, q) -> None:
+        super().activate(bbox_min, bbox_max, T_tcp_cam, q)
+        self.goal = self.sphere.top()
+        self.goal_reachable = self.reachable(self.goal, q)
+
+    def update(self, frame: DepthFrame, q: np.ndarray) -> Decision:
+        timer = StageTimer()
+        self.updates += 1
+        if not self.goal_reachable:
+            return Decision("abort", reason="top view unreachable", timings=timer.finish())
+        arrived = np.linalg.norm(frame.T_base_cam[:3, 3] - self.goal[:3, 3]) < self.config.arrival_tolerance
+        timed_out = self.updates >= self.config.max_updates
+        if self.integrate_on_the_way or arrived or timed_out:
+            self.integrate(frame)
+        timer.lap("tsdf")
+        if not (arrived or timed_out):
+            return Decision("move", goal=self.goal[:3, 3], timings=timer.finish())
+        best, _ = self._detect_best(q, timer)
+        return self._finish(best, "top view reached" if arrived else "top view not reached", timer)
+
+
+def make_policy(name: str, config: PolicyConfig, vgn: VGN, ik: PoseIK) -> Policy:
+    """Build a policy by its CLI name."""
+    if name == "nbv":
+        return NextBestViewPolicy(config, vgn, ik)
+    if name == "initial-view":
+        return InitialViewPolicy(config, vgn, ik)
+    if name in ("top-view", "top-trajectory"):
+        return TopViewPolicy(config, vgn, ik, integrate_on_the_way=name == "top-trajectory")
+    raise ConfigError(f"unknown policy {name!r}; choose one of {list(POLICIES)}")

@@ -1,0 +1,83 @@
+"""Grasp execution through the robot interface: pre-grasp, straight approach, close, lift.
+
+Planning is kinematic: IK for the pre-grasp, the grasp and the lifted pose, plus an optional
+collision check supplied by the caller (the simulator checks the arm against the scene). A
+grasp that cannot be reached or whose approach collides is reported as ``no_motion_plan``,
+never as a failed grasp, as in the paper.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from nbv_mj.geometry import check_rigid, make_pose
+from nbv_mj.robot.ik import PoseIK
+from nbv_mj.robot.interface import Robot
+
+
+@dataclass(frozen=True)
+class GraspExecutionConfig:
+    """Paper defaults: 6 cm pre-grasp offset along the approach axis, 10 cm lift."""
+
+    pregrasp_offset: float = 0.06
+    lift_height: float = 0.10
+    grasp_force: float = 40.0
+    approach_steps: int = 4
+    min_width: float = 0.002
+    approach_speed_scale: float = 0.2
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    """Joint configurations of a reachable grasp: pre-grasp, approach points, grasp, lifted."""
+
+    pregrasp_q: np.ndarray
+    approach_q: np.ndarray  # (approach_steps + 1, 7), from pre-grasp to grasp
+    lift_q: np.ndarray
+
+
+PathCheck = Callable[[np.ndarray], bool]
+
+
+def plan_grasp(ik: PoseIK, T_base_grasp: np.ndarray, seed_q: np.ndarray,
+               config: GraspExecutionConfig = GraspExecutionConfig(),
+               path_is_free: PathCheck | None = None) -> GraspPlan | None:
+    """IK for every pose of the grasp motion; ``None`` means there is no motion plan."""
+    T = check_rigid(T_base_grasp, "grasp pose")
+    approach = T[:3, 2]
+    fractions = np.linspace(1.0, 0.0, config.approach_steps + 1)
+    poses = [make_pose(T[:3, :3], T[:3, 3] - f * config.pregrasp_offset * approach) for f in fractions]
+    qs = []
+    seed = np.asarray(seed_q, dtype=np.float64)
+    for pose in poses:
+        result = ik.solve(pose, seed)
+        if not result.reachable:
+            return None
+        qs.append(result.q)
+        seed = result.q
+    approach_q = np.array(qs)
+    # A straight Cartesian approach needs neighbouring IK solutions in the same branch.
+    if np.max(np.abs(np.diff(approach_q, axis=0))) > 0.35:
+        return None
+    lift = ik.solve(make_pose(T[:3, :3], T[:3, 3] + [0.0, 0.0, config.lift_height]), approach_q[-1])
+    if not lift.reachable:
+        return None
+    if path_is_free is not None and not path_is_free(approach_q):
+        return None
+    return GraspPlan(approach_q[0], approach_q, lift.q)
+
+
+def execute_grasp(robot: Robot, plan: GraspPlan, width: float,
+                  config: GraspExecutionConfig = GraspExecutionConfig()) -> float:
+    """Run the planned grasp on ``robot``; returns the finger opening after closing."""
+    q_now = robot.joint_state().position
+    robot.open_gripper(max(0.08, width))
+    robot.execute_joint_trajectory(np.vstack([q_now, plan.pregrasp_q]))
+    robot.execute_joint_trajectory(plan.approach_q, speed_scale=config.approach_speed_scale)
+    closed_width = robot.grasp(config.grasp_force)
+    robot.execute_joint_trajectory(np.vstack([plan.approach_q[-1], plan.lift_q]),
+                                   speed_scale=config.approach_speed_scale)
+    return closed_width

@@ -1,0 +1,122 @@
+"""The simulated Panda behind the :class:`~nbv_mj.robot.interface.Robot` interface.
+
+Commands advance MuJoCo's clock: a camera twist runs mink's differential IK at the control
+rate and streams joint position set-points to the servos at every physics step; joint paths are
+timed by ruckig and streamed the same way.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from nbv_mj.errors import InputError
+from nbv_mj.geometry import Intrinsics, invert
+from nbv_mj.robot.diff_ik import DifferentialIK, twist_of_site
+from nbv_mj.robot.interface import DepthFrame, JointState, Robot
+from nbv_mj.robot.trajectory import time_joint_path
+from nbv_mj.sim import panda
+from nbv_mj.sim.camera import DepthCamera
+from nbv_mj.sim.simulation import Simulation
+
+CONTROL_RATE = 30.0  # Hz, the paper's camera-rate controller
+
+
+class SimRobot(Robot):
+    """Drive a :class:`Simulation`; every method advances or reads its simulated time."""
+
+    def __init__(self, sim: Simulation, control_rate: float = CONTROL_RATE) -> None:
+        self.sim = sim
+        self.model, self.data = sim.model, sim.data
+        self.camera = DepthCamera(self.model, intrinsics=sim.intrinsics)
+        self.control_period = 1.0 / control_rate
+        self._qpos_ids = panda.arm_qpos_ids(self.model)
+        self._dof_ids = panda.arm_dof_ids(self.model)
+        self._act_ids = panda.arm_actuator_ids(self.model)
+        self._grip_id = self.model.actuator(panda.GRIPPER_ACTUATOR).id
+        self._tcp_id = self.model.site(panda.TCP_SITE).id
+        obstacles = np.concatenate([[sim.table_geom]] + [sim.object_geoms(n) for n in sim.object_body_ids])
+        self.diff_ik = DifferentialIK(self.model, panda.TCP_SITE, list(panda.ARM_JOINTS), panda.V_MAX,
+                                      panda.HOME, robot_geoms=sim.robot_geoms.tolist(),
+                                      obstacle_geoms=obstacles.astype(int).tolist())
+        self.T_tcp_cam = invert(self.tcp_pose()) @ self.camera_pose()
+
+    # --- state -------------------------------------------------------------------------
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def joint_state(self) -> JointState:
+        return JointState(self.data.qpos[self._qpos_ids].copy(), self.data.qvel[self._dof_ids].copy(),
+                          self.time())
+
+    def camera_pose(self) -> np.ndarray:
+        return self.camera.T_world_cam(self.data)
+
+    def tcp_pose(self) -> np.ndarray:
+        T = np.eye(4)
+        T[:3, :3] = self.data.site_xmat[self._tcp_id].reshape(3, 3)
+        T[:3, 3] = self.data.site_xpos[self._tcp_id]
+        return T
+
+    def intrinsics(self) -> Intrinsics:
+        return self.camera.intrinsics
+
+    def depth_frame(self) -> DepthFrame:
+        return DepthFrame(self.camera.render_depth(self.data), self.camera.intrinsics, self.camera_pose(),
+                          self.time())
+
+    # --- motion ------------------------------------------------------------------------
+    def command_camera_twist(self, twist: np.ndarray, duration: float) -> None:
+        """Track a base-frame camera twist for ``duration`` s, re-solving IK every control period."""
+        twist = np.asarray(twist, dtype=np.float64)
+        if twist.shape != (6,) or not np.all(np.isfinite(twist)):
+            raise InputError(f"camera twist must be 6 finite numbers [v, w], got {twist.tolist()}")
+        steps_per_period = max(1, int(round(self.control_period / self.model.opt.timestep)))
+        periods = max(1, int(round(duration / self.control_period)))
+        for _ in range(periods):
+            p_cam, p_tcp = self.camera_pose()[:3, 3], self.data.site_xpos[self._tcp_id]
+            qdot = self.diff_ik.joint_velocities(self.data.qpos, twist_of_site(twist, p_cam, p_tcp),
+                                                 self.control_period)
+            self._stream_velocity(qdot, steps_per_period)
+
+    def _stream_velocity(self, qdot: np.ndarray, steps: int) -> None:
+        dt = self.model.opt.timestep
+        q_cmd = self.data.ctrl[self._act_ids].copy()
+        # Re-anchor on the measured position so servo lag does not accumulate into drift.
+        q_cmd = 0.5 * q_cmd + 0.5 * self.data.qpos[self._qpos_ids]
+        for _ in range(steps):
+            q_cmd = np.clip(q_cmd + qdot * dt, panda.Q_MIN, panda.Q_MAX)
+            self.data.ctrl[self._act_ids] = q_cmd
+            mujoco.mj_step(self.model, self.data)
+
+    def execute_joint_trajectory(self, waypoints: np.ndarray, speed_scale: float = 1.0) -> None:
+        wps = np.asarray(waypoints, dtype=np.float64)
+        if wps.ndim != 2 or wps.shape[1] != 7:
+            raise InputError(f"joint waypoints must have shape (M, 7), got {wps.shape}")
+        if np.any(wps < panda.Q_MIN - 1e-6) or np.any(wps > panda.Q_MAX + 1e-6):
+            raise InputError("joint waypoints violate the Panda joint limits")
+        path = time_joint_path(wps, panda.V_MAX, panda.A_MAX, panda.J_MAX, self.model.opt.timestep,
+                               scale=speed_scale)
+        for q in path[1:]:
+            self.data.ctrl[self._act_ids] = q
+            mujoco.mj_step(self.model, self.data)
+        self._hold(0.1)
+
+    def _hold(self, seconds: float) -> None:
+        mujoco.mj_step(self.model, self.data, nstep=max(1, int(seconds / self.model.opt.timestep)))
+
+    def open_gripper(self, width: float = panda.MAX_WIDTH) -> None:
+        self.data.ctrl[self._grip_id] = panda.check_width(width)
+        self._hold(0.4)
+
+    def grasp(self, force: float = panda.DEFAULT_GRASP_FORCE) -> float:
+        panda.set_grasp_force(self.model, force)
+        self.data.ctrl[self._grip_id] = panda.GRASP_CTRL
+        self._hold(0.6)
+        return self.gripper_width()
+
+    def gripper_width(self) -> float:
+        return panda.gripper_width(self.model, self.data)
+
+    def stop(self) -> None:
+        self.data.ctrl[self._act_ids] = self.data.qpos[self._qpos_ids]
