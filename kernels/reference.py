@@ -1,0 +1,119 @@
+"""Plain numpy reference implementations of the kernels, written for clarity, not speed.
+
+The tests check the Warp kernels against these: identical information-gain counts and masks,
+and TSDF values within 1e-5. The rules they implement are documented in ``kernels.tsdf`` and
+``kernels.information_gain``; read this file to see them spelled out step by step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from nbv_mj.geometry import Intrinsics, invert
+from nbv_mj.kernels.information_gain import box_pixel_rects, box_voxel_range, voxel_box
+
+
+def integrate(values: np.ndarray, weights: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics,
+              T_task_cam: np.ndarray, voxel_size: float, truncation: float,
+              max_weight: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
+    """One projective TSDF update of all voxels at once; returns new float32 ``(values, weights)``."""
+    values = np.array(values, dtype=np.float32)
+    weights = np.array(weights, dtype=np.float32)
+    T = invert(T_task_cam)
+    px, py, pz = ((idx + 0.5) * voxel_size for idx in np.indices(values.shape))  # voxel centres
+    # R_cam_task @ p + t summed left to right, as in the kernel, so that pixel rounding agrees.
+    R, t = T[:3, :3], T[:3, 3]
+    x, y, z = (R[r, 0] * px + R[r, 1] * py + R[r, 2] * pz + t[r] for r in range(3))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.floor(intrinsics.fx * x / z + intrinsics.cx + 0.5)  # nearest pixel
+        v = np.floor(intrinsics.fy * y / z + intrinsics.cy + 0.5)
+    height, width = depth.shape
+    seen = (z > 0) & (u >= 0) & (u < width) & (v >= 0) & (v < height)
+    d = np.zeros(values.shape)
+    d[seen] = depth[v[seen].astype(int), u[seen].astype(int)]
+    with np.errstate(invalid="ignore"):
+        measured = seen & (d > 0) & (d <= intrinsics.far)  # 0, NaN, inf and beyond far: nothing
+        sdf = d - z
+        update = measured & (sdf >= -truncation)  # far behind the surface: occluded, untouched
+    tsdf = np.minimum(sdf[update] / truncation, 1.0)
+    w = weights[update].astype(np.float64)
+    values[update] = (values[update].astype(np.float64) * w + tsdf) / (w + 1.0)
+    weights[update] = np.minimum(w + 1.0, max_weight)
+    return values, weights
+
+
+def rear_side_gain(values: np.ndarray, weights: np.ndarray, voxel_size: float, T_task_cams: np.ndarray,
+                   intrinsics: Intrinsics, downsample: float, bbox_min: np.ndarray, bbox_max: np.ndarray,
+                   ray_range: tuple[float, float], clip_to_box: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Rear-side gain per view, ray by ray and voxel by voxel; returns ``(gains, masks)``."""
+    shape = np.array(values.shape)
+    cam = intrinsics.downsampled(downsample)
+    lo, hi = box_voxel_range(bbox_min, bbox_max, voxel_size, values.shape)
+    rects = box_pixel_rects(T_task_cams, cam, *voxel_box(lo, hi, voxel_size), clip_to_box)
+    masks = np.zeros((len(T_task_cams), *values.shape), dtype=bool)
+    for view, T in enumerate(np.asarray(T_task_cams, dtype=np.float64)):
+        u0, v0, width, height = rects[view]
+        for v in range(v0, v0 + height):
+            for u in range(u0, u0 + width):
+                # Same float64 operations, in the same order, as the kernel.
+                rx, ry = (u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy
+                norm = math.sqrt(rx * rx + ry * ry + 1.0)
+                rz = 1.0 / norm
+                rx, ry = rx * rz, ry * rz
+                direction = [T[r, 0] * rx + T[r, 1] * ry + T[r, 2] * rz for r in range(3)]
+                for i, j, k in _traverse(T[:3, 3], direction, ray_range, voxel_size, shape, values, weights):
+                    if lo[0] <= i <= hi[0] and lo[1] <= j <= hi[1] and lo[2] <= k <= hi[2]:
+                        masks[view, i, j, k] = True
+    return masks.sum(axis=(1, 2, 3)).astype(np.int64), masks
+
+
+def _traverse(origin, direction, ray_range, voxel_size, shape, values, weights):
+    """Yield the observed-negative voxels one ray counts, in order, until it hits a surface."""
+    # Clip [near, far] to the grid's slabs.
+    t0, t1 = ray_range
+    for a in range(3):
+        if direction[a] != 0:
+            ta = (0.0 - origin[a]) / direction[a]
+            tb = (shape[a] * voxel_size - origin[a]) / direction[a]
+            t0, t1 = max(t0, min(ta, tb)), min(t1, max(ta, tb))
+        elif not 0.0 <= origin[a] <= shape[a] * voxel_size:
+            return
+    if t0 > t1:
+        return
+    start = [origin[a] + t0 * direction[a] for a in range(3)]
+    index = [min(max(math.floor(start[a] / voxel_size), 0), shape[a] - 1) for a in range(3)]
+    step = [1 if direction[a] > 0 else (-1 if direction[a] < 0 else 0) for a in range(3)]
+
+    def boundary_t(a):  # where the ray leaves the current voxel through a face normal to axis a
+        if step[a] == 0:
+            return math.inf
+        face = index[a] + 1 if step[a] > 0 else index[a]
+        return (face * voxel_size - origin[a]) / direction[a]
+
+    t_next = [boundary_t(a) for a in range(3)]
+    t_delta = [voxel_size / abs(direction[a]) if step[a] else math.inf for a in range(3)]  # face to face
+    previous_front = False  # was the previous voxel observed with a value >= 0?
+    while True:
+        i, j, k = index
+        observed = weights[i, j, k] > 0
+        value = values[i, j, k]
+        if observed and value < 0:
+            if previous_front:
+                return  # observed positive -> observed negative: the ray hit a surface
+            yield i, j, k
+        previous_front = bool(observed and value >= 0)
+        # Amanatides-Woo: step across the nearest voxel face (ties: x before y before z).
+        if t_next[0] <= t_next[1] and t_next[0] <= t_next[2]:
+            a = 0
+        elif t_next[1] <= t_next[2]:
+            a = 1
+        else:
+            a = 2
+        if t_next[a] >= t1:
+            return
+        index[a] += step[a]
+        if not 0 <= index[a] < shape[a]:
+            return
+        t_next[a] += t_delta[a]

@@ -1,0 +1,235 @@
+"""Projective TSDF fusion in Warp, on a uniform grid in the task frame.
+
+Grid convention (shared by VGN's input and the information gain):
+
+- ``values[i, j, k]`` is the voxel at task-frame index ``(i, j, k)`` along x, y, z; its centre is
+  ``(idx + 0.5) * voxel_size``, so the grid covers ``[0, resolution * voxel_size]^3``.
+- A value is the projective signed distance divided by the truncation distance and clamped to
+  ``[-1, 1]``: positive in front of the surface (free space seen by the camera), negative behind.
+- ``weights[i, j, k]`` counts the observations fused into the voxel; ``0`` means unobserved, and
+  an unobserved voxel stores the value ``0``.
+
+Fusion follows Curless and Levoy: each voxel centre is projected into the depth image (nearest
+pixel); with depth ``d`` and the voxel's depth ``z`` along the optical axis, ``sdf = d - z``.
+Voxels with ``sdf < -truncation`` (farther behind the surface than the truncation) are left
+untouched; the others take ``tsdf = min(sdf / truncation, 1)`` into a running weighted average,
+``v <- (v * w + tsdf) / (w + 1)`` and ``w <- min(w + 1, max_weight)``. Depth that is 0, NaN, inf or
+beyond ``intrinsics.far`` is no measurement and updates nothing. Geometry runs in float64 without
+FMA contraction, so CPU and CUDA agree with each other and with ``kernels.reference``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import warp as wp
+
+from nbv_mj.errors import InputError
+from nbv_mj.geometry import Intrinsics, invert
+from nbv_mj.kernels import _checks
+
+wp.set_module_options({"enable_backward": False, "fuse_fp": False})
+
+
+@wp.kernel
+def _integrate(
+    # In:
+    depth_in: wp.array2d[wp.float32],
+    R_cam_task: wp.mat33d,
+    t_cam_task: wp.vec3d,
+    fx: wp.float64,
+    fy: wp.float64,
+    cx: wp.float64,
+    cy: wp.float64,
+    far: wp.float64,
+    voxel_size: wp.float64,
+    truncation: wp.float64,
+    max_weight: wp.float32,
+    # Out:
+    values_out: wp.array3d[wp.float32],
+    weights_out: wp.array3d[wp.float32],
+):
+    i, j, k = wp.tid()
+    half = wp.float64(0.5)
+    px = (wp.float64(i) + half) * voxel_size
+    py = (wp.float64(j) + half) * voxel_size
+    pz = (wp.float64(k) + half) * voxel_size
+    # Explicit left-to-right sums: the reference repeats them exactly, so pixel rounding agrees.
+    R = R_cam_task
+    z = R[2, 0] * px + R[2, 1] * py + R[2, 2] * pz + t_cam_task[2]
+    if z <= wp.float64(0.0):
+        return
+    x = R[0, 0] * px + R[0, 1] * py + R[0, 2] * pz + t_cam_task[0]
+    y = R[1, 0] * px + R[1, 1] * py + R[1, 2] * pz + t_cam_task[1]
+    u = wp.floor(fx * x / z + cx + wp.float64(0.5))
+    v = wp.floor(fy * y / z + cy + wp.float64(0.5))
+    height = depth_in.shape[0]
+    width = depth_in.shape[1]
+    if u < wp.float64(0.0) or v < wp.float64(0.0) or u >= wp.float64(width) or v >= wp.float64(height):
+        return
+    d = wp.float64(depth_in[wp.int32(v), wp.int32(u)])
+    if not (d > wp.float64(0.0) and d <= far):  # also rejects NaN and inf
+        return
+    sdf = d - z
+    if sdf < -truncation:
+        return
+    tsdf = wp.min(sdf / truncation, wp.float64(1.0))
+    w = weights_out[i, j, k]
+    values_out[i, j, k] = wp.float32((wp.float64(values_out[i, j, k]) * wp.float64(w) + tsdf) / wp.float64(w + 1.0))
+    weights_out[i, j, k] = wp.min(w + 1.0, max_weight)
+
+
+class TSDFVolume:
+    """A cubic TSDF of ``resolution``^3 voxels over ``size`` metres, with its origin at the min corner.
+
+    Args:
+        size: Edge length l of the cube in metres (paper: 0.3).
+        resolution: Voxels per edge N (paper: 40).
+        truncation_voxels: Truncation distance in voxels (VGN: 4).
+        max_weight: Cap on the per-voxel weight, or ``inf`` (default) for a plain running mean.
+            A finite cap lets old observations fade once it is reached.
+        device: Warp device, e.g. ``"cpu"`` or ``"cuda:0"``.
+    """
+
+    def __init__(self, size: float = 0.3, resolution: int = 40, truncation_voxels: float = 4.0,
+                 max_weight: float = np.inf, device: Any = "cpu") -> None:
+        if not (np.isfinite(size) and size > 0):
+            raise InputError(f"TSDF size must be a positive length in metres, got {size}")
+        if int(resolution) != resolution or resolution < 2:
+            raise InputError(f"TSDF resolution must be an integer >= 2, got {resolution}")
+        if not (np.isfinite(truncation_voxels) and truncation_voxels > 0):
+            raise InputError(f"truncation_voxels must be > 0, got {truncation_voxels}")
+        if not max_weight >= 1:
+            raise InputError(f"max_weight must be >= 1 (or inf for no cap), got {max_weight}")
+        self.size = float(size)
+        self.resolution = int(resolution)
+        self.voxel_size = self.size / self.resolution
+        self.truncation = float(truncation_voxels) * self.voxel_size
+        self.max_weight = float(max_weight)
+        self.device = _checks.device_of(device, {})
+        shape = (self.resolution,) * 3
+        self._values = wp.zeros(shape, dtype=wp.float32, device=self.device)
+        self._weights = wp.zeros(shape, dtype=wp.float32, device=self.device)
+        self._depth: wp.array | None = None  # reused upload buffer for numpy depth on GPUs
+
+    def reset(self) -> None:
+        """Forget all observations (values and weights back to 0)."""
+        self._values.zero_()
+        self._weights.zero_()
+
+    def integrate(self, depth: npt.ArrayLike | wp.array, intrinsics: Intrinsics,
+                  T_task_cam: npt.ArrayLike) -> None:
+        """Fuse one depth image (H, W) in metres taken from camera pose ``T_task_cam``.
+
+        ``depth`` may be a numpy array (validated by value) or a 2-D float32 Warp array on this
+        volume's device (checked for dtype, shape and device only, as checking its values would
+        need a copy to the host).
+        """
+        if not isinstance(intrinsics, Intrinsics):
+            raise InputError(f"intrinsics must be nbv_mj.geometry.Intrinsics, got {type(intrinsics).__name__}")
+        T = _checks.rigid_pose(T_task_cam, "T_task_cam")
+        depth_wp = self._depth_array(depth, intrinsics)
+        T_cam_task = invert(T)
+        wp.launch(_integrate, dim=self._values.shape, device=self.device,
+                  inputs=[depth_wp, wp.mat33d(*T_cam_task[:3, :3].ravel()), wp.vec3d(*T_cam_task[:3, 3]),
+                          intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy, intrinsics.far,
+                          self.voxel_size, self.truncation, self.max_weight],
+                  outputs=[self._values, self._weights])
+
+    def _depth_array(self, depth: npt.ArrayLike | wp.array, intrinsics: Intrinsics) -> wp.array:
+        shape = (intrinsics.height, intrinsics.width)
+        if isinstance(depth, wp.array):
+            _checks.device_of(self.device, {"depth": depth})
+            if depth.ndim != 2 or depth.dtype != wp.float32:
+                raise InputError(f"depth must be a 2-D float32 Warp array, got {depth.ndim}-D {depth.dtype.__name__}")
+            if tuple(depth.shape) != shape:
+                raise InputError(f"depth is {depth.shape[1]}x{depth.shape[0]} but the intrinsics are "
+                                 f"{intrinsics.width}x{intrinsics.height}")
+            return depth
+        d = np.ascontiguousarray(_checks.depth_image(depth, intrinsics))
+        if self.device.is_cpu:
+            return wp.array(d, dtype=wp.float32, device=self.device, copy=False)
+        if self._depth is None or tuple(self._depth.shape) != shape:
+            self._depth = wp.empty(shape, dtype=wp.float32, device=self.device)
+        self._depth.assign(d)
+        return self._depth
+
+    @property
+    def values_wp(self) -> wp.array:
+        """The (N, N, N) float32 value grid as a Warp array (no copy; fusion writes into it)."""
+        return self._values
+
+    @property
+    def weights_wp(self) -> wp.array:
+        """The (N, N, N) float32 weight grid as a Warp array (no copy)."""
+        return self._weights
+
+    @property
+    def values(self) -> np.ndarray:
+        """The value grid as numpy: a read-only view on CPU, a copy on GPU."""
+        return _host(self._values)
+
+    @property
+    def weights(self) -> np.ndarray:
+        """The weight grid as numpy: a read-only view on CPU, a copy on GPU."""
+        return _host(self._weights)
+
+    def values_torch(self) -> Any:
+        """A zero-copy torch view of the value grid (on the volume's device)."""
+        return wp.to_torch(self._values)
+
+    def weights_torch(self) -> Any:
+        """A zero-copy torch view of the weight grid."""
+        return wp.to_torch(self._weights)
+
+    def surface_points(self) -> tuple[np.ndarray, np.ndarray]:
+        """Zero crossings of the observed TSDF: (M, 3) task-frame points and unit normals."""
+        return surface_points(self.values, self.weights, self.voxel_size)
+
+
+def _host(a: wp.array) -> np.ndarray:
+    x = a.numpy()
+    if a.device.is_cpu:
+        x.flags.writeable = False  # it aliases the live grid
+    return x
+
+
+def surface_points(values: np.ndarray, weights: np.ndarray, voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
+    """Surface points where the TSDF changes sign between two observed neighbouring voxels.
+
+    For each axis-aligned pair ``(p, q = p + e_a)`` of observed voxels with ``v_p > 0 >= v_q`` or
+    ``v_p <= 0 < v_q``, the point is the linear zero crossing between their centres. The normal is
+    the normalized central-difference gradient of the values, interpolated to the point; it
+    points towards free space. Unobserved neighbours enter the gradient as 0, so normals at the
+    edge of the observed region are rough; where the gradient vanishes the pair's axis is used.
+
+    Returns:
+        ``(points, normals)``, both (M, 3) float64, points in the task frame.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    observed = np.asarray(weights) > 0
+    grad = np.stack(np.gradient(v, voxel_size), axis=-1)
+    points, normals = [], []
+    for axis in range(3):
+        lo = [slice(None)] * 3
+        hi = [slice(None)] * 3
+        lo[axis], hi[axis] = slice(0, -1), slice(1, None)
+        vp, vq = v[tuple(lo)], v[tuple(hi)]
+        pair = observed[tuple(lo)] & observed[tuple(hi)] & ((vp > 0) != (vq > 0))
+        idx = np.argwhere(pair)
+        a, b = vp[pair], vq[pair]
+        t = a / (a - b)
+        centre = (idx + 0.5) * voxel_size
+        centre[:, axis] += t * voxel_size
+        q_idx = idx.copy()
+        q_idx[:, axis] += 1
+        g = (1 - t)[:, None] * grad[tuple(idx.T)] + t[:, None] * grad[tuple(q_idx.T)]
+        fallback = np.zeros_like(g)
+        fallback[:, axis] = np.where(a > 0, -1.0, 1.0)  # values fall from p to q when a > 0
+        norm = np.linalg.norm(g, axis=1, keepdims=True)
+        g = np.where(norm > 1e-12, g / np.maximum(norm, 1e-12), fallback)
+        points.append(centre)
+        normals.append(g)
+    return np.concatenate(points), np.concatenate(normals)
