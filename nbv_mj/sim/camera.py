@@ -105,7 +105,8 @@ class DepthCamera:
         """(H, W) int32 MuJoCo body id of the surface seen at each pixel; -1 for background."""
         seg = self._render(data, segmentation=True)
         obj_id, obj_type = seg[..., 0], seg[..., 1]
-        is_geom = (obj_type == mujoco.mjtObj.mjOBJ_GEOM) & (obj_id >= 0)
+        # Compare with a plain int: numpy against a pybind11 enum falls back to Python objects.
+        is_geom = (obj_type == int(mujoco.mjtObj.mjOBJ_GEOM)) & (obj_id >= 0)
         body = np.full(obj_id.shape, -1, dtype=np.int32)
         body[is_geom] = self._model.geom_bodyid[obj_id[is_geom]]
         return body
