@@ -75,10 +75,11 @@ class Policy:
         return best, quality
 
     @staticmethod
-    def _finish(best: SelectedGrasp | None, reason: str, timer: StageTimer) -> Decision:
+    def conclude(best: SelectedGrasp | None, reason: str, timings: dict[str, float]) -> Decision:
+        """Stop searching: grasp the best grasp if there is one, else abort."""
         if best is None:
-            return Decision("abort", reason=f"no grasp on the target ({reason})", timings=timer.finish())
-        return Decision("grasp", grasp=best, reason=reason, timings=timer.finish())
+            return Decision("abort", reason=f"no grasp on the target ({reason})", timings=timings)
+        return Decision("grasp", grasp=best, reason=reason, timings=timings)
 
 
 class NextBestViewPolicy(Policy):
@@ -104,17 +105,17 @@ class NextBestViewPolicy(Policy):
         views = self.candidates
         timer.lap("views")
         if grasp_is_stable(self.history, best.grasp.voxel if best else None, cfg.quality_threshold):
-            return self._finish(best, "stable grasp", timer)
+            return self.conclude(best, "stable grasp", timer.finish())
         if len(views) == 0:
-            return self._finish(best, "no reachable view candidate", timer)
+            return self.conclude(best, "no reachable view candidate", timer.finish())
         gains = self._gains(views)
         timer.lap("ig")
         utility = gains / max(float(gains.max()), 1.0) - self._costs(views, frame.T_base_cam)
         i = int(np.argmax(utility))
         if gain_exhausted(self.updates, cfg.window, float(gains[i]), cfg.min_gain):
-            return self._finish(best, f"gain {int(gains[i])} < G_min", timer)
+            return self.conclude(best, f"gain {int(gains[i])} < G_min", timer.finish())
         if budget_spent(self.updates, cfg.max_updates):
-            return self._finish(best, "T_max updates", timer)
+            return self.conclude(best, "T_max updates", timer.finish())
         return Decision("move", goal=views[i][:3, 3], grasp=best, timings=timer.finish())
 
     def _gains(self, views: np.ndarray) -> np.ndarray:
@@ -147,7 +148,7 @@ class InitialViewPolicy(Policy):
         self.updates += 1
         timer.lap("tsdf")
         best, _ = self._detect_best(q, timer)
-        return self._finish(best, "single view", timer)
+        return self.conclude(best, "single view", timer.finish())
 
 
 class TopViewPolicy(Policy):
@@ -180,7 +181,7 @@ class TopViewPolicy(Policy):
         if not (arrived or timed_out):
             return Decision("move", goal=self.goal[:3, 3], timings=timer.finish())
         best, _ = self._detect_best(q, timer)
-        return self._finish(best, "top view reached" if arrived else "top view not reached", timer)
+        return self.conclude(best, "top view reached" if arrived else "top view not reached", timer.finish())
 
 
 def make_policy(name: str, config: PolicyConfig, vgn: VGN, ik: PoseIK) -> Policy:

@@ -18,6 +18,7 @@ from nbv_mj.sim.scene import PlacedObject, Scene
 from nbv_mj.sim.world import TABLE_GEOM, build_world
 
 ROBOT_ROOT_BODY = "link0"  # the Panda base link; every robot body descends from it
+FINGER_BODIES = ("left_finger", "right_finger")
 
 
 class Simulation:
@@ -36,6 +37,8 @@ class Simulation:
                                                  & (self.model.geom_contype | self.model.geom_conaffinity > 0))
                             for name, bid in self.object_body_ids.items()}
         self.robot_geoms = _robot_geoms(self.model)
+        fingers = [self.model.body(b).id for b in FINGER_BODIES]
+        self.finger_geoms = np.flatnonzero(np.isin(self.model.geom_bodyid, fingers))
         self.table_geom = self.model.geom(TABLE_GEOM).id
 
     def step(self, n: int = 1) -> None:
@@ -88,11 +91,13 @@ class Simulation:
         return Scene(s.kind, s.seed, s.object_set, tuple(objs), s.arm_q, s.target, s.bbox_min, s.bbox_max,
                      dict(s.extras))
 
-    def contacts_between(self, geoms_a: np.ndarray, geoms_b: np.ndarray, depth: float = 0.0) -> int:
-        """Number of active contacts between the two geom sets that penetrate deeper than ``depth``."""
+    def contacts_between(self, geoms_a: np.ndarray, geoms_b: np.ndarray, depth: float = 0.0,
+                         data: mujoco.MjData | None = None) -> int:
+        """Active contacts between two geom sets penetrating deeper than ``depth`` (in ``data``)."""
+        d = self.data if data is None else data
         a, b = set(geoms_a.tolist()), set(geoms_b.tolist())
         n = 0
-        for c in self.data.contact[: self.data.ncon]:
+        for c in d.contact[: d.ncon]:
             g1, g2 = int(c.geom1), int(c.geom2)
             if c.dist < -depth and ((g1 in a and g2 in b) or (g1 in b and g2 in a)):
                 n += 1

@@ -1,0 +1,149 @@
+"""One simulated trial: scene, target, closed-loop search on the simulated clock, grasp, outcome."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import mujoco
+import numpy as np
+
+from nbv_mj.geometry import invert
+from nbv_mj.grasping.detection import VGN
+from nbv_mj.planning.controller import ControllerConfig, camera_twist
+from nbv_mj.policies.config import PolicyConfig
+from nbv_mj.policies.policy import Decision, make_policy
+from nbv_mj.robot.grasp_execution import GraspExecutionConfig, execute_grasp, plan_grasp
+from nbv_mj.robot.ik import PoseIK
+from nbv_mj.robot.sim_robot import SimRobot
+from nbv_mj.sim import panda
+from nbv_mj.sim.objects import ObjectModel
+from nbv_mj.sim.scene import Scene
+from nbv_mj.sim.simulation import Simulation
+from nbv_mj.sim.targets import select_target
+from nbv_mj.sim.workspace import WORKSPACE
+
+OUTCOMES = ("succeeded", "failed", "aborted", "no_motion_plan")
+
+
+@dataclass
+class EpisodeResult:
+    """Everything one trial records; ``update_ms`` holds each update's per-stage wall time."""
+
+    target: str
+    outcome: str
+    reason: str
+    views: int
+    updates: int
+    search_s: float
+    total_s: float
+    update_ms: list[dict[str, float]] = field(default_factory=list)
+    camera_path: list[list[float]] = field(default_factory=list)
+    grasp_pose: list[list[float]] | None = None
+
+
+@lru_cache(maxsize=1)
+def robot_only_ik() -> PoseIK:
+    """Pose IK on the bare Panda model (no scene), shared by the policy and grasp planning."""
+    model = panda.panda_spec().compile()
+    return PoseIK(model, panda.TCP_SITE, list(panda.ARM_JOINTS), panda.HOME)
+
+
+def _stage_summary(update_ms: list[dict[str, float]]) -> dict[str, dict[str, float]]:
+    stages = sorted({k for u in update_ms for k in u})
+    return {s: {"median": float(np.median([u.get(s, 0.0) for u in update_ms])),
+                "max": float(np.max([u.get(s, 0.0) for u in update_ms]))} for s in stages}
+
+
+def run_episode(scene: Scene, models: dict[str, ObjectModel], policy_name: str, config: PolicyConfig,
+                vgn: VGN, grasp_config: GraspExecutionConfig = GraspExecutionConfig(),
+                frame_callback=None) -> EpisodeResult:
+    """Run one trial in simulation and classify its outcome (paper Sec. IV)."""
+    sim = Simulation(scene, models)
+    robot = SimRobot(sim, control_rate=config.control_rate)
+    try:
+        target = scene.target or select_target(sim, robot.camera).name
+        bbox_min, bbox_max = WORKSPACE.check_bbox(*sim.object_bbox(target), name=f"target {target} box")
+        ik = robot_only_ik()
+        policy = make_policy(policy_name, config, vgn, ik)
+        T_tcp_cam = invert(robot.tcp_pose()) @ robot.camera_pose()
+        policy.activate(bbox_min, bbox_max, T_tcp_cam, robot.joint_state().position)
+        result = EpisodeResult(target, "aborted", "", 0, 0, 0.0, 0.0)
+        t0 = robot.time()
+        decision = _search(robot, policy, config, result, frame_callback)
+        result.search_s = robot.time() - t0
+        result.views, result.updates = policy.views, policy.updates
+        if decision.action == "grasp":
+            result.outcome, result.reason = _grasp(sim, robot, ik, decision, target, grasp_config)
+            result.grasp_pose = decision.grasp.grasp.T_base_tcp.tolist()
+        else:
+            result.reason = decision.reason
+        result.total_s = robot.time() - t0
+        return result
+    finally:
+        robot.camera.close()
+
+
+def _search(robot: SimRobot, policy, config: PolicyConfig, result: EpisodeResult, frame_callback) -> Decision:
+    ctrl = ControllerConfig(max_linear_velocity=config.linear_velocity, rate=config.control_rate)
+    period, tick = 1.0 / config.policy_rate, 1.0 / config.control_rate
+    t_start = robot.time()
+    while True:
+        frame = robot.depth_frame()
+        if frame_callback is not None:
+            frame_callback(frame)
+        decision = policy.update(frame, robot.joint_state().position)
+        result.update_ms.append(decision.timings)
+        result.camera_path.append(frame.T_base_cam[:3, 3].tolist())
+        if decision.action != "move":
+            return decision
+        if robot.time() - t_start > config.max_search_time:
+            return policy.conclude(decision.grasp, "search time limit", {})
+        next_update = robot.time() + period
+        while robot.time() < next_update - 1e-9:
+            twist = camera_twist(robot.camera_pose(), decision.goal, policy.sphere, ctrl)
+            robot.command_camera_twist(twist, min(tick, next_update - robot.time()))
+
+
+def _grasp(sim: Simulation, robot: SimRobot, ik: PoseIK, decision: Decision, target: str,
+           config: GraspExecutionConfig) -> tuple[str, str]:
+    grasp = decision.grasp
+    checker = _PathChecker(sim, target)
+    plan = plan_grasp(ik, grasp.grasp.T_base_tcp, grasp.q, config, checker)
+    if plan is None:
+        return "no_motion_plan", "grasp approach unreachable or in collision"
+    z_before = sim.object_pose(target)[0][2]
+    width = execute_grasp(robot, plan, grasp.grasp.width, config)
+    lifted = sim.object_pose(target)[0][2] - z_before
+    held = sim.contacts_between(sim.object_geoms(target), sim.finger_geoms) > 0
+    if width > config.min_width and held and lifted > 0.5 * config.lift_height:
+        return "succeeded", f"lifted {lifted:.3f} m"
+    return "failed", f"target rose {lifted:.3f} m, width {width:.4f} m, held={held}"
+
+
+class _PathChecker:
+    """Kinematic collision check of arm configurations against the scene, on scratch data."""
+
+    def __init__(self, sim: Simulation, target: str) -> None:
+        self.sim = sim
+        self.data = mujoco.MjData(sim.model)
+        self.data.qpos[:] = sim.data.qpos
+        self.obstacles = np.concatenate([[sim.table_geom]] + [sim.object_geoms(n) for n in sim.object_body_ids
+                                                              if n != target])
+        self.target = sim.object_geoms(target)
+
+    def __call__(self, approach_q: np.ndarray) -> bool:
+        ids = panda.arm_qpos_ids(self.sim.model)
+        for k, q in enumerate(approach_q):
+            self.data.qpos[ids] = q
+            mujoco.mj_forward(self.sim.model, self.data)
+            blocked = self.obstacles if k == len(approach_q) - 1 else np.concatenate([self.obstacles, self.target])
+            if self.sim.contacts_between(self.sim.robot_geoms, blocked, depth=0.001, data=self.data) > 0:
+                return False
+        return True
+
+
+def stage_summary(result: EpisodeResult) -> dict[str, dict[str, float]]:
+    return _stage_summary(result.update_ms)
+
+

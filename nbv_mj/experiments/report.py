@@ -1,0 +1,109 @@
+"""``nbv-mj report``: the paper's Table II from JSONL results, ``summary.json`` and plots."""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from nbv_mj.errors import InputError
+from nbv_mj.experiments.results import read_results
+
+STAGES = ("tsdf", "vgn", "select", "views", "ig")
+
+
+def summarize(records: list[dict]) -> dict[str, dict]:
+    """Per-policy metrics; SR/FR/AR exclude ``no_motion_plan`` trials, as in the paper."""
+    by_policy: dict[str, list[dict]] = defaultdict(list)
+    for r in records:
+        by_policy[r["policy"]].append(r)
+    summary = {}
+    for policy, rows in sorted(by_policy.items()):
+        counted = [r for r in rows if r["outcome"] != "no_motion_plan"]
+        n = len(counted)
+        rate = lambda o: sum(r["outcome"] == o for r in counted) / n if n else 0.0  # noqa: E731
+        stat = lambda k: (float(np.mean([r[k] for r in counted])) if n else 0.0,  # noqa: E731
+                          float(np.std([r[k] for r in counted])) if n else 0.0)
+        views, search, total = stat("views"), stat("search_s"), stat("total_s")
+        totals = [r["update_ms"]["total"]["median"] for r in counted if "total" in r.get("update_ms", {})]
+        summary[policy] = {
+            "n": n, "sr": rate("succeeded"), "fr": rate("failed"), "ar": rate("aborted"),
+            "no_motion_plan": len(rows) - n,
+            "views_mean": views[0], "views_std": views[1],
+            "search_s_mean": search[0], "search_s_std": search[1],
+            "total_s_mean": total[0], "total_s_std": total[1],
+            "update_ms_median": float(np.median(totals)) if totals else 0.0,
+            "stage_ms_median": {s: float(np.median([r["update_ms"][s]["median"] for r in counted
+                                                    if s in r.get("update_ms", {})] or [0.0])) for s in STAGES},
+        }
+    return summary
+
+
+def markdown_table(summary: dict[str, dict]) -> str:
+    """Table II layout: SR, FR, AR in percent; views and times as mean +- std."""
+    lines = ["| Policy | n | SR | FR | AR | no plan | Views | Search time (s) | Total time (s) | Update (ms) |",
+             "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for policy, s in summary.items():
+        lines.append(
+            f"| {policy} | {s['n']} | {100 * s['sr']:.0f} | {100 * s['fr']:.0f} | {100 * s['ar']:.0f} | "
+            f"{s['no_motion_plan']} | {s['views_mean']:.0f} ± {s['views_std']:.0f} | "
+            f"{s['search_s_mean']:.1f} ± {s['search_s_std']:.1f} | {s['total_s_mean']:.1f} ± {s['total_s_std']:.1f} | "
+            f"{s['update_ms_median']:.1f} |")
+    return "\n".join(lines)
+
+
+def load_records(paths: list[Path]) -> list[dict]:
+    records = []
+    for p in paths:
+        if not Path(p).exists():
+            raise InputError(f"results file {p} does not exist")
+        records += read_results(Path(p))[1]
+    if not records:
+        raise InputError(f"no trial records in {[str(p) for p in paths]}")
+    return records
+
+
+def write_report(paths: list[Path], out: Path) -> str:
+    """Write ``summary.json``, ``table.md`` and the two plots into ``out``; return the table."""
+    summary = summarize(load_records(paths))
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    table = markdown_table(summary)
+    (out / "table.md").write_text(table + "\n")
+    _plot(summary, out)
+    return table
+
+
+def _plot(summary: dict[str, dict], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    policies = list(summary)
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    bottom = np.zeros(len(policies))
+    for stage in STAGES:
+        ms = np.array([summary[p]["stage_ms_median"][stage] for p in policies])
+        ax.bar(policies, ms, bottom=bottom, label=stage)
+        bottom += ms
+    ax.set_ylabel("median compute per update (ms)")
+    ax.set_title("Policy update compute by stage")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "compute_breakdown.png", dpi=120)
+    plt.close(fig)
+
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(8, 3.5))
+    a1.bar(policies, [100 * summary[p]["sr"] for p in policies], color="tab:green")
+    a1.set_ylabel("success rate (%)")
+    a2.bar(policies, [summary[p]["search_s_mean"] for p in policies],
+           yerr=[summary[p]["search_s_std"] for p in policies], color="tab:blue")
+    a2.set_ylabel("search time (s)")
+    for a in (a1, a2):
+        a.tick_params(axis="x", rotation=30)
+    fig.tight_layout()
+    fig.savefig(out / "sr_search_time.png", dpi=120)
+    plt.close(fig)

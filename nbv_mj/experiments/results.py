@@ -1,0 +1,79 @@
+"""The JSONL results file: one line per finished trial, appended atomically, safe to resume.
+
+Each line is written with a single ``write`` of the whole line followed by ``flush`` and
+``fsync``, so a kill leaves at most a torn last line, which :func:`read_results` drops and
+the next run overwrites. The first line of every file is a header with the run's config, so
+a resume with a different config is refused.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from nbv_mj.errors import InputError
+
+HEADER_KEY = "nbv_mj_results"
+FORMAT_VERSION = 1
+
+
+def read_results(path: Path) -> tuple[dict | None, list[dict]]:
+    """(header, trial records) of a results file; a torn last line is ignored."""
+    if not path.exists():
+        return None, []
+    header, records = None, []
+    lines = path.read_text().split("\n")
+    for i, line in enumerate(lines):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            if i >= len(lines) - 2:  # the torn line of a killed run
+                break
+            raise InputError(f"{path}: line {i + 1} is not valid JSON; the file is corrupt") from None
+        if HEADER_KEY in row:
+            header = row
+        else:
+            records.append(row)
+    return header, records
+
+
+class ResultsWriter:
+    """Append trial records to ``path`` after checking the file belongs to the same run config."""
+
+    def __init__(self, path: Path, run_config: dict, force: bool = False) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        header, records = read_results(self.path)
+        self.done = {int(r["trial"]) for r in records}
+        wanted = {HEADER_KEY: FORMAT_VERSION, "run": run_config}
+        if header is not None and header.get("run") != run_config and not force:
+            raise InputError(f"{self.path} holds results of a different run config; "
+                             "use another --out file, or --force to append anyway")
+        self._truncate_torn_tail()
+        if header is None:
+            self._append(wanted)
+
+    def _truncate_torn_tail(self) -> None:
+        if not self.path.exists():
+            return
+        data = self.path.read_bytes()
+        if data and not data.endswith(b"\n"):
+            keep = data.rfind(b"\n") + 1
+            with open(self.path, "r+b") as f:
+                f.truncate(keep)
+
+    def _append(self, row: dict) -> None:
+        line = (json.dumps(row, sort_keys=True) + "\n").encode()
+        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        try:
+            os.write(fd, line)
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+    def write(self, record: dict) -> None:
+        self._append(record)
+        self.done.add(int(record["trial"]))

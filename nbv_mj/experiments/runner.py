@@ -1,0 +1,97 @@
+"""``nbv-mj run``: many seeded trials in worker processes, streamed into a resumable JSONL file."""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from tqdm import tqdm
+
+from nbv_mj.errors import ConfigError
+from nbv_mj.policies.config import POLICIES, PolicyConfig
+from nbv_mj.experiments.results import ResultsWriter
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """What a run is; two files with different specs never mix."""
+
+    policy: str
+    scene: str
+    objects: str | None
+    seed: int
+    checkpoint: str | None
+    config: dict
+
+    def __post_init__(self) -> None:
+        if self.policy not in POLICIES:
+            raise ConfigError(f"unknown policy {self.policy!r}; choose one of {list(POLICIES)}")
+
+
+_worker: dict = {}
+
+
+def _init_worker(spec: RunSpec) -> None:
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import torch
+
+    from nbv_mj.grasping.detection import VGN
+
+    torch.set_num_threads(1)  # one core per worker process
+    _worker["spec"] = spec
+    _worker["config"] = PolicyConfig(**_tuples(spec.config))
+    _worker["vgn"] = VGN(spec.checkpoint, device=_worker["config"].device)
+
+
+def _tuples(config: dict) -> dict:
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in config.items()}
+
+
+def trial_seed(run_seed: int, trial: int) -> int:
+    """Scene seed of a trial: every policy sees the same scene for the same trial index."""
+    return run_seed * 1_000_003 + trial
+
+
+def run_trial(trial: int) -> dict:
+    """Run one trial in this worker and return its JSONL record."""
+    from nbv_mj.experiments.episode import run_episode, stage_summary
+    from nbv_mj.sim.scenes import make_scene
+
+    spec: RunSpec = _worker["spec"]
+    seed = trial_seed(spec.seed, trial)
+    record = {"trial": trial, "seed": seed, "policy": spec.policy, "scene": spec.scene, "config": spec.config}
+    scene, models = make_scene(spec.scene, seed, spec.objects)
+    result = run_episode(scene, models, spec.policy, _worker["config"], _worker["vgn"])
+    record.update(target=result.target, outcome=result.outcome, reason=result.reason, views=result.views,
+                  updates=result.updates, search_s=round(result.search_s, 4), total_s=round(result.total_s, 4),
+                  update_ms=stage_summary(result))
+    return record
+
+
+def run_trials(spec: RunSpec, trials: int, out: Path, workers: int = 1, force: bool = False) -> Path:
+    """Run trials 0..trials-1 that ``out`` does not hold yet; every finished one is on disk at once."""
+    writer = ResultsWriter(out, asdict(spec), force=force)
+    todo = [t for t in range(trials) if t not in writer.done]
+    done = len(writer.done)
+    successes = 0
+    bar = tqdm(total=trials, initial=done, desc=f"{spec.policy} on {Path(spec.scene).name}", unit="trial")
+    ctx = mp.get_context("spawn")
+    pool = ctx.Pool(max(1, workers), initializer=_init_worker, initargs=(spec,))
+    try:
+        for record in pool.imap_unordered(run_trial, todo):
+            writer.write(record)
+            done += 1
+            successes += record["outcome"] == "succeeded"
+            bar.update(1)
+            bar.set_postfix(SR=f"{successes / max(1, done - (trials - len(todo))):.2f}")
+        pool.close()
+    except BaseException:
+        pool.terminate()  # finished trials are already on disk; stop the rest now
+        raise
+    finally:
+        pool.join()
+        bar.close()
+    return out

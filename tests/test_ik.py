@@ -1,0 +1,53 @@
+import mujoco
+import numpy as np
+import pytest
+
+from nbv_mj.errors import InputError
+from nbv_mj.experiments.episode import robot_only_ik
+from nbv_mj.geometry import make_pose
+from nbv_mj.robot.trajectory import time_joint_path
+from nbv_mj.sim import panda
+
+
+def _fk(model, q):
+    data = mujoco.MjData(model)
+    data.qpos[panda.arm_qpos_ids(model)] = q
+    mujoco.mj_kinematics(model, data)
+    site = model.site(panda.TCP_SITE).id
+    return make_pose(data.site_xmat[site].reshape(3, 3), data.site_xpos[site])
+
+
+def test_ik_reaches_poses_of_random_configurations():
+    ik = robot_only_ik()
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        q = np.clip(panda.HOME + rng.uniform(-0.5, 0.5, 7), panda.Q_MIN + 0.05, panda.Q_MAX - 0.05)
+        T = _fk(ik.model, q)
+        result = ik.solve(T, panda.HOME)
+        assert result.reachable
+        assert np.all(result.q >= panda.Q_MIN) and np.all(result.q <= panda.Q_MAX)
+        assert np.allclose(_fk(ik.model, result.q)[:3, 3], T[:3, 3], atol=1e-3)
+
+
+def test_ik_reports_unreachable_poses():
+    ik = robot_only_ik()
+    far = make_pose(np.eye(3), [2.0, 0.0, 0.5])  # beyond the Panda's 0.855 m reach
+    result = ik.solve(far)
+    assert not result.reachable
+    assert result.position_error > 0.5
+
+
+def test_ik_rejects_non_rigid_targets():
+    with pytest.raises(InputError):
+        robot_only_ik().solve(np.diag([1.0, 1.0, 2.0, 1.0]))
+
+
+def test_ruckig_path_respects_limits_and_ends_on_target():
+    dt = 0.002
+    start, goal = panda.HOME, panda.HOME + np.array([0.5, -0.3, 0.2, 0.4, -0.5, 0.3, 0.8])
+    path = time_joint_path(np.vstack([start, goal]), panda.V_MAX, panda.A_MAX, panda.J_MAX, dt)
+    assert np.allclose(path[0], start) and np.allclose(path[-1], goal, atol=1e-9)
+    vel = np.diff(path, axis=0) / dt
+    assert np.all(np.abs(vel) <= panda.V_MAX * 1.01)
+    acc = np.diff(vel, axis=0) / dt
+    assert np.all(np.abs(acc) <= panda.A_MAX * 1.05)
