@@ -50,15 +50,33 @@ def test_folded_network_equals_plain(net):
     with torch.no_grad():
         for a, b in zip(net(x), fast(x)):
             torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-4)
-        # Sparse heads at voxels equal the dense heads gathered there (both networks).
+        # Sparse heads at voxels equal the dense heads gathered there.
         dense = net.head_logits(net.trunk(x))
         idx = torch.stack([torch.randint(0, 2, (64,)), *torch.randint(0, G, (3, 64))], dim=1)
+        idx[-1] = idx[-2]  # a repeated voxel
         gathered = dense[idx[:, 0], :, idx[:, 1], idx[:, 2], idx[:, 3]]
-        torch.testing.assert_close(net.heads_at(net.trunk(x), idx), gathered, atol=1e-5, rtol=1e-4)
-        coarse = fast.coarse_features(x[:1])
-        first = idx[:, 0] == 0
-        sparse = fast.heads_at(coarse, idx[first, 1:], ("quality", "rotation", "width"))
-        torch.testing.assert_close(sparse, gathered[first], atol=1e-5, rtol=1e-4)
+        sparse = fast.heads_at(fast.coarse_features(x), idx)
+        torch.testing.assert_close(sparse, gathered, atol=1e-5, rtol=1e-4)
+        torch.testing.assert_close(fast.heads_at(fast.coarse_features(x), idx, ("width", "quality")),
+                                   gathered[:, [5, 0]], atol=1e-5, rtol=1e-4)
+
+
+def test_folded_network_is_differentiable_like_plain(net):
+    x = torch.rand(1, 1, G, G, G)
+    idx = torch.tensor([[0, 5, 6, 7], [0, 20, 21, 3]])
+    grads = []
+    for use_fold in (False, True):
+        net.zero_grad()
+        if use_fold:
+            fast = FoldedVGN(net)
+            out = fast.heads_at(fast.coarse_features(x), idx)
+        else:
+            d = net.head_logits(net.trunk(x))
+            out = d[idx[:, 0], :, idx[:, 1], idx[:, 2], idx[:, 3]]
+        out.square().sum().backward()
+        grads.append(torch.cat([p.grad.flatten() for p in net.parameters()]))
+    torch.testing.assert_close(grads[1], grads[0], atol=1e-4, rtol=1e-3)
+    net.zero_grad()
 
 
 def test_fold_of_upsampled_conv_is_exact():

@@ -37,9 +37,8 @@ def save_checkpoint(path: str | os.PathLike, net: VGNNet, metadata: dict | None 
     ``metadata`` must be JSON-serialisable (training config, data counts, metrics, ...).
     """
     path = Path(path)
-    metadata = dict(metadata or {})
-    try:
-        json.dumps(metadata)
+    try:  # the round trip also turns numpy float scalars into floats that weights_only can load
+        metadata = json.loads(json.dumps(dict(metadata or {})))
     except TypeError as exc:
         raise InputError(f"checkpoint metadata for {path} must be JSON-serialisable: {exc}") from exc
     payload = {

@@ -250,7 +250,8 @@ class VGN:
     def _setup(self, net: VGNNet) -> None:
         self.network = net.eval()
         self.device = next(net.parameters()).device
-        self._fast = FoldedVGN(self.network).eval()
+        with torch.no_grad():  # fold once; the folded weights are constants for inference
+            self._fast = FoldedVGN(self.network)
 
     def _input(self, values, weights) -> tuple[Tensor, Tensor, Tensor]:
         check_tsdf(values, weights)
@@ -279,10 +280,10 @@ class VGN:
             coarse = self._fast.coarse_features(x)
             quality = torch.sigmoid(self._fast.dense(coarse, ("quality",))[0, 0])
 
-            def width_at(i: Tensor) -> Tensor:
-                return self._fast.heads_at(coarse, i, ("width",))[:, 0] * voxel_size
+            def heads_at(i: Tensor, names: tuple[str, ...]) -> Tensor:
+                return self._fast.heads_at(coarse, F.pad(i, (1, 0)), names)  # batch column 0
 
-            idx, score = select_voxels(quality, v, w, config, width_at)
-            raw = self._fast.heads_at(coarse, idx, ("rotation", "width"))
+            idx, score = select_voxels(quality, v, w, config, lambda i: heads_at(i, ("width",))[:, 0] * voxel_size)
+            raw = heads_at(idx, ("rotation", "width"))
             quat = F.normalize(raw[:, :4], dim=1)
             return grasps_from_voxels(idx, score, quat, raw[:, 4] * voxel_size, T_base_task, voxel_size)

@@ -150,25 +150,6 @@ class VGNNet(nn.Module):
         """Raw dense head outputs, ``(B, 6, 40, 40, 40)``: quality logit, quaternion, width."""
         return torch.cat([self.heads[n](features) for n in _HEAD_NAMES], dim=1)
 
-    def heads_at(self, features: Tensor, index: Tensor) -> Tensor:
-        """Raw head outputs ``(N, 6)`` at voxels ``index`` = ``(N, 4)`` rows ``(b, i, j, k)``.
-
-        Equal to gathering :meth:`head_logits` but costs O(N) instead of O(40^3): training
-        needs the heads only at the labelled grasps.
-        """
-        k = ARCHITECTURE["head_kernel"]
-        r = k // 2
-        fp = F.pad(features, (r,) * 6)
-        d = torch.arange(k, device=features.device)
-        off = torch.stack(torch.meshgrid(d, d, d, indexing="ij"), dim=-1).reshape(-1, 3)  # (k^3, 3)
-        b = index[:, 0:1]
-        ijk = index[:, None, 1:] + off[None]  # (N, k^3, 3) in padded coordinates
-        patches = fp[b, :, ijk[..., 0], ijk[..., 1], ijk[..., 2]]  # (N, k^3, C)
-        patches = patches.transpose(1, 2).reshape(index.shape[0], features.shape[1] * k**3)
-        weight = torch.cat([self.heads[n].weight for n in _HEAD_NAMES]).flatten(1)
-        bias = torch.cat([self.heads[n].bias for n in _HEAD_NAMES])
-        return torch.addmm(bias, patches, weight.t())
-
     def forward(self, x: Tensor) -> VGNOutput:
         return split_heads(self.head_logits(self.trunk(x)), dim=1)
 
@@ -222,26 +203,22 @@ def pixel_shuffle3d(x: Tensor) -> Tensor:
     return x.reshape(B, C, 2 * n, 2 * m, 2 * l)
 
 
-class FoldedVGN(nn.Module):
-    """Inference-only VGN with the upsample+k5 convs folded; numerically equal to :class:`VGNNet`.
+class FoldedVGN:
+    """VGN with the upsample + kernel-5 convs folded: equal to :class:`VGNNet`, ~5x fewer MACs.
 
-    ``coarse_features`` returns the decoder's last features at 20^3 (before the final
-    upsample); ``dense`` evaluates chosen heads on the whole 40^3 grid from them, and
-    ``heads_at`` evaluates heads only at given 40^3 voxels, for post-processing that needs
-    orientation and width at a few candidates only.
+    A view of ``net``'s current weights (build a new one after they change). Built under
+    autograd it is differentiable, so training uses it too. ``coarse_features`` returns the
+    decoder's last features at 20^3 (before the final upsample); ``dense`` evaluates chosen
+    heads on the whole 40^3 grid from them, and ``heads_at`` only at given 40^3 voxels, so
+    training and post-processing pay for the heads only where they need them.
     """
 
     def __init__(self, net: VGNNet) -> None:
-        super().__init__()
         self.encoder = net.encoder
         self.dec1, self.dec2 = net.decoder[0], net.decoder[1]
-        w3, b3 = fold_upsampled_conv(net.decoder[2].weight.detach(), net.decoder[2].bias.detach())
-        self.register_buffer("w3", w3)
-        self.register_buffer("b3", b3)
-        for name in _HEAD_NAMES:
-            w, b = fold_upsampled_conv(net.heads[name].weight.detach(), net.heads[name].bias.detach())
-            self.register_buffer(f"w_{name}", w)
-            self.register_buffer(f"b_{name}", b)
+        self.w3, self.b3 = fold_upsampled_conv(net.decoder[2].weight, net.decoder[2].bias)
+        self._heads = {n: fold_upsampled_conv(net.heads[n].weight, net.heads[n].bias) for n in _HEAD_NAMES}
+        self._cache: dict[tuple[str, ...], tuple[Tensor, Tensor, int]] = {}
 
     def coarse_features(self, x: Tensor) -> Tensor:
         """``(B, 16, 20, 20, 20)`` features; upsampling them 2x gives :meth:`VGNNet.trunk`."""
@@ -251,37 +228,40 @@ class FoldedVGN(nn.Module):
         x = F.relu(fast_conv3d(x, self.dec2.weight, self.dec2.bias))  # the upsample to 20^3 is folded into w3
         return F.relu(pixel_shuffle3d(fast_conv3d(x, self.w3, self.b3)))
 
-    def _head_params(self, names: tuple[str, ...]) -> tuple[Tensor, Tensor, list[int]]:
-        ws = [getattr(self, f"w_{n}") for n in names]
-        bs = [getattr(self, f"b_{n}") for n in names]
-        sizes = [w.shape[0] // 8 for w in ws]
-        # Regroup to parity-major over the concatenated heads so one pixel shuffle serves all.
-        w = torch.cat([w.view(8, s, *w.shape[1:]) for w, s in zip(ws, sizes)], dim=1)
-        b = torch.cat([b.view(8, s) for b, s in zip(bs, sizes)], dim=1)
-        return w.flatten(0, 1), b.flatten(), sizes
+    def _head_params(self, names: tuple[str, ...]) -> tuple[Tensor, Tensor, int]:
+        if names not in self._cache:
+            sizes = [ARCHITECTURE["heads"][n] for n in names]
+            # Regroup to parity-major over the concatenated heads so one pixel shuffle serves all.
+            w = torch.cat([self._heads[n][0].view(8, s, -1) for n, s in zip(names, sizes)], dim=1)
+            b = torch.cat([self._heads[n][1].view(8, s) for n, s in zip(names, sizes)], dim=1)
+            self._cache[names] = (w.view(8 * sum(sizes), -1, 3, 3, 3), b.flatten(), sum(sizes))
+        return self._cache[names]
 
     def dense(self, coarse: Tensor, names: tuple[str, ...] = _HEAD_NAMES) -> Tensor:
-        """Raw outputs of heads ``names`` on the full grid, ``(B, sum(sizes), 40, 40, 40)``."""
+        """Raw outputs of heads ``names`` (in that order) on the full grid, ``(B, K, 40, 40, 40)``."""
         w, b, _ = self._head_params(names)
         return pixel_shuffle3d(fast_conv3d(coarse, w, b))
 
-    def heads_at(self, coarse: Tensor, index: Tensor, names: tuple[str, ...] = ("rotation", "width")) -> Tensor:
-        """Raw outputs ``(N, sum(sizes))`` of heads ``names`` at fine voxels ``index`` ``(N, 3)``, batch 0."""
-        w, b, sizes = self._head_params(names)
+    def heads_at(self, coarse: Tensor, index: Tensor, names: tuple[str, ...] = _HEAD_NAMES) -> Tensor:
+        """Raw outputs ``(N, K)`` of heads ``names`` at fine voxels ``index`` = ``(N, 4)`` rows
+        ``(b, i, j, k)``; equal to gathering :meth:`dense` there, at O(N) cost."""
+        w, b, total = self._head_params(names)
         n = coarse.shape[-1]
-        parity = (index[:, 0] % 2) * 4 + (index[:, 1] % 2) * 2 + index[:, 2] % 2
-        # Candidates cluster, so several fine voxels share a coarse cell: gather each cell once.
-        cell = index // 2
-        cells, inverse = torch.unique((cell[:, 0] * n + cell[:, 1]) * n + cell[:, 2], return_inverse=True)
-        c = torch.stack([cells // (n * n), (cells // n) % n, cells % n], dim=1)
-        fp = F.pad(coarse[0], (1,) * 6)
+        ijk = index[:, 1:]
+        parity = (ijk[:, 0] % 2) * 4 + (ijk[:, 1] % 2) * 2 + ijk[:, 2] % 2
+        # Grasps and candidates cluster, so fine voxels share coarse cells: gather each cell once.
+        cell = ijk // 2
+        key = ((index[:, 0] * n + cell[:, 0]) * n + cell[:, 1]) * n + cell[:, 2]
+        cells, inverse = torch.unique(key, return_inverse=True)
+        bc = torch.stack([cells // n**3, (cells // n**2) % n, (cells // n) % n, cells % n], dim=1)
         d = torch.arange(3, device=coarse.device)
         off = torch.stack(torch.meshgrid(d, d, d, indexing="ij"), dim=-1).reshape(-1, 3)
-        ijk = c[:, None, :] + off[None]
-        patches = fp[:, ijk[..., 0], ijk[..., 1], ijk[..., 2]]  # (C, U, 27)
-        patches = patches.permute(1, 0, 2).reshape(c.shape[0], coarse.shape[1] * 27)
-        out = torch.addmm(b, patches, w.flatten(1).t()).view(-1, 8, sum(sizes))
+        at = bc[:, None, 1:] + off[None]  # (U, 27, 3) in padded coordinates
+        fp = F.pad(coarse, (1,) * 6)
+        patches = fp[bc[:, :1], :, at[..., 0], at[..., 1], at[..., 2]]  # (U, 27, C)
+        patches = patches.transpose(1, 2).reshape(len(cells), coarse.shape[1] * 27)
+        out = torch.addmm(b, patches, w.flatten(1).t()).view(-1, 8, total)
         return out[inverse, parity]
 
-    def forward(self, x: Tensor) -> VGNOutput:
+    def __call__(self, x: Tensor) -> VGNOutput:
         return split_heads(self.dense(self.coarse_features(x)), dim=1)

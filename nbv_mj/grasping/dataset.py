@@ -1,0 +1,407 @@
+"""Grasp-data shards (writer and reader) and the balanced, augmented training dataset.
+
+On-disk format of a dataset directory::
+
+    manifest.json          {"format": "nbv_mj-grasp-shards", "version": 1, "params": {...}}
+    shard_000000.npz ...   written whole, atomically (temp file + rename), one per N scenes
+
+``params`` are the generation parameters (they must include ``voxel_size`` in metres); a
+resumed run must pass the same ones. Each shard holds S scenes and G grasps:
+
+=====================  ================  ===================================================
+key                    shape, dtype      meaning
+=====================  ================  ===================================================
+``scene_id``           (S,) int64        global scene id (seeded runs resume by skipping ids)
+``tsdf_values``        (S,40,40,40) f16  TSDF values, kernels' convention ([-1, 1])
+``tsdf_observed``      (S,40,40,40) bool ``weights > 0``
+``grasp_scene``        (G,) int32        index of the grasp's scene within this shard
+``grasp_position``     (G,3) f32         TCP position in the task frame, metres
+``grasp_quaternion``   (G,4) f32         R_task_tcp as a unit quaternion (x, y, z, w)
+``grasp_width``        (G,) f32          opening width, metres
+``grasp_label``        (G,) uint8        1 = success, 0 = failure
+=====================  ================  ===================================================
+
+Storing the raw TSDF (not the network input) keeps the data independent of the input mapping.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from scipy.spatial.transform import Rotation
+from torch.utils.data import Dataset
+
+from nbv_mj.errors import ConfigError, InputError
+from nbv_mj.grasping.network import GRID_SIZE, tsdf_to_network_input
+
+SHARD_FORMAT = "nbv_mj-grasp-shards"
+SHARD_VERSION = 1
+MANIFEST = "manifest.json"
+_SHARD_RE = re.compile(r"^shard_(\d{6})\.npz$")
+_GRASP_KEYS = ("grasp_scene", "grasp_position", "grasp_quaternion", "grasp_width", "grasp_label")
+
+
+def _normalise_params(params: Mapping) -> dict:
+    """JSON round trip, so that a manifest read back compares equal to the params passed in."""
+    try:
+        p = json.loads(json.dumps(dict(params), sort_keys=True))
+    except TypeError as exc:
+        raise InputError(f"dataset params must be JSON-serialisable: {exc}") from exc
+    vs = p.get("voxel_size")
+    if not isinstance(vs, (int, float)) or not vs > 0:
+        raise InputError(f"dataset params need a positive 'voxel_size' in metres, got {vs!r}")
+    return p
+
+
+def read_manifest(data_dir: str | os.PathLike) -> dict:
+    """The manifest of a dataset directory (raises :class:`InputError` if missing or invalid)."""
+    path = Path(data_dir) / MANIFEST
+    if not path.is_file():
+        raise InputError(f"{data_dir} has no {MANIFEST}: it is not a grasp dataset; create one with "
+                         "`nbv-mj datagen --out DIR`")
+    try:
+        manifest = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path} is not valid JSON ({exc}); restore it or regenerate the dataset") from exc
+    if manifest.get("format") != SHARD_FORMAT or manifest.get("version") != SHARD_VERSION:
+        raise InputError(f"{path} is format {manifest.get('format')!r} v{manifest.get('version')!r}; "
+                         f"this code reads {SHARD_FORMAT!r} v{SHARD_VERSION}")
+    return manifest
+
+
+def shard_paths(data_dir: str | os.PathLike) -> list[Path]:
+    """Shard files of a dataset directory in write order."""
+    d = Path(data_dir)
+    return sorted(p for p in d.iterdir() if _SHARD_RE.match(p.name)) if d.is_dir() else []
+
+
+def read_shard(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """All arrays of one shard, checked for consistency."""
+    try:
+        with np.load(path) as f:
+            data = {k: f[k] for k in f.files}
+    except (OSError, ValueError, EOFError) as exc:
+        raise InputError(f"grasp shard {path} is unreadable ({exc}); delete it and resume the generation") from exc
+    missing = {"scene_id", "tsdf_values", "tsdf_observed", *_GRASP_KEYS} - set(data)
+    if missing:
+        raise InputError(f"grasp shard {path} lacks arrays {sorted(missing)}; regenerate it")
+    S, G = len(data["scene_id"]), len(data["grasp_label"])
+    if data["tsdf_values"].shape != (S, GRID_SIZE, GRID_SIZE, GRID_SIZE) or any(
+            len(data[k]) != G for k in _GRASP_KEYS) or (G and data["grasp_scene"].max() >= S):
+        raise InputError(f"grasp shard {path} has inconsistent array sizes; regenerate it")
+    return data
+
+
+class ShardWriter:
+    """Append scenes with their grasps to a dataset directory, one shard per ``scenes_per_shard``.
+
+    Creating a writer on an existing directory resumes it: the manifest's params must equal
+    ``params`` (else :class:`InputError`), new shards are numbered after the existing ones and
+    :attr:`done_scene_ids` lists the scenes already stored, so seeded runs can skip them. Use
+    as a context manager (or call :meth:`close`) so the last partial shard is written.
+    """
+
+    def __init__(self, out_dir: str | os.PathLike, params: Mapping, scenes_per_shard: int = 32) -> None:
+        if scenes_per_shard < 1:
+            raise ConfigError(f"scenes_per_shard must be >= 1, got {scenes_per_shard}")
+        self.out_dir = Path(out_dir)
+        self.params = _normalise_params(params)
+        self.scenes_per_shard = scenes_per_shard
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        if (self.out_dir / MANIFEST).exists():
+            old = read_manifest(self.out_dir)["params"]
+            if old != self.params:
+                diff = sorted(k for k in set(old) | set(self.params) if old.get(k) != self.params.get(k))
+                raise InputError(f"cannot resume {self.out_dir}: it was generated with different parameters "
+                                 f"(differing: {', '.join(f'{k}={old.get(k)!r} vs {self.params.get(k)!r}' for k in diff)}); "
+                                 "pass the same parameters or a new --out directory")
+        else:
+            _atomic_write_text(self.out_dir / MANIFEST, json.dumps(
+                {"format": SHARD_FORMAT, "version": SHARD_VERSION, "params": self.params}, indent=2, sort_keys=True))
+        existing = shard_paths(self.out_dir)
+        self._next = int(_SHARD_RE.match(existing[-1].name).group(1)) + 1 if existing else 0
+        self.done_scene_ids: set[int] = set()
+        for p in existing:
+            with np.load(p) as f:
+                self.done_scene_ids.update(int(i) for i in f["scene_id"])
+        self._pending: list[dict] = []
+
+    def add_scene(self, scene_id: int, values, weights, positions, quaternions, widths, labels) -> None:
+        """Queue one scene: its TSDF (kernels' convention) and G grasps (task frame, metres, xyzw)."""
+        scene_id = int(scene_id)
+        if scene_id in self.done_scene_ids:
+            raise InputError(f"scene {scene_id} is already stored in {self.out_dir}; skip done_scene_ids")
+        values, weights = np.asarray(values), np.asarray(weights)
+        grid = (GRID_SIZE,) * 3
+        if values.shape != grid or weights.shape != grid:
+            raise InputError(f"scene {scene_id}: TSDF must be {grid}, got {values.shape} / {weights.shape}")
+        if not (np.isfinite(values).all() and np.isfinite(weights).all()):
+            raise InputError(f"scene {scene_id}: TSDF contains NaN or inf")
+        pos = np.asarray(positions, np.float32).reshape(-1, 3)
+        n = len(pos)
+        quat = np.asarray(quaternions, np.float32).reshape(n, 4) if n else np.zeros((0, 4), np.float32)
+        width = np.asarray(widths, np.float32).reshape(n)
+        label = np.asarray(labels).reshape(n)
+        if not (np.isfinite(pos).all() and np.isfinite(quat).all() and np.isfinite(width).all()):
+            raise InputError(f"scene {scene_id}: grasp arrays contain NaN or inf")
+        if n and not np.allclose(np.linalg.norm(quat, axis=1), 1.0, atol=1e-3):
+            raise InputError(f"scene {scene_id}: grasp quaternions must be unit (x, y, z, w)")
+        if not np.isin(label, (0, 1)).all():
+            raise InputError(f"scene {scene_id}: grasp labels must be 0 or 1")
+        self._pending.append(dict(scene_id=scene_id, values=values.astype(np.float16),
+                                  observed=weights > 0, position=pos, quaternion=quat, width=width,
+                                  label=label.astype(np.uint8)))
+        self.done_scene_ids.add(scene_id)
+        if len(self._pending) >= self.scenes_per_shard:
+            self.flush()
+
+    def flush(self) -> Path | None:
+        """Write the queued scenes as one shard now; returns its path (None if nothing queued)."""
+        if not self._pending:
+            return None
+        s = self._pending
+        counts = [len(x["label"]) for x in s]
+        arrays = dict(
+            scene_id=np.array([x["scene_id"] for x in s], np.int64),
+            tsdf_values=np.stack([x["values"] for x in s]),
+            tsdf_observed=np.stack([x["observed"] for x in s]),
+            grasp_scene=np.repeat(np.arange(len(s), dtype=np.int32), counts),
+            grasp_position=np.concatenate([x["position"] for x in s]),
+            grasp_quaternion=np.concatenate([x["quaternion"] for x in s]),
+            grasp_width=np.concatenate([x["width"] for x in s]),
+            grasp_label=np.concatenate([x["label"] for x in s]),
+        )
+        path = self.out_dir / f"shard_{self._next:06d}.npz"
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **arrays)
+        os.replace(tmp, path)
+        self._next += 1
+        self._pending = []
+        return path
+
+    def close(self) -> None:
+        self.flush()
+
+    def __enter__(self) -> ShardWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+# --- Augmentation -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class AugmentConfig:
+    """Random rigid augmentation of a scene, as VGN: rotation about the vertical axis through the
+    grid centre and an integer translation, applied to the grid and its grasps together.
+
+    Attributes:
+        rotation: Rotate by a uniform random angle (nearest-neighbour resampling).
+        quarter_turns_only: Restrict the angle to multiples of 90 degrees (exact on the grid).
+        max_shift_xy: Largest translation along x and y, voxels.
+        max_shift_z: Largest upward translation, voxels (0 keeps the table at the grid floor).
+    """
+
+    rotation: bool = True
+    quarter_turns_only: bool = False
+    max_shift_xy: int = 4
+    max_shift_z: int = 0
+
+
+_CENTRES: np.ndarray | None = None
+
+
+def _voxel_centres() -> np.ndarray:
+    global _CENTRES
+    if _CENTRES is None:
+        _CENTRES = (np.indices((GRID_SIZE,) * 3).reshape(3, -1).T + 0.5).astype(np.float64)
+    return _CENTRES
+
+
+def transform_scene(grid: np.ndarray, positions: np.ndarray, quaternions: np.ndarray, angle: float,
+                    shift: Sequence[int] = (0, 0, 0)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rotate a scene by ``angle`` about the vertical axis through the grid centre, then shift it.
+
+    Args:
+        grid: ``(40, 40, 40)`` network input; resampled with nearest neighbour, 0 where the
+            source falls outside the grid (unobserved).
+        positions: ``(G, 3)`` grasp positions in voxel units of the task frame.
+        quaternions: ``(G, 4)`` xyzw orientations ``R_task_tcp``.
+        angle: Radians, counter-clockwise seen from above (right-handed about +z).
+        shift: Integer translation in voxels.
+
+    Returns:
+        The transformed grid, positions and quaternions (``R_z(angle) * R``).
+    """
+    c = np.array([GRID_SIZE / 2, GRID_SIZE / 2, 0.0])
+    cos, sin = np.cos(angle), np.sin(angle)
+    R = np.array([[cos, -sin, 0.0], [sin, cos, 0.0], [0.0, 0.0, 1.0]])
+    t = np.asarray(shift, np.float64)
+    src = np.floor((_voxel_centres() - c - t) @ R + c).astype(np.int64)  # R^T applied to rows
+    inside = ((src >= 0) & (src < GRID_SIZE)).all(axis=1)
+    flat = np.zeros(GRID_SIZE**3, grid.dtype)
+    flat[inside] = grid[src[inside, 0], src[inside, 1], src[inside, 2]]
+    new_pos = ((positions - c) @ R.T + c + t).astype(np.float32)
+    if len(quaternions):
+        new_quat = (Rotation.from_matrix(R) * Rotation.from_quat(quaternions)).as_quat().astype(np.float32)
+    else:
+        new_quat = np.asarray(quaternions, np.float32)
+    return flat.reshape(grid.shape), new_pos, new_quat
+
+
+# --- Dataset ----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class BalanceReport:
+    """Grasp counts of one split before and after balancing."""
+
+    scenes: int
+    positives_before: int
+    negatives_before: int
+    positives: int
+    negatives: int
+
+    def __str__(self) -> str:
+        return (f"{self.scenes} scenes, {self.positives + self.negatives} grasps "
+                f"({self.positives} pos / {self.negatives} neg; before balancing "
+                f"{self.positives_before} / {self.negatives_before})")
+
+
+class GraspDataset(Dataset):
+    """Scenes of one or more dataset directories, one item per scene with all its grasps.
+
+    One item per scene lets training run the network once per scene and gather every grasp
+    of it (see :func:`collate_scenes`).
+
+    Args:
+        dirs: Dataset directories written by :class:`ShardWriter`.
+        split: ``"train"``, ``"val"`` or ``"all"``; the split is by scene, seeded, and the same
+            ``seed``/``val_fraction`` give complementary train and val sets.
+        val_fraction: Share of scenes held out for validation.
+        balance: Downsample the majority label to the minority's count (seeded, once).
+        augment: Random rotation/translation per item, or None.
+        seed: Seed of the split and the balancing.
+
+    Items are dicts of tensors: ``input`` (1,40,40,40), ``index`` (G,3) int64 voxel of each
+    grasp, ``quaternion`` (G,4) xyzw, ``width`` (G,) voxel units, ``label`` (G,) float.
+    Grasps that augmentation moves out of the grid are dropped.
+    """
+
+    def __init__(self, dirs: str | os.PathLike | Iterable[str | os.PathLike], split: str = "all",
+                 val_fraction: float = 0.1, balance: bool = True, augment: AugmentConfig | None = None,
+                 seed: int = 0) -> None:
+        if split not in ("train", "val", "all"):
+            raise ConfigError(f"split must be 'train', 'val' or 'all', got {split!r}")
+        if not 0 <= val_fraction < 1:
+            raise ConfigError(f"val_fraction must be in [0, 1), got {val_fraction}")
+        dirs = [dirs] if isinstance(dirs, (str, os.PathLike)) else list(dirs)
+        if not dirs:
+            raise InputError("no dataset directories given; pass at least one --data DIR")
+        values, observed, parts = [], [], []
+        for d in dirs:
+            voxel_size = float(read_manifest(d)["params"]["voxel_size"])
+            paths = shard_paths(d)
+            if not paths:
+                raise InputError(f"dataset directory {d} has no shards (shard_*.npz); generate data into it "
+                                 "with `nbv-mj datagen --out DIR` or fix the path")
+            for p in paths:
+                s = read_shard(p)
+                offset = sum(len(v) for v in values)
+                values.append(s["tsdf_values"])
+                observed.append(s["tsdf_observed"])
+                parts.append(dict(scene=s["grasp_scene"].astype(np.int64) + offset,
+                                  position=s["grasp_position"] / voxel_size,
+                                  quaternion=s["grasp_quaternion"],
+                                  width=s["grasp_width"] / voxel_size,
+                                  label=s["grasp_label"]))
+        self._values = np.concatenate(values)
+        self._observed = np.concatenate(observed)
+        grasps = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+        rng = np.random.default_rng(seed)
+        n_scenes = len(self._values)
+        n_val = int(round(val_fraction * n_scenes))
+        if val_fraction > 0 and n_scenes >= 2:
+            n_val = min(max(n_val, 1), n_scenes - 1)
+        perm = rng.permutation(n_scenes)
+        chosen = {"train": perm[n_val:], "val": perm[:n_val], "all": perm}[split]
+        in_split = np.isin(grasps["scene"], chosen)
+
+        label = grasps["label"]
+        pos = np.flatnonzero(in_split & (label == 1))
+        neg = np.flatnonzero(in_split & (label == 0))
+        keep = np.concatenate([pos, neg])
+        if balance and len(keep):
+            if not len(pos) or not len(neg):
+                raise InputError(f"cannot balance the {split} split of {dirs}: it has {len(pos)} positive and "
+                                 f"{len(neg)} negative grasps; pass balance=False or generate more data")
+            m = min(len(pos), len(neg))
+            keep = np.concatenate([rng.choice(pos, m, replace=False), rng.choice(neg, m, replace=False)])
+        keep = np.sort(keep)
+        self._grasps = {k: v[keep] for k, v in grasps.items()}
+        # Group the kept grasps by scene: scene of item i and the slice of its grasps.
+        self._scene_of_item, starts = np.unique(self._grasps["scene"], return_index=True)
+        self._bounds = np.append(starts, len(keep))
+        kept_label = self._grasps["label"]
+        self.report = BalanceReport(scenes=len(self._scene_of_item), positives_before=len(pos),
+                                    negatives_before=len(neg), positives=int((kept_label == 1).sum()),
+                                    negatives=int((kept_label == 0).sum()))
+        self.augment = augment
+
+    def __len__(self) -> int:
+        return len(self._scene_of_item)
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        s = self._scene_of_item[i]
+        sl = slice(self._bounds[i], self._bounds[i + 1])
+        grid = tsdf_to_network_input(self._values[s].astype(np.float32), self._observed[s])
+        pos, quat = self._grasps["position"][sl], self._grasps["quaternion"][sl]
+        width, label = self._grasps["width"][sl], self._grasps["label"][sl]
+        if self.augment is not None:
+            # Draw from torch's RNG so DataLoader workers (seeded per worker) differ.
+            rng = np.random.default_rng(int(torch.randint(0, 2**31 - 1, ()).item()))
+            a = self.augment
+            if not a.rotation:
+                angle = 0.0
+            elif a.quarter_turns_only:
+                angle = rng.integers(4) * np.pi / 2
+            else:
+                angle = rng.uniform(0, 2 * np.pi)
+            shift = [*rng.integers(-a.max_shift_xy, a.max_shift_xy + 1, 2), rng.integers(0, a.max_shift_z + 1)]
+            grid, pos, quat = transform_scene(grid, pos, quat, angle, shift)
+        index = np.floor(pos).astype(np.int64)
+        ok = ((index >= 0) & (index < GRID_SIZE)).all(axis=1)
+        return {
+            "input": torch.from_numpy(grid)[None],
+            "index": torch.from_numpy(index[ok]),
+            "quaternion": torch.from_numpy(np.ascontiguousarray(quat[ok], np.float32)),
+            "width": torch.from_numpy(np.ascontiguousarray(width[ok], np.float32)),
+            "label": torch.from_numpy(label[ok].astype(np.float32)),
+        }
+
+
+def collate_scenes(batch: list[dict[str, torch.Tensor]]) -> dict[str, torch.Tensor]:
+    """Stack scene inputs to ``(B, 1, 40, 40, 40)`` and concatenate grasps; ``index`` gains the
+    scene's batch position as its first column, ``(N, 4)``."""
+    out = {"input": torch.stack([b["input"] for b in batch])}
+    out["index"] = torch.cat([torch.nn.functional.pad(b["index"], (1, 0), value=i) for i, b in enumerate(batch)])
+    for k in ("quaternion", "width", "label"):
+        out[k] = torch.cat([b[k] for b in batch])
+    return out

@@ -1,0 +1,233 @@
+"""Train VGN on grasp shards: VGN's loss, per-scene batching, logs, curves and checkpoints.
+
+Each step runs the network once per scene of the batch and evaluates the heads only at that
+scene's labelled grasps (through :class:`FoldedVGN`, an exact rewrite of the network), which
+is far cheaper than one forward pass per grasp or dense heads.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+from torch.utils.data import DataLoader
+
+from nbv_mj.errors import ConfigError, InputError
+from nbv_mj.grasping.checkpoint import save_checkpoint
+from nbv_mj.grasping.dataset import AugmentConfig, GraspDataset, collate_scenes
+from nbv_mj.grasping.network import FoldedVGN, VGNNet, resolve_device
+
+
+@dataclass
+class TrainConfig:
+    """Training parameters (VGN's optimiser and loss weights).
+
+    Attributes:
+        epochs: Passes over the (balanced) training scenes.
+        batch_size: Scenes per step; every grasp of each scene is used.
+        lr: Adam learning rate (paper: 3e-4).
+        augment: Random rotation about z and xy translation of each training scene.
+        augment_config: The augmentation's parameters when ``augment`` is on.
+        balance: Downsample the majority label in each split.
+        val_fraction: Share of scenes held out for validation.
+        width_weight: Weight of the width MSE (voxel units) in the loss (VGN: 0.01).
+        device: ``"auto"``, ``"cpu"`` or ``"cuda"``.
+        num_workers: DataLoader worker processes (0 = main process).
+        seed: Seeds the split, balancing, initialisation, shuffling and augmentation.
+        time_limit_s: Stop after the epoch during which this much wall time has passed.
+    """
+
+    epochs: int = 30
+    batch_size: int = 16
+    lr: float = 3e-4
+    augment: bool = True
+    augment_config: AugmentConfig = field(default_factory=AugmentConfig)
+    balance: bool = True
+    val_fraction: float = 0.1
+    width_weight: float = 0.01
+    device: str = "auto"
+    num_workers: int = 0
+    seed: int = 0
+    time_limit_s: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("epochs", "batch_size"):
+            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
+                raise ConfigError(f"TrainConfig.{name} must be an int >= 1, got {getattr(self, name)!r}")
+        if not self.lr > 0:
+            raise ConfigError(f"TrainConfig.lr must be > 0, got {self.lr}")
+        if not (isinstance(self.num_workers, int) and self.num_workers >= 0):
+            raise ConfigError(f"TrainConfig.num_workers must be an int >= 0, got {self.num_workers!r}")
+
+
+@dataclass
+class TrainResult:
+    """What :func:`train` produced: the checkpoint, per-epoch history and the data counts."""
+
+    checkpoint: Path
+    curves_json: Path
+    curves_png: Path
+    history: list[dict]
+    counts: dict
+
+
+def symmetric_quaternion(q: Tensor) -> Tensor:
+    """xyzw quaternion of ``R @ R_z(pi)``: the same parallel-jaw grasp with the fingers swapped."""
+    x, y, z, w = q.unbind(-1)
+    return torch.stack([y, -x, w, -z], dim=-1)
+
+
+def vgn_loss(raw: Tensor, label: Tensor, quaternion: Tensor, width: Tensor,
+             width_weight: float = 0.01) -> tuple[Tensor, Tensor]:
+    """VGN's loss at N grasps; returns ``(mean loss, per-grasp loss)``.
+
+    ``raw`` are the ``(N, 6)`` raw head outputs (quality logit, quaternion, width in voxels).
+    BCE on quality for all grasps; for positives only, ``1 - |<q_pred, q>|`` minimised over
+    the two symmetric targets, plus ``width_weight`` times the squared width error.
+    """
+    q_pred = F.normalize(raw[:, 1:5], dim=1)
+    bce = F.binary_cross_entropy_with_logits(raw[:, 0], label, reduction="none")
+    rot = torch.minimum(1 - (q_pred * quaternion).sum(1).abs(),
+                        1 - (q_pred * symmetric_quaternion(quaternion)).sum(1).abs())
+    per_grasp = bce + label * (rot + width_weight * (raw[:, 5] - width) ** 2)
+    return per_grasp.mean(), per_grasp
+
+
+class _EpochStats:
+    """Accumulates the loss and the confusion counts (quality > 0.5 predicts success)."""
+
+    def __init__(self) -> None:
+        self.loss = 0.0
+        self.n = self.tp = self.fp = self.fn = self.tn = 0
+
+    def add(self, per_grasp: Tensor, logit: Tensor, label: Tensor) -> None:
+        pred, pos = logit > 0, label > 0.5
+        self.loss += float(per_grasp.sum())
+        self.n += len(label)
+        self.tp += int((pred & pos).sum())
+        self.fp += int((pred & ~pos).sum())
+        self.fn += int((~pred & pos).sum())
+        self.tn += int((~pred & ~pos).sum())
+
+    def summary(self, prefix: str) -> dict:
+        n = max(self.n, 1)
+        return {f"{prefix}_loss": self.loss / n, f"{prefix}_accuracy": (self.tp + self.tn) / n,
+                f"{prefix}_precision": self.tp / max(self.tp + self.fp, 1),
+                f"{prefix}_recall": self.tp / max(self.tp + self.fn, 1), f"{prefix}_grasps": self.n}
+
+
+def _run_epoch(net: VGNNet, loader: DataLoader, device: torch.device, width_weight: float,
+               optimiser: torch.optim.Optimizer | None) -> _EpochStats:
+    stats = _EpochStats()
+    net.train(optimiser is not None)
+    with torch.set_grad_enabled(optimiser is not None):
+        for batch in loader:
+            if not len(batch["label"]):
+                continue  # augmentation moved every grasp of these scenes out of the grid
+            b = {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+            fast = FoldedVGN(net)
+            raw = fast.heads_at(fast.coarse_features(b["input"]), b["index"])
+            loss, per_grasp = vgn_loss(raw, b["label"], b["quaternion"], b["width"], width_weight)
+            if optimiser is not None:
+                optimiser.zero_grad(set_to_none=True)
+                loss.backward()
+                optimiser.step()
+            stats.add(per_grasp.detach(), raw[:, 0].detach(), b["label"])
+    return stats
+
+
+def save_curves(history: list[dict], json_path: Path, png_path: Path) -> None:
+    """Write the per-epoch history as JSON and plot loss and validation metrics to a PNG."""
+    json_path.write_text(json.dumps(history, indent=1))
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    epochs = [h["epoch"] for h in history]
+    fig, (ax_l, ax_m) = plt.subplots(1, 2, figsize=(10, 4))
+    for split in ("train", "val"):
+        if f"{split}_loss" in history[0]:
+            ax_l.plot(epochs, [h[f"{split}_loss"] for h in history], label=split)
+            for m, style in (("accuracy", "-"), ("precision", "--"), ("recall", ":")):
+                ax_m.plot(epochs, [h[f"{split}_{m}"] for h in history], style,
+                          color="C0" if split == "train" else "C1", label=f"{split} {m}")
+    ax_l.set(xlabel="epoch", ylabel="loss", title="VGN loss")
+    ax_m.set(xlabel="epoch", ylabel="fraction", title="quality > 0.5 vs label", ylim=(0, 1))
+    ax_l.legend()
+    ax_m.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(png_path, dpi=100)
+    plt.close(fig)
+
+
+def train(data: Sequence[str | os.PathLike], out: str | os.PathLike, config: TrainConfig | None = None,
+          log: Callable[[str], None] = print) -> TrainResult:
+    """Train VGN on the shards in ``data`` and write the checkpoint to ``out``.
+
+    Writes ``out`` (the epoch with the lowest validation loss; the last epoch without a
+    validation split), ``<out>.curves.json`` and ``<out>.curves.png``, all refreshed after
+    each epoch so an interrupted run keeps its best model. Backs ``nbv-mj train``.
+    """
+    config = config or TrainConfig()
+    out = Path(out)
+    if out.suffix != ".pt":
+        raise InputError(f"--out {out} must be a .pt checkpoint path")
+    device = resolve_device(config.device)
+    torch.manual_seed(config.seed)
+    augment = config.augment_config if config.augment else None
+    train_set = GraspDataset(data, "train", config.val_fraction, config.balance, augment, config.seed)
+    val_set = GraspDataset(data, "val", config.val_fraction, config.balance, None, config.seed) \
+        if config.val_fraction > 0 else None
+    if not len(train_set):
+        raise InputError(f"no training grasps in {list(map(str, data))} after balancing; generate more data")
+    counts = {"train": asdict(train_set.report), **({"val": asdict(val_set.report)} if val_set else {})}
+    log(f"train: {train_set.report}")
+    if val_set:
+        log(f"val:   {val_set.report}")
+
+    def loader(ds: GraspDataset, shuffle: bool) -> DataLoader:
+        return DataLoader(ds, batch_size=config.batch_size, shuffle=shuffle, collate_fn=collate_scenes,
+                          num_workers=config.num_workers, pin_memory=device.type == "cuda",
+                          persistent_workers=config.num_workers > 0,
+                          generator=torch.Generator().manual_seed(config.seed))
+
+    train_loader = loader(train_set, True)
+    val_loader = loader(val_set, False) if val_set and len(val_set) else None
+    net = VGNNet().to(device)
+    optimiser = torch.optim.Adam(net.parameters(), lr=config.lr)
+    curves_json, curves_png = out.with_suffix(".curves.json"), out.with_suffix(".curves.png")
+    history: list[dict] = []
+    best = math.inf
+    start = time.perf_counter()
+    for epoch in range(1, config.epochs + 1):
+        t0 = time.perf_counter()
+        row = {"epoch": epoch, **_run_epoch(net, train_loader, device, config.width_weight, optimiser).summary("train")}
+        if val_loader is not None:
+            row.update(_run_epoch(net, val_loader, device, config.width_weight, None).summary("val"))
+        row["epoch_s"] = time.perf_counter() - t0
+        history.append(row)
+        score = row["val_loss"] if val_loader is not None else -epoch  # no val: keep the last
+        log(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()))
+        if score < best:
+            best = score
+            save_checkpoint(out, net, {
+                "epoch": epoch, "metrics": row, "counts": counts,
+                "config": {k: (asdict(v) if k == "augment_config" else v) for k, v in vars(config).items()},
+                "data": [str(Path(d).resolve()) for d in data], "device": str(device),
+                "device_name": torch.cuda.get_device_name(device) if device.type == "cuda" else "cpu",
+                "torch": torch.__version__, "wall_s": time.perf_counter() - start,
+            })
+        save_curves(history, curves_json, curves_png)
+        if config.time_limit_s is not None and time.perf_counter() - start > config.time_limit_s:
+            log(f"time limit {config.time_limit_s} s reached after epoch {epoch}")
+            break
+    return TrainResult(out, curves_json, curves_png, history, counts)

@@ -1,0 +1,135 @@
+"""VGN loss and a short CPU training run on small geometric box scenes."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from scipy.spatial.transform import Rotation
+
+from nbv_mj.errors import ConfigError, InputError
+from nbv_mj.grasping.checkpoint import load_checkpoint
+from nbv_mj.grasping.dataset import ShardWriter
+from nbv_mj.grasping.detection import VGN
+from nbv_mj.grasping.train import TrainConfig, symmetric_quaternion, train, vgn_loss
+
+G = 40
+VS = 0.0075
+TRUNC = 4 * VS
+CENTRES = (np.indices((G, G, G)).transpose(1, 2, 3, 0) + 0.5) * VS
+
+
+def box_scene(rng: np.random.Generator, n_grasps: int = 48):
+    """One box on the table; top-down grasps labelled by a geometric rule.
+
+    A grasp succeeds when its TCP is over the box top and the box is narrower than 7 cm along
+    the closing axis; grasps beside the box or across its wide side fail.
+    """
+    size = np.r_[rng.uniform(0.03, 0.11, 2), rng.uniform(0.03, 0.08)]
+    centre = np.r_[rng.uniform(0.09, 0.21, 2), size[2] / 2]
+    lo, hi = centre - size / 2, centre + size / 2
+    outside = np.linalg.norm(np.maximum(np.maximum(lo - CENTRES, CENTRES - hi), 0), axis=-1)
+    inside = np.minimum(np.min(CENTRES - lo, axis=-1), np.min(hi - CENTRES, axis=-1))
+    sd = np.where(inside > 0, -inside, outside)
+    weights = (sd >= -TRUNC).astype(np.float32)
+    values = np.where(weights > 0, np.clip(sd / TRUNC, -1, 1), 0).astype(np.float32)
+
+    on_top = np.arange(n_grasps) % 2 == 0
+    xy = np.where(on_top[:, None], rng.uniform(lo[:2] + 0.005, hi[:2] - 0.005, (n_grasps, 2)),
+                  rng.uniform(0.01, 0.29, (n_grasps, 2)))
+    over_box = ((xy > lo[:2]) & (xy < hi[:2])).all(axis=1)
+    z = np.where(over_box, hi[2] - 0.01, rng.uniform(0.01, 0.05, n_grasps))
+    yaw_90 = rng.random(n_grasps) < 0.5
+    yaw = np.where(yaw_90, 90.0, 0.0) + rng.uniform(-10, 10, n_grasps)
+    quat = Rotation.from_euler("ZX", np.c_[yaw, np.full(n_grasps, 180.0)], degrees=True).as_quat()
+    across = np.where(yaw_90, size[1], size[0])  # box extent along the closing axis
+    label = (over_box & (across < 0.07)).astype(np.uint8)
+    width = np.where(label, across, 0.0)
+    return values, weights, np.c_[xy, z], quat, width, label
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    """One intra-op thread: on a shared 2-core machine OpenMP spinning makes 2 threads ~4x slower."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="module")
+def box_data(tmp_path_factory):
+    out = tmp_path_factory.mktemp("boxes")
+    rng = np.random.default_rng(0)
+    with ShardWriter(out, {"voxel_size": VS, "generator": "test boxes"}, scenes_per_shard=4) as w:
+        for i in range(4):
+            w.add_scene(i, *box_scene(rng))
+    return out
+
+
+def test_symmetric_quaternion_is_half_turn_about_approach():
+    q = Rotation.random(20, random_state=0)
+    expect = (q * Rotation.from_euler("z", np.pi)).as_matrix()
+    got = Rotation.from_quat(symmetric_quaternion(torch.from_numpy(q.as_quat())).numpy()).as_matrix()
+    np.testing.assert_allclose(got, expect, atol=1e-9)
+
+
+def test_vgn_loss_terms():
+    q = torch.from_numpy(Rotation.random(4, random_state=1).as_quat()).float()
+    label = torch.tensor([1.0, 1.0, 0.0, 0.0])
+    width = torch.tensor([4.0, 5.0, 6.0, 7.0])
+    logit = torch.tensor([2.0, -1.0, 0.5, -3.0])
+    # Predict the targets (or their symmetric twin, with either sign) exactly: only BCE remains.
+    q_pred = torch.stack([q[0], -symmetric_quaternion(q[1]), q[2], q[3]])
+    raw = torch.cat([logit[:, None], q_pred * 3.0, width[:, None]], dim=1)
+    loss, per = vgn_loss(raw, label, q, width)
+    bce = torch.nn.functional.binary_cross_entropy(torch.sigmoid(logit), label, reduction="none")
+    torch.testing.assert_close(per, bce, atol=1e-6, rtol=1e-5)
+    # Rotation and width errors count for positives only, width scaled by 0.01.
+    raw_bad = raw.clone()
+    raw_bad[:, 5] += 10.0
+    _, per_bad = vgn_loss(raw_bad, label, q, width)
+    torch.testing.assert_close(per_bad - per, torch.tensor([1.0, 1.0, 0.0, 0.0]), atol=1e-5, rtol=1e-5)
+    raw_bad = raw.clone()
+    raw_bad[0, 1:5] = symmetric_quaternion(q[0]) + q[0]  # halfway between the two symmetric targets
+    _, per_bad = vgn_loss(raw_bad, label, q, width)
+    assert per_bad[0] - per[0] == pytest.approx(1 - np.sqrt(0.5), abs=1e-5)
+
+
+def test_training_decreases_loss(box_data, tmp_path):
+    # Full-batch steps on fixed data (no augmentation, no validation): each epoch is one Adam
+    # step, so the logged epoch losses trace the optimisation itself.
+    cfg = TrainConfig(epochs=6, batch_size=4, lr=1e-3, augment=False, val_fraction=0.0, device="cpu")
+    result = train([box_data], tmp_path / "vgn.pt", cfg, log=lambda line: None)
+    losses = [h["train_loss"] for h in result.history]
+    assert losses[-1] < 0.8 * losses[0], losses
+    assert min(losses[-3:]) < min(losses[:3]), losses
+
+
+def test_training_run_writes_curves_and_a_usable_checkpoint(box_data, tmp_path):
+    cfg = TrainConfig(epochs=2, batch_size=2, val_fraction=0.2, device="cpu", seed=0)
+    logs = []
+    result = train([box_data], tmp_path / "vgn.pt", cfg, log=logs.append)
+    assert len(result.history) == 2
+    assert result.counts["train"]["positives"] == result.counts["train"]["negatives"] > 0
+    assert result.counts["val"]["scenes"] == 1
+    assert any("pos /" in line for line in logs)
+    curves = json.loads(result.curves_json.read_text())
+    assert {"train_loss", "val_loss", "val_accuracy", "val_precision", "val_recall"} <= set(curves[0])
+    assert result.curves_png.stat().st_size > 1000
+    net, meta = load_checkpoint(result.checkpoint)
+    assert meta["counts"] == result.counts
+    assert meta["epoch"] == min(curves, key=lambda h: h["val_loss"])["epoch"]
+    values, weights, *_ = box_scene(np.random.default_rng(5))
+    VGN(result.checkpoint).detect(values, weights, np.eye(4), VS)  # loads and runs end to end
+
+
+def test_bad_training_inputs(tmp_path):
+    with pytest.raises(InputError, match="no manifest"):
+        train([tmp_path], tmp_path / "x.pt", TrainConfig(device="cpu"))
+    with pytest.raises(InputError, match=".pt"):
+        train([tmp_path], tmp_path / "x.ckpt", TrainConfig(device="cpu"))
+    with pytest.raises(ConfigError):
+        TrainConfig(batch_size=0)
