@@ -78,11 +78,34 @@ def _cannot_reach(index: int, step: int, lo: int, hi: int):
     return (step >= 0 and index > hi) or (step <= 0 and index < lo)
 
 
+_UNOBSERVED = wp.constant(wp.uint8(0))
+_FRONT = wp.constant(wp.uint8(1))  # observed, value >= 0
+_BEHIND = wp.constant(wp.uint8(2))  # observed, value < 0
+
+
+@wp.kernel
+def _classify(
+    # In:
+    values_in: wp.array[wp.float32],
+    weights_in: wp.array[wp.float32],
+    # Out:
+    state_out: wp.array[wp.uint8],
+):
+    # One byte per voxel for the marcher instead of a (value, weight) pair of floats. Flat
+    # arrays: a 1-D launch is cheaper on the CPU backend than a 3-D one.
+    i = wp.tid()
+    state = _UNOBSERVED
+    if weights_in[i] > 0.0:
+        state = _FRONT
+        if values_in[i] < 0.0:
+            state = _BEHIND
+    state_out[i] = state
+
+
 @wp.kernel
 def _rear_side_gain(
     # In:
-    values_in: wp.array3d[wp.float32],
-    weights_in: wp.array3d[wp.float32],
+    state_in: wp.array3d[wp.uint8],
     views_in: wp.array2d[wp.float64],  # (K, 12): rows of R_task_cam, then the optical centre
     rects_in: wp.array2d[wp.int32],  # (K, 4): u0, v0, width, height of the cast pixels
     rays_per_view: int,
@@ -139,7 +162,7 @@ def _rear_side_gain(
         return
 
     # The exact segment: [near, far] clipped to the grid's slabs.
-    shape = wp.vec3i(values_in.shape[0], values_in.shape[1], values_in.shape[2])
+    shape = wp.vec3i(state_in.shape[0], state_in.shape[1], state_in.shape[2])
     t0 = near
     t1 = far
     for a in range(3):
@@ -178,9 +201,8 @@ def _rear_side_gain(
     view_base = view * (box_hi[0] - box_lo[0] + 1) * bny * bnz
     previous_front = bool(False)  # dynamic: it changes inside the loop
     while True:
-        observed = weights_in[ix, iy, iz] > 0.0
-        value = values_in[ix, iy, iz]
-        if observed and value < 0.0:
+        state = state_in[ix, iy, iz]
+        if state == _BEHIND:
             if previous_front:
                 break  # observed front -> observed negative: the ray hits a surface
             if (ix >= box_lo[0] and ix <= box_hi[0] and iy >= box_lo[1] and iy <= box_hi[1]
@@ -189,7 +211,7 @@ def _rear_side_gain(
                 if marks_out[slot] == 0:  # plain read first: most revisits skip the atomic
                     if wp.atomic_add(marks_out, slot, 1) == 0:
                         wp.atomic_add(gains_out, view, 1)
-        previous_front = observed and value >= 0.0
+        previous_front = state == _FRONT
 
         # Step across the nearest face (ties: x, then y, then z); stop at the segment end, the
         # grid boundary, or once the box is out of reach along the stepped axis.
@@ -287,15 +309,16 @@ class RearSideGain:
         self.device = None if device is None else _checks.device_of(device, {})
         self._key: tuple | None = None
 
-    def _allocate(self, device: wp.context.Device, K: int, box_n: np.ndarray) -> None:
-        # One set of buffers per (device, K, box size): the policy keeps all three fixed.
-        key = (str(device), K, tuple(box_n.tolist()))
+    def _allocate(self, device: wp.context.Device, K: int, box_n: np.ndarray, grid: tuple[int, ...]) -> None:
+        # One set of buffers per (device, K, box size, grid): the policy keeps them all fixed.
+        key = (str(device), K, tuple(box_n.tolist()), grid)
         if key == self._key:
             return
         self._views = wp.empty((K, 12), dtype=wp.float64, device=device)
         self._rects = wp.empty((K, 4), dtype=wp.int32, device=device)
         self._marks = wp.empty(K * int(np.prod(box_n)), dtype=wp.int32, device=device)
         self._gains = wp.empty(K, dtype=wp.int32, device=device)
+        self._state = wp.empty(grid, dtype=wp.uint8, device=device)
         # numpy views of CPU buffers are written in place: no allocation or copy call per launch
         self._host_views = self._views.numpy() if device.is_cpu else None
         self._host_rects = self._rects.numpy() if device.is_cpu else None
@@ -323,7 +346,7 @@ class RearSideGain:
 
         K = len(Ts)
         box_n = hi - lo + 1
-        self._allocate(device, K, box_n)
+        self._allocate(device, K, box_n, shape)
         host_views = np.concatenate([Ts[:, :3, :3].reshape(K, 9), Ts[:, :3, 3]], axis=1)
         if device.is_cpu:
             self._host_views[:] = host_views
@@ -336,9 +359,11 @@ class RearSideGain:
         gains.zero_()
         rays_per_view = int((rects[:, 2] * rects[:, 3]).max())
         if rays_per_view > 0:
+            wp.launch(_classify, dim=self._state.size, device=device,
+                      inputs=[values_wp.flatten(), weights_wp.flatten()], outputs=[self._state.flatten()])
             margin = _SKIP_MARGIN * voxel_size
             wp.launch(_rear_side_gain, dim=K * rays_per_view, device=device,
-                      inputs=[values_wp, weights_wp, self._views, self._rects, rays_per_view, camera.fx, camera.fy,
+                      inputs=[self._state, self._views, self._rects, rays_per_view, camera.fx, camera.fy,
                               camera.cx, camera.cy, near, far, float(voxel_size),
                               wp.vec3i(*lo.tolist()), wp.vec3i(*hi.tolist()),
                               wp.vec3d(*(cell_lo - margin)), wp.vec3d(*(cell_hi + margin))],

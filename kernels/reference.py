@@ -23,12 +23,13 @@ def integrate(values: np.ndarray, weights: np.ndarray, depth: np.ndarray, intrin
     weights = np.array(weights, dtype=np.float32)
     T = invert(T_task_cam)
     px, py, pz = ((idx + 0.5) * voxel_size for idx in np.indices(values.shape))  # voxel centres
-    # R_cam_task @ p + t summed left to right, as in the kernel, so that pixel rounding agrees.
+    # R_cam_task @ p + t summed in the kernels' order, so that nearest-pixel rounding agrees.
     R, t = T[:3, :3], T[:3, 3]
-    x, y, z = (R[r, 0] * px + R[r, 1] * py + R[r, 2] * pz + t[r] for r in range(3))
+    x, y, z = (R[r, 0] * px + R[r, 1] * py + t[r] + R[r, 2] * pz for r in range(3))
     with np.errstate(divide="ignore", invalid="ignore"):
-        u = np.floor(intrinsics.fx * x / z + intrinsics.cx + 0.5)  # nearest pixel
-        v = np.floor(intrinsics.fy * y / z + intrinsics.cy + 0.5)
+        inv_z = 1.0 / z  # the kernel's operations, so that nearest-pixel rounding agrees
+        u = np.floor(intrinsics.fx * x * inv_z + intrinsics.cx + 0.5)
+        v = np.floor(intrinsics.fy * y * inv_z + intrinsics.cy + 0.5)
     height, width = depth.shape
     seen = (z > 0) & (u >= 0) & (u < width) & (v >= 0) & (v < height)
     d = np.zeros(values.shape)

@@ -33,52 +33,104 @@ from nbv_mj.kernels import _checks
 wp.set_module_options({"enable_backward": False, "fuse_fp": False})
 
 
-@wp.kernel
-def _integrate(
+@wp.struct
+class _Fusion:
+    fx: wp.float64
+    fy: wp.float64
+    cx: wp.float64
+    cy: wp.float64
+    far: wp.float64
+    truncation: wp.float64
+    inv_truncation: wp.float64
+    max_weight: wp.float32
+
+
+@wp.func
+def _fuse_voxel(
     # In:
     depth_in: wp.array2d[wp.float32],
-    R_cam_task: wp.mat33d,
-    t_cam_task: wp.vec3d,
-    fx: wp.float64,
-    fy: wp.float64,
-    cx: wp.float64,
-    cy: wp.float64,
-    far: wp.float64,
-    voxel_size: wp.float64,
-    truncation: wp.float64,
-    max_weight: wp.float32,
+    f: _Fusion,
+    x: wp.float64,
+    y: wp.float64,
+    z: wp.float64,
+    i: int,
+    j: int,
+    k: int,
     # Out:
     values_out: wp.array3d[wp.float32],
     weights_out: wp.array3d[wp.float32],
 ):
+    # One voxel with camera-frame centre (x, y, z): project, look up, update.
+    if z <= wp.float64(0.0):
+        return
+    inv_z = wp.float64(1.0) / z
+    u = wp.floor(f.fx * x * inv_z + f.cx + wp.float64(0.5))
+    v = wp.floor(f.fy * y * inv_z + f.cy + wp.float64(0.5))
+    if u < wp.float64(0.0) or v < wp.float64(0.0) or u >= wp.float64(depth_in.shape[1]) or v >= wp.float64(depth_in.shape[0]):
+        return
+    d = wp.float64(depth_in[wp.int32(v), wp.int32(u)])
+    if not (d > wp.float64(0.0) and d <= f.far):  # also rejects NaN and inf
+        return
+    sdf = d - z
+    if sdf < -f.truncation:
+        return
+    tsdf = wp.min(sdf * f.inv_truncation, wp.float64(1.0))
+    w = weights_out[i, j, k]
+    values_out[i, j, k] = wp.float32((wp.float64(values_out[i, j, k]) * wp.float64(w) + tsdf) / wp.float64(w + 1.0))
+    weights_out[i, j, k] = wp.min(w + 1.0, f.max_weight)
+
+
+@wp.kernel
+def _integrate_voxels(
+    # In:
+    depth_in: wp.array2d[wp.float32],
+    R: wp.mat33d,  # R_cam_task
+    t: wp.vec3d,  # t_cam_task
+    voxel_size: wp.float64,
+    f: _Fusion,
+    # Out:
+    values_out: wp.array3d[wp.float32],
+    weights_out: wp.array3d[wp.float32],
+):
+    # One thread per voxel: the GPU layout.
     i, j, k = wp.tid()
     half = wp.float64(0.5)
     px = (wp.float64(i) + half) * voxel_size
     py = (wp.float64(j) + half) * voxel_size
     pz = (wp.float64(k) + half) * voxel_size
-    # Explicit left-to-right sums: the reference repeats them exactly, so pixel rounding agrees.
-    R = R_cam_task
-    z = R[2, 0] * px + R[2, 1] * py + R[2, 2] * pz + t_cam_task[2]
-    if z <= wp.float64(0.0):
-        return
-    x = R[0, 0] * px + R[0, 1] * py + R[0, 2] * pz + t_cam_task[0]
-    y = R[1, 0] * px + R[1, 1] * py + R[1, 2] * pz + t_cam_task[1]
-    u = wp.floor(fx * x / z + cx + wp.float64(0.5))
-    v = wp.floor(fy * y / z + cy + wp.float64(0.5))
-    height = depth_in.shape[0]
-    width = depth_in.shape[1]
-    if u < wp.float64(0.0) or v < wp.float64(0.0) or u >= wp.float64(width) or v >= wp.float64(height):
-        return
-    d = wp.float64(depth_in[wp.int32(v), wp.int32(u)])
-    if not (d > wp.float64(0.0) and d <= far):  # also rejects NaN and inf
-        return
-    sdf = d - z
-    if sdf < -truncation:
-        return
-    tsdf = wp.min(sdf / truncation, wp.float64(1.0))
-    w = weights_out[i, j, k]
-    values_out[i, j, k] = wp.float32((wp.float64(values_out[i, j, k]) * wp.float64(w) + tsdf) / wp.float64(w + 1.0))
-    weights_out[i, j, k] = wp.min(w + 1.0, max_weight)
+    # Camera coordinates summed as (R[r,0] px + R[r,1] py + t[r]) + R[r,2] pz, left to right, in
+    # every kernel and in the reference, so that nearest-pixel rounding agrees exactly.
+    x = R[0, 0] * px + R[0, 1] * py + t[0] + R[0, 2] * pz
+    y = R[1, 0] * px + R[1, 1] * py + t[1] + R[1, 2] * pz
+    z = R[2, 0] * px + R[2, 1] * py + t[2] + R[2, 2] * pz
+    _fuse_voxel(depth_in, f, x, y, z, i, j, k, values_out, weights_out)
+
+
+@wp.kernel
+def _integrate_columns(
+    # In:
+    depth_in: wp.array2d[wp.float32],
+    R: wp.mat33d,
+    t: wp.vec3d,
+    voxel_size: wp.float64,
+    f: _Fusion,
+    # Out:
+    values_out: wp.array3d[wp.float32],
+    weights_out: wp.array3d[wp.float32],
+):
+    # One thread per (i, j) column, looping over k: the CPU layout, which skips the 3-D index
+    # arithmetic and reuses the column's partial sums (same sums as _integrate_voxels).
+    i, j = wp.tid()
+    half = wp.float64(0.5)
+    px = (wp.float64(i) + half) * voxel_size
+    py = (wp.float64(j) + half) * voxel_size
+    bx = R[0, 0] * px + R[0, 1] * py + t[0]
+    by = R[1, 0] * px + R[1, 1] * py + t[1]
+    bz = R[2, 0] * px + R[2, 1] * py + t[2]
+    for k in range(values_out.shape[2]):
+        pz = (wp.float64(k) + half) * voxel_size
+        _fuse_voxel(depth_in, f, bx + R[0, 2] * pz, by + R[1, 2] * pz, bz + R[2, 2] * pz, i, j, k,
+                    values_out, weights_out)
 
 
 class TSDFVolume:
@@ -113,6 +165,7 @@ class TSDFVolume:
         self._values = wp.zeros(shape, dtype=wp.float32, device=self.device)
         self._weights = wp.zeros(shape, dtype=wp.float32, device=self.device)
         self._depth: wp.array | None = None  # reused upload buffer for numpy depth on GPUs
+        self._per_voxel = not self.device.is_cpu  # thread layout; both give identical results
 
     def reset(self) -> None:
         """Forget all observations (values and weights back to 0)."""
@@ -132,10 +185,15 @@ class TSDFVolume:
         T = _checks.rigid_pose(T_task_cam, "T_task_cam")
         depth_wp = self._depth_array(depth, intrinsics)
         T_cam_task = invert(T)
-        wp.launch(_integrate, dim=self._values.shape, device=self.device,
+        f = _Fusion()
+        f.fx, f.fy, f.cx, f.cy = intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy
+        f.far, f.truncation, f.inv_truncation = intrinsics.far, self.truncation, 1.0 / self.truncation
+        f.max_weight = self.max_weight
+        kernel, dim = ((_integrate_voxels, self._values.shape) if self._per_voxel
+                       else (_integrate_columns, self._values.shape[:2]))
+        wp.launch(kernel, dim=dim, device=self.device,
                   inputs=[depth_wp, wp.mat33d(*T_cam_task[:3, :3].ravel()), wp.vec3d(*T_cam_task[:3, 3]),
-                          intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy, intrinsics.far,
-                          self.voxel_size, self.truncation, self.max_weight],
+                          self.voxel_size, f],
                   outputs=[self._values, self._weights])
 
     def _depth_array(self, depth: npt.ArrayLike | wp.array, intrinsics: Intrinsics) -> wp.array:

@@ -52,6 +52,19 @@ def test_random_frames_match_reference(max_weight: float) -> None:
     assert volume.weights.max() == min(4.0, max_weight)
 
 
+def test_voxel_and_column_layouts_agree() -> None:
+    """The per-voxel kernel (used on GPUs) and the per-column kernel (CPU) give identical grids."""
+    rng = np.random.default_rng(2)
+    columns, voxels = TSDFVolume(resolution=20), TSDFVolume(resolution=20)
+    voxels._per_voxel = True
+    for _ in range(3):
+        T, depth = _random_view(rng), _random_depth(rng, SMALL)
+        columns.integrate(depth, SMALL, T)
+        voxels.integrate(depth, SMALL, T)
+    np.testing.assert_array_equal(columns.values, voxels.values)
+    np.testing.assert_array_equal(columns.weights, voxels.weights)
+
+
 def test_depth_without_measurements_changes_nothing() -> None:
     volume = TSDFVolume(resolution=16)
     T = look_at([0.15, 0.15, 0.6], [0.15, 0.15, 0.0])
