@@ -170,11 +170,19 @@ def test_unreachable_host_fails_fast() -> None:
 # -- against franky-sim ---------------------------------------------------------------------------
 
 
+def start_sim() -> FrankySim:
+    """A running franky-sim, or a skip with its output when it cannot start on this machine."""
+    try:
+        return FrankySim().start()
+    except RuntimeError as e:
+        pytest.skip(f"franky-sim could not be started: {e}")
+
+
 @pytest.fixture(scope="module")
 def sim() -> Iterator[FrankySim]:
     if SIM_SKIP:
         pytest.skip(SIM_SKIP)
-    with FrankySim() as server:
+    with start_sim() as server:
         yield server
 
 
@@ -419,7 +427,7 @@ def test_bad_setup_is_refused_before_motion(sim: FrankySim, tmp_path: Path) -> N
 
 @needs_sim
 def test_arm_killed_mid_motion_ends_in_a_clean_error(camera: SoftwareDepthCamera) -> None:
-    with FrankySim() as server:
+    with start_sim() as server:
         robot = make_franka_robot(config(server.host), camera_device=camera.device)
         threading.Timer(0.5, server.kill).start()
         t0 = time.monotonic()

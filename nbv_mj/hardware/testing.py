@@ -129,7 +129,8 @@ class FrankySim:
             self.kill()
 
     def __enter__(self) -> FrankySim:
-        return self.start()
+        running = self.proc is not None and self.proc.poll() is None
+        return self if running else self.start()
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
