@@ -285,7 +285,7 @@ t0 = time.perf_counter()
 import warp as wp
 if sys.argv[1]:
     wp.config.kernel_cache_dir = sys.argv[1]
-wp.config.quiet = True
+wp.config.log_level = wp.LOG_WARNING
 import numpy as np
 from nbv_mj.geometry import Intrinsics, look_at
 from nbv_mj.kernels import TSDFVolume, rear_side_gain
@@ -328,7 +328,7 @@ def main() -> None:
 
     import warp as wp
 
-    wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING  # keep stdout for the table or JSON lines
     wp.init()
     context = {**machine(), "warp": wp.__version__}
     scene = _scene(args.device)
