@@ -239,6 +239,7 @@ def test_reads_state_and_frames(robot) -> None:
     assert (frame.intrinsics.width, frame.intrinsics.fx) == (64, 50.0)
     np.testing.assert_allclose(frame.T_base_cam, robot.camera_pose(), atol=1e-3)
     assert abs(frame.stamp - robot.time()) < 0.2
+    assert robot.recover()  # franky's automatic error recovery, a no-op without errors
 
 
 @needs_sim
