@@ -5,11 +5,16 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV=${VENV:-.venv}
 
-if ! ldconfig -p | grep -q 'libEGL.so.1' || ! ldconfig -p | grep -q 'libGL.so.1'; then
-  echo "[setup] installing Debian EGL/Mesa packages"
+# MuJoCo's headless renderer needs EGL + Mesa; pyrealsense2 needs libusb.
+missing=()
+ldconfig -p | grep -q 'libEGL.so.1' || missing+=(libegl1 libegl-mesa0)
+ldconfig -p | grep -q 'libGL.so.1' || missing+=(libgl1 libgl1-mesa-dri libgles2)
+ldconfig -p | grep -q 'libusb-1.0.so.0' || missing+=(libusb-1.0-0)
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "[setup] installing Debian packages: ${missing[*]}"
   SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
   $SUDO apt-get update -qq
-  $SUDO apt-get install -y -qq libegl1 libgl1 libgles2 libegl-mesa0 libgl1-mesa-dri >/dev/null
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}" >/dev/null
 fi
 
 [ -x "$VENV/bin/python" ] || python3 -m venv "$VENV"

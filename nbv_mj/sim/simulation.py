@@ -44,13 +44,16 @@ class Simulation:
     def step(self, n: int = 1) -> None:
         mujoco.mj_step(self.model, self.data, nstep=n)
 
-    def settle(self, max_time: float = 2.0, speed_tolerance: float = 5e-3) -> float:
-        """Step until every object is at rest (or ``max_time``); returns the simulated time used."""
+    def settle(self, max_time: float = 2.0, speed_tolerance: float = 5e-3, min_time: float = 0.5) -> float:
+        """Step until every object has been at rest for 0.1 s (after at least ``min_time``, so
+        objects released at rest get to fall) or ``max_time``; returns the simulated time used."""
         t0 = self.data.time
         steps = int(0.05 / self.model.opt.timestep)
+        calm = 0
         while self.data.time - t0 < max_time:
             self.step(steps)
-            if self.max_object_speed() < speed_tolerance:
+            calm = calm + 1 if self.max_object_speed() < speed_tolerance else 0
+            if calm >= 2 and self.data.time - t0 >= min_time:
                 break
         return self.data.time - t0
 

@@ -1,0 +1,59 @@
+import numpy as np
+import pytest
+
+from nbv_mj.errors import InputError
+from nbv_mj.sim.scene_yaml import load_scene_yaml, rpy_to_quat
+
+GOOD = """
+object_set: test
+target: a
+randomize: {position: 0.01, yaw: 0.1}
+objects:
+  - {name: a, model: m0, position: [0.5, 0.0, 0.05], rpy: [0, 0, 1.0], scale: 0.9}
+  - {name: b, model: m1, position: [0.45, 0.05, 0.05]}
+"""
+
+
+def _write(tmp_path, text):
+    p = tmp_path / "scene.yaml"
+    p.write_text(text)
+    return p
+
+
+def test_valid_scene_parses_and_randomizes_reproducibly(tmp_path):
+    p = _write(tmp_path, GOOD)
+    s0, s0b, s1 = load_scene_yaml(p, seed=0), load_scene_yaml(p, seed=0), load_scene_yaml(p, seed=1)
+    assert s0 == s0b and s0.objects != s1.objects
+    assert s0.target == "a" and [o.name for o in s0.objects] == ["a", "b"]
+    assert abs(s0.objects[0].position[0] - 0.5) <= 0.01 and s0.objects[0].scale == 0.9
+
+
+def test_rpy_quaternion_is_unit_and_matches_yaw():
+    q = rpy_to_quat(np.array([0.0, 0.0, np.pi / 2]))
+    assert np.allclose(q, [np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)])
+
+
+@pytest.mark.parametrize("text, match", [
+    ("objects: []", "non-empty"),
+    ("foo: 1\nobjects: [{name: a, model: m, position: [0.5, 0, 0]}]", "unknown key"),
+    ("objects: [{name: a, position: [0.5, 0, 0]}]", "missing key"),
+    ("objects: [{name: a, model: m, position: [0.5, 0]}]", "list of 3 numbers"),
+    ("objects: [{name: a, model: m, position: [0.5, 0, 'x']}]", "list of 3 numbers"),
+    ("objects: [{name: a, model: m, position: [1.5, 0, 0]}]", "outside the workspace"),
+    ("objects: [{name: a, model: m, position: [0.5, 0, 0], scale: -1}]", "scale"),
+    ("objects: [{name: a, model: m, position: [0.5, 0, 0], colour: red}]", "unknown key"),
+    ("target: z\nobjects: [{name: a, model: m, position: [0.5, 0, 0]}]", "target"),
+    ("arm_q: [0, 0, 0, 0, 0, 0, 0]\nobjects: [{name: a, model: m, position: [0.5, 0, 0]}]", "joint limits"),
+    ("objects: [{name: a, model: m, position: [0.5, 0, 0]}, {name: a, model: m, position: [0.5, 0, 0]}]",
+     "duplicate"),
+    ("objects: [oops", "not valid YAML"),
+    ("- 1\n- 2", "mapping"),
+])
+def test_invalid_scene_files_name_the_problem(tmp_path, text, match):
+    with pytest.raises(InputError, match=match):
+        load_scene_yaml(_write(tmp_path, text))
+
+
+def test_missing_scene_file(tmp_path):
+    with pytest.raises(InputError, match="does not exist"):
+        load_scene_yaml(tmp_path / "nope.yaml")
