@@ -102,10 +102,34 @@ def _classify(
     state_out[i] = state
 
 
+@wp.func
+def _state_at(
+    # In:
+    use_state: int,
+    state_in: wp.array3d[wp.uint8],
+    values_in: wp.array3d[wp.float32],
+    weights_in: wp.array3d[wp.float32],
+    i: int,
+    j: int,
+    k: int,
+):
+    if use_state != 0:
+        return state_in[i, j, k]
+    state = _UNOBSERVED
+    if weights_in[i, j, k] > 0.0:
+        state = _FRONT
+        if values_in[i, j, k] < 0.0:
+            state = _BEHIND
+    return state
+
+
 @wp.kernel
 def _rear_side_gain(
     # In:
+    use_state: int,  # 1: read state_in (from _classify), 0: classify values/weights on the fly
     state_in: wp.array3d[wp.uint8],
+    values_in: wp.array3d[wp.float32],
+    weights_in: wp.array3d[wp.float32],
     views_in: wp.array2d[wp.float64],  # (K, 12): rows of R_task_cam, then the optical centre
     rects_in: wp.array2d[wp.int32],  # (K, 4): u0, v0, width, height of the cast pixels
     rays_per_view: int,
@@ -162,7 +186,7 @@ def _rear_side_gain(
         return
 
     # The exact segment: [near, far] clipped to the grid's slabs.
-    shape = wp.vec3i(state_in.shape[0], state_in.shape[1], state_in.shape[2])
+    shape = wp.vec3i(values_in.shape[0], values_in.shape[1], values_in.shape[2])
     t0 = near
     t1 = far
     for a in range(3):
@@ -201,7 +225,7 @@ def _rear_side_gain(
     view_base = view * (box_hi[0] - box_lo[0] + 1) * bny * bnz
     previous_front = bool(False)  # dynamic: it changes inside the loop
     while True:
-        state = state_in[ix, iy, iz]
+        state = _state_at(use_state, state_in, values_in, weights_in, ix, iy, iz)
         if state == _BEHIND:
             if previous_front:
                 break  # observed front -> observed negative: the ray hits a surface
@@ -305,9 +329,15 @@ class RearSideGain:
             in (CPU for numpy input).
     """
 
+    # A one-byte state grid (_classify) pays off once the rays read many voxels per voxel of the
+    # grid; with fewer rays (the paper's 64x48 on CPU) the marcher classifies on the fly instead.
+    # The estimate of reads is rays * max(grid shape); the two paths give identical results.
+    state_threshold = 8.0
+
     def __init__(self, device: Any = None) -> None:
         self.device = None if device is None else _checks.device_of(device, {})
         self._key: tuple | None = None
+        self._box_key: tuple | None = None
 
     def _allocate(self, device: wp.context.Device, K: int, box_n: np.ndarray, grid: tuple[int, ...]) -> None:
         # One set of buffers per (device, K, box size, grid): the policy keeps them all fixed.
@@ -319,10 +349,24 @@ class RearSideGain:
         self._marks = wp.empty(K * int(np.prod(box_n)), dtype=wp.int32, device=device)
         self._gains = wp.empty(K, dtype=wp.int32, device=device)
         self._state = wp.empty(grid, dtype=wp.uint8, device=device)
+        self._state_flat = self._state.flatten()
         # numpy views of CPU buffers are written in place: no allocation or copy call per launch
         self._host_views = self._views.numpy() if device.is_cpu else None
         self._host_rects = self._rects.numpy() if device.is_cpu else None
         self._key = key
+
+    def _box(self, bbox_min: npt.ArrayLike, bbox_max: npt.ArrayLike, voxel_size: float, shape: tuple[int, ...]):
+        # The box is fixed for a whole episode: validate and convert it once.
+        key = (np.asarray(bbox_min, dtype=np.float64).tobytes(), np.asarray(bbox_max, dtype=np.float64).tobytes(),
+               float(voxel_size), shape)
+        if key != self._box_key:
+            lo, hi = box_voxel_range(bbox_min, bbox_max, voxel_size, shape)
+            cell_lo, cell_hi = voxel_box(lo, hi, voxel_size)
+            margin = _SKIP_MARGIN * voxel_size
+            self._box_args = (lo, hi, cell_lo, cell_hi, [wp.vec3i(*lo.tolist()), wp.vec3i(*hi.tolist()),
+                                                         wp.vec3d(*(cell_lo - margin)), wp.vec3d(*(cell_hi + margin))])
+            self._box_key = key
+        return self._box_args
 
     def __call__(self, values: Any, weights: Any, voxel_size: float, T_task_cams: npt.ArrayLike,
                  intrinsics: Intrinsics, downsample: float, bbox_min: npt.ArrayLike, bbox_max: npt.ArrayLike,
@@ -340,8 +384,7 @@ class RearSideGain:
         camera = intrinsics.downsampled(downsample)
         near, far = check_ray_range(intrinsics, ray_range)
         shape = tuple(values_wp.shape)
-        lo, hi = box_voxel_range(bbox_min, bbox_max, voxel_size, shape)
-        cell_lo, cell_hi = voxel_box(lo, hi, voxel_size)
+        lo, hi, cell_lo, cell_hi, box_args = self._box(bbox_min, bbox_max, voxel_size, shape)
         rects = box_pixel_rects(Ts, camera, cell_lo, cell_hi, clip_to_box)
 
         K = len(Ts)
@@ -357,16 +400,17 @@ class RearSideGain:
         marks, gains = self._marks, self._gains
         marks.zero_()
         gains.zero_()
-        rays_per_view = int((rects[:, 2] * rects[:, 3]).max())
+        areas = rects[:, 2] * rects[:, 3]
+        rays_per_view = int(areas.max())
         if rays_per_view > 0:
-            wp.launch(_classify, dim=self._state.size, device=device,
-                      inputs=[values_wp.flatten(), weights_wp.flatten()], outputs=[self._state.flatten()])
-            margin = _SKIP_MARGIN * voxel_size
+            use_state = int(areas.sum()) * max(shape) >= self.state_threshold * self._state.size
+            if use_state:
+                wp.launch(_classify, dim=self._state.size, device=device,
+                          inputs=[values_wp.flatten(), weights_wp.flatten()], outputs=[self._state_flat])
             wp.launch(_rear_side_gain, dim=K * rays_per_view, device=device,
-                      inputs=[self._state, self._views, self._rects, rays_per_view, camera.fx, camera.fy,
-                              camera.cx, camera.cy, near, far, float(voxel_size),
-                              wp.vec3i(*lo.tolist()), wp.vec3i(*hi.tolist()),
-                              wp.vec3d(*(cell_lo - margin)), wp.vec3d(*(cell_hi + margin))],
+                      inputs=[int(use_state), self._state, values_wp, weights_wp, self._views, self._rects,
+                              rays_per_view, camera.fx, camera.fy, camera.cx, camera.cy, near, far,
+                              float(voxel_size), *box_args],
                       outputs=[marks, gains])
         result = gains.numpy().astype(np.int64)
         if not return_masks:

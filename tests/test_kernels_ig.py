@@ -31,6 +31,11 @@ def _check(values, weights, voxel_size, views, downsample, bbox_min, bbox_max, r
     unclipped = rear_side_gain(values, weights, voxel_size, views, intrinsics, downsample, bbox_min, bbox_max,
                                ray_range, clip_to_box=False)
     np.testing.assert_array_equal(unclipped, gains)  # clipping only saves work
+    for threshold in (0.0, np.inf):  # with and without the precomputed one-byte state grid
+        ig = RearSideGain("cpu")
+        ig.state_threshold = threshold
+        np.testing.assert_array_equal(ig(values, weights, voxel_size, views, intrinsics, downsample, bbox_min,
+                                         bbox_max, ray_range), gains)
     assert gains.dtype == np.int64
     return gains
 
