@@ -57,3 +57,84 @@ def objects(out: Path = typer.Option(Path("assets/objects"), help="output folder
     from nbv_mj.sim.object_generator import generate_object_set
 
     generate_object_set(out, seed, n_train, n_test)
+
+
+def _policy_config(overrides: list[str] | None):
+    from nbv_mj.policies.config import PolicyConfig
+
+    return PolicyConfig().with_overrides(list(overrides or []))
+
+
+@app.command()
+def run(policy: str = typer.Option("nbv", help="nbv, initial-view, top-view or top-trajectory"),
+        scene: str = typer.Option("packed", help="packed, pile or a scene .yaml file"),
+        objects: str = typer.Option(None, help="object set or folder (default: the test split)"),
+        trials: int = typer.Option(10, min=1), seed: int = typer.Option(0),
+        workers: int = typer.Option(1, min=1, help="parallel worker processes"),
+        out: Path = typer.Option(Path("out/results.jsonl"), help="JSONL results file (resumed if it exists)"),
+        set_: list[str] = typer.Option(None, "--set", help="override a policy parameter: name=value"),
+        checkpoint: str = typer.Option(None, help="VGN checkpoint (default: the shipped weights)"),
+        force: bool = typer.Option(False, help="append to a results file of another config")) -> None:
+    """Run seeded simulated trials of a policy; every finished trial is one JSON line in --out."""
+    from nbv_mj.experiments.runner import RunSpec, run_trials
+
+    try:
+        config = _policy_config(set_)
+        spec = RunSpec(policy, scene, objects, seed, checkpoint, config.to_dict())
+        if not (scene in ("packed", "pile") or Path(scene).is_file()):
+            raise NbvError(f"unknown scene {scene!r}: use packed, pile or an existing .yaml file")
+        from nbv_mj.grasping.checkpoint import load_checkpoint
+
+        load_checkpoint(checkpoint)  # fail before starting workers
+        run_trials(spec, trials, out, workers, force)
+    except NbvError as err:
+        _fail(err)
+    typer.echo(f"results in {out}")
+
+
+@app.command()
+def report(files: list[Path] = typer.Argument(..., help="JSONL results files"),
+           out: Path = typer.Option(Path("out/report"), help="output folder")) -> None:
+    """Print the paper's Table II and write summary.json, table.md and plots."""
+    from nbv_mj.experiments.report import write_report
+
+    try:
+        typer.echo(write_report(files, out))
+    except NbvError as err:
+        _fail(err)
+
+
+@app.command()
+def sweep(param: str = typer.Option("window", help="policy parameter to sweep"),
+          values: str = typer.Option("4,8,12,16,20", help="comma-separated values"),
+          policy: str = typer.Option("nbv"), scene: str = typer.Option("packed"),
+          objects: str = typer.Option(None), trials: int = typer.Option(20, min=1),
+          seed: int = typer.Option(0), workers: int = typer.Option(1, min=1),
+          out: Path = typer.Option(Path("out/sweep")),
+          set_: list[str] = typer.Option(None, "--set", help="fixed overrides: name=value"),
+          checkpoint: str = typer.Option(None)) -> None:
+    """Sweep one parameter (paper Fig. 5): SR and search time against its value."""
+    from nbv_mj.experiments.sweep import run_sweep
+
+    try:
+        rows = run_sweep(param, [v.strip() for v in values.split(",") if v.strip()], _policy_config(set_), scene,
+                         objects, trials, seed, workers, out, policy, checkpoint)
+    except NbvError as err:
+        _fail(err)
+    for value, r in rows.items():
+        typer.echo(f"{param}={value}: SR {100 * r['sr']:.0f} %, search {r['search_s_mean']:.1f} s")
+
+
+@app.command()
+def demo(seed: int = typer.Option(0), out: Path = typer.Option(Path("out/demo")),
+         scene: str = typer.Option("packed"), objects: str = typer.Option(None),
+         policy: str = typer.Option("nbv"),
+         set_: list[str] = typer.Option(None, "--set", help="override a policy parameter: name=value"),
+         checkpoint: str = typer.Option(None)) -> None:
+    """Run one seeded episode; write its depth frames, a picture of it and a one-line outcome."""
+    from nbv_mj.experiments.demo import run_demo
+
+    try:
+        typer.echo(run_demo(seed, out, scene, objects, policy, _policy_config(set_), checkpoint))
+    except NbvError as err:
+        _fail(err)

@@ -1,0 +1,47 @@
+"""``nbv-mj sweep``: one run per value of a policy parameter, and the paper's Fig. 5 plot."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from nbv_mj.experiments.report import load_records, summarize
+from nbv_mj.experiments.runner import RunSpec, run_trials
+from nbv_mj.policies.config import PolicyConfig
+
+
+def run_sweep(param: str, values: list[str], base: PolicyConfig, scene: str, objects: str | None, trials: int,
+              seed: int, workers: int, out_dir: Path, policy: str = "nbv",
+              checkpoint: str | None = None) -> dict[str, dict]:
+    """Run ``trials`` per value into ``out_dir/PARAM=VALUE.jsonl``; write ``sweep.json`` and ``sweep.png``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = {}
+    for value in values:
+        config = base.with_overrides([f"{param}={value}"])
+        path = out_dir / f"{param}={value}.jsonl"
+        spec = RunSpec(policy, scene, objects, seed, checkpoint, config.to_dict())
+        run_trials(spec, trials, path, workers)
+        rows[value] = summarize(load_records([path]))[policy]
+    (out_dir / "sweep.json").write_text(json.dumps({"param": param, "results": rows}, indent=2) + "\n")
+    _plot(param, rows, out_dir / "sweep.png")
+    return rows
+
+
+def _plot(param: str, rows: dict[str, dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    xs = [float(v) for v in rows]
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    ax.plot(xs, [100 * r["sr"] for r in rows.values()], "-o", color="tab:green")
+    ax.set_xlabel(param)
+    ax.set_ylabel("success rate (%)", color="tab:green")
+    ax2 = ax.twinx()
+    ax2.errorbar(xs, [r["search_s_mean"] for r in rows.values()], yerr=[r["search_s_std"] for r in rows.values()],
+                 fmt="-s", color="tab:blue")
+    ax2.set_ylabel("search time (s)", color="tab:blue")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
