@@ -10,9 +10,9 @@ Detection follows VGN's published procedure, on whichever device holds the volum
    * it is observed (``weight > 0``) and ``value <= front_band``: in the truncation band behind
      a surface, or at most ``front_band`` truncation distances in front of one (rims and
      edges; 2 voxels at the default 0.5 and a 4-voxel truncation), or
-   * it is unobserved and within ``interior_dilation`` voxels (chessboard distance, grown
-     through unobserved voxels only) of an observed voxel behind a surface: the unseen
-     interior just past the truncation band, where deep grasps put the TCP.
+   * it is unobserved and within ``interior_dilation`` voxels (chessboard distance) of an
+     observed voxel behind a surface: the unseen interior just past the truncation band,
+     where deep grasps put the TCP.
 
    Free space further out and unobserved space not adjoining a seen surface get quality 0.
 3. **Threshold** (keep quality >= ``threshold``, 0.9 in the paper) and drop voxels whose
@@ -25,6 +25,7 @@ Detection follows VGN's published procedure, on whichever device holds the volum
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from collections.abc import Callable
@@ -47,7 +48,6 @@ from nbv_mj.grasping.network import (
     VGNNet,
     VGNOutput,
     check_tsdf,
-    fast_conv3d,
     resolve_device,
     split_heads,
     tsdf_to_network_input,
@@ -63,8 +63,8 @@ class DetectionConfig:
         sigma: Gaussian smoothing of the quality, in voxels (paper: 1).
         front_band: Largest TSDF value (in truncation units) of an observed voxel that may hold
             the TCP; 0.5 = up to half the truncation in front of the surface.
-        interior_dilation: How many voxels the mask grows from observed voxels behind a surface
-            into unobserved ones.
+        interior_dilation: How far (voxels, chessboard) the mask reaches from observed voxels
+            behind a surface into unobserved ones.
         nms_window: Odd side of the cubic local-maximum window, in voxels.
         min_width: Smallest accepted predicted width, metres.
         max_width: Largest accepted predicted width, metres (the Panda opens 0.08 m).
@@ -98,18 +98,28 @@ class DetectionConfig:
             raise ConfigError(f"DetectionConfig.max_grasps must be None or an int >= 1, got {self.max_grasps}")
 
 
+@functools.lru_cache(maxsize=8)
+def _gaussian_matrix(sigma: float, n: int, device: torch.device, dtype: torch.dtype) -> Tensor:
+    """``(n, n)`` matrix applying a 1-D Gaussian (radius 4 sigma) with replicated edges."""
+    radius = int(4.0 * sigma + 0.5)
+    t = np.arange(-radius, radius + 1)
+    k = np.exp(-0.5 * (t / sigma) ** 2)
+    k /= k.sum()
+    S = np.zeros((n, n))
+    for i in range(n):
+        np.add.at(S[i], np.clip(i + t, 0, n - 1), k)
+    return torch.as_tensor(S, dtype=dtype, device=device)
+
+
 def smooth_quality(quality: Tensor, sigma: float) -> Tensor:
-    """Separable Gaussian blur of a ``(D, H, W)`` volume with replicated edges (scipy's "nearest")."""
+    """Separable Gaussian blur of a cubic ``(n, n, n)`` volume with replicated edges (scipy's
+    ``gaussian_filter(mode="nearest")``), as three small matrix products."""
     if sigma == 0:
         return quality
-    radius = int(4.0 * sigma + 0.5)
-    x = torch.arange(-radius, radius + 1, device=quality.device, dtype=quality.dtype)
-    k = torch.exp(-0.5 * (x / sigma) ** 2)
-    k = k / k.sum()
-    v = F.pad(quality[None, None], (radius,) * 6, mode="replicate")
-    for shape in ((-1, 1, 1), (1, -1, 1), (1, 1, -1)):
-        v = fast_conv3d(v, k.view(1, 1, *shape), None, padding=0)
-    return v[0, 0]
+    S = _gaussian_matrix(float(sigma), quality.shape[0], quality.device, quality.dtype)
+    v = torch.einsum("ai,ijk->ajk", S, quality)
+    v = torch.einsum("bj,ajk->abk", S, v)
+    return torch.einsum("ck,abk->abc", S, v)
 
 
 def box_max(volume: Tensor, radius: int) -> Tensor:
@@ -129,11 +139,9 @@ def surface_mask(values: Tensor, weights: Tensor, config: DetectionConfig) -> Te
     """Boolean ``(40, 40, 40)`` mask of the voxels that may hold a TCP (see the module docstring)."""
     observed = weights > 0
     keep = observed & (values <= config.front_band)
-    grown = observed & (values < 0)
-    for _ in range(config.interior_dilation):
-        dilated = box_max(grown.float(), 1) > 0
-        grown = grown | (dilated & ~observed)
-    return keep | (grown & ~observed)
+    behind = (observed & (values < 0)).float()
+    interior = box_max(behind, config.interior_dilation) > 0
+    return keep | (interior & ~observed)
 
 
 def select_voxels(quality: Tensor, values: Tensor, weights: Tensor, config: DetectionConfig,
@@ -178,7 +186,8 @@ def _check_voxel_size(voxel_size: float) -> float:
 
 
 def _as_tensor(a, device: torch.device) -> Tensor:
-    return (a if isinstance(a, Tensor) else torch.from_numpy(np.ascontiguousarray(a))).to(device)
+    # numpy inputs are copied (float32): the kernels hand out read-only views.
+    return (a if isinstance(a, Tensor) else torch.from_numpy(np.array(a, dtype=np.float32))).to(device)
 
 
 def _check_outputs(outputs) -> VGNOutput:
