@@ -60,10 +60,14 @@ def _kernel_ms(fn, kernel_name: str, repeat: int) -> list[float]:
     import warp as wp
 
     fn()
-    wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
-    for _ in range(repeat):
-        fn()
-    return [r.elapsed for r in wp.timing_end() if kernel_name in r.name]
+    try:
+        wp.timing_begin(cuda_filter=wp.TIMING_KERNEL)
+        for _ in range(repeat):
+            fn()
+        return [r.elapsed for r in wp.timing_end() if kernel_name in r.name] or [float("nan")]
+    except RuntimeError as exc:  # keep the rest of a device run if activity timing is unavailable
+        print(f"kernel timing of {kernel_name} failed: {exc}", file=sys.stderr)
+        return [float("nan")]
 
 
 def bench_tsdf(scene, device: str, repeat: int) -> list[dict]:
