@@ -1,0 +1,475 @@
+"""Self-supervised grasp-data generation in MuJoCo, as VGN generates its training set.
+
+Per scene (one task for a worker process):
+
+1. **Scene**: a seeded packed or pile scene from the project's generators (built and settled
+   in the arm's world), rebuilt with the same settled object poses in the free-hand world
+   (:class:`~nbv_mj.grasping.grasp_trial.GraspWorld`), compiled once.
+2. **TSDF**: 1 to 6 depth views (random count) from a free camera on a spherical cap around the
+   workspace centre (distance and angle from the vertical drawn uniformly), fused with the
+   kernels' :class:`~nbv_mj.kernels.tsdf.TSDFVolume` over the workspace cube (task frame =
+   its min corner, N = 40, l = 0.3 m).
+3. **Candidates**: TSDF surface points above the table, approach = inward normal, a uniform
+   random rotation about the approach axis and a uniform random depth of the TCP into the
+   surface; candidates approaching from below (normal pointing down) are never drawn.
+4. **Labels**: each candidate is one trial from the scene's rest state
+   (:meth:`GraspWorld.trial`): collision-free approach, close with force, lift.
+
+Scenes go to incremental shards through :class:`~nbv_mj.grasping.dataset.ShardWriter` (task
+frame positions in metres, ``R_task_tcp`` as an xyzw quaternion, final width, label). Scene
+``i`` of a run depends only on the run seed, ``i`` and the parameters, so a resumed run skips
+the scenes already stored and a changed parameter set is refused by the writer.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import multiprocessing as mp
+import os
+import time
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from nbv_mj.errors import ConfigError, InputError, NbvError
+from nbv_mj.geometry import Intrinsics, look_at, make_pose
+from nbv_mj.grasping.grasp_trial import GraspWorld, Outcome, TrialConfig
+from nbv_mj.kernels.tsdf import TSDFVolume
+from nbv_mj.sim import panda
+from nbv_mj.sim.camera import DepthCamera
+from nbv_mj.sim.generators import SceneConfig, generate_packed, generate_pile
+from nbv_mj.sim.objects import ObjectModel, load_object_set
+from nbv_mj.sim.workspace import WORKSPACE
+
+SCENE_KINDS = ("packed", "pile")
+CAMERA = "datagen_camera"
+GRID_RESOLUTION = 40
+TRUNCATION_VOXELS = 4.0
+# Bump when a change to this module or the trial changes what a seed produces, so that a
+# resumed run never mixes data of two versions.
+DATAGEN_VERSION = 1
+SCENE_ATTEMPTS = 3  # generator seeds tried per scene before giving up
+MAX_DRAWS = 10  # candidates drawn per stored grasp at most (see label_candidates)
+
+# MuJoCo cameras look along -z with y up; the optical frame looks along +z with y down.
+_OPTICAL_TO_MJ = np.diag([1.0, -1.0, -1.0])
+
+
+@dataclass(frozen=True)
+class DatagenConfig:
+    """One data-generation run.
+
+    Attributes:
+        scene: ``"packed"`` or ``"pile"``.
+        objects: Object set name (``train``, ``vgn-packed``, ``vgn-pile``, ...) or a folder.
+        grasps: Labelled grasps wanted in ``out`` in total; the run covers scenes
+            ``0 .. ceil(grasps / grasps_per_scene) - 1`` and skips those already stored, so a
+            larger value extends an earlier run.
+        out: Dataset directory (created; resumed when it exists).
+        workers: Worker processes; 0 = one per CPU core.
+        seed: Run seed; scene ``i`` uses seeds derived from ``(seed, i)``.
+        grasps_per_scene: Trials per scene (VGN samples 120 per scene).
+        yaws: Rotations about the approach axis examined per candidate, as VGN tries several:
+            the open hand is checked kinematically at ``yaws`` evenly spaced angles (from the
+            candidate's random one) and the trial runs at the middle of the longest run of
+            contact-free ones. 1 = the random angle alone.
+        views: Inclusive range of the number of fused depth views per scene.
+        view_distance: Range of the camera distance from the workspace centre, m.
+        view_polar: Range of the camera direction's angle from the vertical, degrees.
+        depth_range: Range of the TCP's depth into the surface along the approach, m
+            (negative: in front of the surface). The pads reach 1 cm past the TCP and the
+            palm starts 4.5 cm behind it.
+        keep_blocked: Share of the candidates blocked at every yaw that is kept (as negatives).
+        min_point_height: Surface points lower than this above the table are skipped, m.
+        max_approach_up: Largest upward component of an approach direction (a unit vector):
+            candidates approaching from further below are skipped.
+        intrinsics: Depth camera intrinsics.
+        trial: Grasp trial parameters.
+        scene_config: Scene generator parameters.
+        scenes_per_shard: Scenes per shard file (storage only; not a data parameter).
+        progress: Show a progress bar.
+    """
+
+    scene: str = "packed"
+    objects: str = "train"
+    grasps: int = 10_000
+    out: str = "runs/datagen"
+    workers: int = 0
+    seed: int = 0
+    grasps_per_scene: int = 120
+    yaws: int = 12
+    views: tuple[int, int] = (1, 6)
+    view_distance: tuple[float, float] = (0.4, 0.7)
+    view_polar: tuple[float, float] = (0.0, 60.0)
+    depth_range: tuple[float, float] = (-0.005, 0.04)
+    keep_blocked: float = 0.2
+    min_point_height: float = 0.005
+    max_approach_up: float = 0.1
+    intrinsics: Intrinsics = field(default_factory=Intrinsics)
+    trial: TrialConfig = field(default_factory=TrialConfig)
+    scene_config: SceneConfig = field(default_factory=SceneConfig)
+    scenes_per_shard: int = 32
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        if self.scene not in SCENE_KINDS:
+            raise ConfigError(f"scene must be one of {SCENE_KINDS}, got {self.scene!r}")
+        for name in ("grasps", "grasps_per_scene", "yaws", "scenes_per_shard"):
+            if int(getattr(self, name)) != getattr(self, name) or getattr(self, name) < 1:
+                raise ConfigError(f"{name} must be a positive integer, got {getattr(self, name)!r}")
+        if int(self.workers) != self.workers or self.workers < 0:
+            raise ConfigError(f"workers must be >= 0 (0 = all cores), got {self.workers!r}")
+        lo, hi = self.views
+        if not (int(lo) == lo and int(hi) == hi and 1 <= lo <= hi):
+            raise ConfigError(f"views must be an integer range 1 <= min <= max, got {self.views}")
+        _check_range("view_distance", self.view_distance, 0.05, 1.5)
+        _check_range("view_polar", self.view_polar, 0.0, 89.0)
+        _check_range("depth_range", self.depth_range, -0.04, 0.045)
+        if not 0.0 < self.keep_blocked <= 1.0:
+            raise ConfigError(f"keep_blocked must be in (0, 1], got {self.keep_blocked}")
+
+    @property
+    def n_scenes(self) -> int:
+        return math.ceil(self.grasps / self.grasps_per_scene)
+
+    def params(self, models: Sequence[ObjectModel]) -> dict:
+        """The parameters that decide the data, as stored in the dataset manifest."""
+        names = "\n".join(sorted(m.name for m in models))
+        return {
+            "datagen_version": DATAGEN_VERSION,
+            "scene": self.scene,
+            "objects": str(self.objects),
+            "object_count": len(models),
+            "object_names_sha1": hashlib.sha1(names.encode()).hexdigest(),
+            "seed": int(self.seed),
+            "grasps_per_scene": int(self.grasps_per_scene),
+            "yaws": int(self.yaws),
+            "views": list(self.views),
+            "view_distance": list(self.view_distance),
+            "view_polar": list(self.view_polar),
+            "depth_range": list(self.depth_range),
+            "keep_blocked": self.keep_blocked,
+            "min_point_height": self.min_point_height,
+            "max_approach_up": self.max_approach_up,
+            "intrinsics": asdict(self.intrinsics),
+            "trial": asdict(self.trial),
+            "scene_config": asdict(self.scene_config),
+            "workspace_lower": list(WORKSPACE.lower),
+            "size": WORKSPACE.size,
+            "resolution": GRID_RESOLUTION,
+            "voxel_size": WORKSPACE.size / GRID_RESOLUTION,
+            "truncation_voxels": TRUNCATION_VOXELS,
+            "mujoco": mujoco.__version__,
+        }
+
+
+def _check_range(name: str, value: Sequence[float], lo: float, hi: float) -> None:
+    a, b = value
+    if not (np.isfinite(a) and np.isfinite(b) and lo <= a <= b <= hi):
+        raise ConfigError(f"{name} must be a range {lo} <= min <= max <= {hi}, got {tuple(value)}")
+
+
+@dataclass
+class SceneResult:
+    """One scene's TSDF, its labelled grasps (task frame) and what it cost."""
+
+    scene_id: int
+    values: np.ndarray
+    weights: np.ndarray
+    positions: np.ndarray  # (G, 3) m
+    quaternions: np.ndarray  # (G, 4) xyzw
+    widths: np.ndarray  # (G,) m
+    labels: np.ndarray  # (G,) uint8
+    outcomes: np.ndarray  # (G,) Outcome values
+    timing: dict[str, float]
+
+
+# --------------------------------------------------------------------------------- one scene
+
+
+def scene_seeds(run_seed: int, scene_id: int, attempt: int) -> tuple[int, np.random.Generator]:
+    """Generator seed and sampling RNG of one scene attempt, derived from the run seed."""
+    seq = np.random.SeedSequence(entropy=int(run_seed), spawn_key=(int(scene_id), int(attempt)))
+    gen_seq, sample_seq = seq.spawn(2)
+    return int(gen_seq.generate_state(1)[0]), np.random.default_rng(sample_seq)
+
+
+def camera_hook(intrinsics: Intrinsics):
+    """Spec hook adding the free datagen camera (moved per view through ``model.cam_pos``)."""
+
+    def add(spec: mujoco.MjSpec) -> None:
+        cam = spec.worldbody.add_camera(name=CAMERA)
+        panda.set_camera_intrinsics(cam, intrinsics)
+
+    return add
+
+
+def sample_views(rng: np.random.Generator, config: DatagenConfig) -> np.ndarray:
+    """(V, 4, 4) camera poses (optical frame, world) looking at the workspace centre."""
+    count = int(rng.integers(config.views[0], config.views[1] + 1))
+    centre = WORKSPACE.centre
+    poses = []
+    for _ in range(count):
+        r = rng.uniform(*config.view_distance)
+        theta = np.radians(rng.uniform(*config.view_polar))
+        phi = rng.uniform(0.0, 2.0 * np.pi)
+        eye = centre + r * np.array([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
+        poses.append(look_at(eye, centre))
+    return np.stack(poses)
+
+
+def fuse_views(world: GraspWorld, camera: DepthCamera, views: np.ndarray, intrinsics: Intrinsics) -> TSDFVolume:
+    """Render each view of the world at rest and fuse it into a new TSDF (kernels, CPU)."""
+    m, d = world.model, world.data
+    cam_id = camera.camera_id
+    tsdf = TSDFVolume(WORKSPACE.size, GRID_RESOLUTION, TRUNCATION_VOXELS, device="cpu")
+    T_task_world = make_pose(np.eye(3), -np.asarray(WORKSPACE.lower))
+    world.reset()
+    for T_world_cam in views:
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, (T_world_cam[:3, :3] @ _OPTICAL_TO_MJ).ravel())
+        m.cam_pos[cam_id] = T_world_cam[:3, 3]
+        m.cam_quat[cam_id] = quat
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_camlight(m, d)
+        depth = camera.render_depth(d)
+        tsdf.integrate(depth, intrinsics, T_task_world @ camera.T_world_cam(d))
+    return tsdf
+
+
+def sample_candidates(points: np.ndarray, normals: np.ndarray, count: int, rng: np.random.Generator,
+                      config: DatagenConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Draw ``count`` grasp candidates at TSDF surface points (task frame).
+
+    Returns:
+        ``(positions (G, 3), rotations (G, 3, 3))``: TCP position and ``R_task_tcp`` with
+        z = approach = -normal; G < ``count`` only when no point qualifies (then G = 0).
+    """
+    keep = (points[:, 2] >= config.min_point_height) & (-normals[:, 2] <= config.max_approach_up)
+    points, normals = points[keep], normals[keep]
+    if len(points) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3, 3))
+    size = WORKSPACE.size
+    positions, rotations = [], []
+    have = 0
+    for _ in range(10):  # candidates leave the grid only near its faces: a few rounds suffice
+        if have >= count:
+            break
+        n = 2 * (count - have)
+        idx = rng.integers(len(points), size=n)
+        z = -normals[idx]
+        # A reference axis not parallel to z, then a uniform rotation about z.
+        ref = np.where(np.abs(z[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+        x0 = np.cross(ref, z)
+        x0 /= np.linalg.norm(x0, axis=1, keepdims=True)
+        y0 = np.cross(z, x0)
+        yaw = rng.uniform(0.0, 2.0 * np.pi, size=(n, 1))
+        x = np.cos(yaw) * x0 + np.sin(yaw) * y0
+        y = np.cross(z, x)
+        depth = rng.uniform(*config.depth_range, size=(n, 1))
+        pos = points[idx] + depth * z
+        inside = np.all((pos >= 0.0) & (pos < size), axis=1)
+        positions.append(pos[inside])
+        rotations.append(np.stack([x, y, z], axis=-1)[inside])
+        have += int(inside.sum())
+    return np.concatenate(positions)[:count], np.concatenate(rotations)[:count]
+
+
+def best_yaw(free: np.ndarray) -> float:
+    """Angle (rad) at the middle of the longest circular run of True among evenly spaced yaws.
+
+    ``free[k]`` belongs to the angle ``2 pi k / K``. All True gives 0 (any angle fits); all
+    False gives 0 too, so the trial reports the collision.
+    """
+    K = len(free)
+    if free.all() or not free.any():
+        return 0.0
+    start = int(np.flatnonzero(~free)[0]) + 1  # begin right after a blocked yaw: runs don't wrap
+    rolled = np.roll(free, -start)
+    best_len, best_mid, run = 0, 0.0, 0
+    for i, ok in enumerate(np.append(rolled, False)):
+        if ok:
+            run += 1
+        elif run:
+            if run > best_len:
+                best_len, best_mid = run, i - 1 - (run - 1) / 2.0
+            run = 0
+    return 2.0 * np.pi * ((best_mid + start) % K) / K
+
+
+def _rot_z(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def label_candidates(world: GraspWorld, points: np.ndarray, normals: np.ndarray, rng: np.random.Generator,
+                     config: DatagenConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Draw candidates at the surface points and label ``grasps_per_scene`` of them by trials.
+
+    A candidate whose open hand collides at every examined yaw (``blocked``) is labelled a
+    collision without physics, and kept only with probability ``keep_blocked`` (always after
+    ``MAX_DRAWS`` candidates per stored grasp), so such easy negatives do not crowd out the
+    rest.
+
+    Returns:
+        ``(positions (G, 3), R_task_tcp (G, 3, 3), outcomes (G,), widths (G,))``, task frame.
+    """
+    T_world_task = make_pose(np.eye(3), WORKSPACE.lower)
+    yaws = 2.0 * np.pi * np.arange(config.yaws) / config.yaws
+    count = config.grasps_per_scene
+    positions, rotations, outcomes, widths = [], [], [], []
+    pool_p, pool_R, i, draws = np.zeros((0, 3)), np.zeros((0, 3, 3)), 0, 0
+    while len(outcomes) < count:
+        if i == len(pool_p):
+            pool_p, pool_R, i = (*sample_candidates(points, normals, count, rng, config), 0)
+            if len(pool_p) == 0:
+                break
+        p, R = pool_p[i], pool_R[i]
+        i += 1
+        draws += 1
+        free = world.free_yaws(T_world_task @ make_pose(R, p), yaws)
+        if not free.any():
+            if draws <= MAX_DRAWS * count and rng.random() >= config.keep_blocked:
+                continue
+            outcome, width = Outcome.COLLISION, 0.0
+        else:
+            R = R @ _rot_z(best_yaw(free))
+            result = world.trial(T_world_task @ make_pose(R, p))
+            outcome, width = result.outcome, result.width
+        positions.append(p)
+        rotations.append(R)
+        outcomes.append(outcome)
+        widths.append(width)
+    n = len(outcomes)
+    return (np.reshape(positions, (n, 3)), np.reshape(rotations, (n, 3, 3)),
+            np.array(outcomes, dtype=np.uint8), np.array(widths, dtype=np.float32))
+
+
+def generate_scene(scene_id: int, config: DatagenConfig, models: Sequence[ObjectModel]) -> SceneResult:
+    """Everything for one scene: generate, fuse views, sample and run the grasp trials."""
+    t0 = time.perf_counter()
+    generate = generate_packed if config.scene == "packed" else generate_pile
+    error: Exception | None = None
+    for attempt in range(SCENE_ATTEMPTS):
+        gen_seed, rng = scene_seeds(config.seed, scene_id, attempt)
+        try:
+            scene = generate(models, gen_seed, str(config.objects), config.scene_config)
+            break
+        except NbvError as exc:  # the generator gave up on this seed: draw another
+            error = exc
+    else:
+        raise NbvError(f"scene {scene_id}: no valid {config.scene} scene in {SCENE_ATTEMPTS} seeds ({error})")
+    t1 = time.perf_counter()
+    by_name = {m.name: m for m in models}
+    world = GraspWorld(scene, by_name, config.trial, config.intrinsics,
+                       extra_hooks=(camera_hook(config.intrinsics),))
+    t2 = time.perf_counter()
+    with DepthCamera(world.model, CAMERA, config.intrinsics) as camera:
+        tsdf = fuse_views(world, camera, sample_views(rng, config), config.intrinsics)
+    values, weights = tsdf.values.copy(), tsdf.weights.copy()
+    points, normals = tsdf.surface_points()
+    t3 = time.perf_counter()
+    positions, rotations, outcomes, widths = label_candidates(world, points, normals, rng, config)
+    t4 = time.perf_counter()
+    labels = (outcomes == Outcome.SUCCESS).astype(np.uint8)
+    quats = Rotation.from_matrix(rotations).as_quat() if len(rotations) else np.zeros((0, 4))
+    return SceneResult(scene_id, values, weights, positions.astype(np.float32), quats.astype(np.float32),
+                       np.where(labels == 1, widths, 0.0).astype(np.float32), labels, outcomes,
+                       {"scene_s": t1 - t0, "world_s": t2 - t1, "views_s": t3 - t2, "trials_s": t4 - t3})
+
+
+# --------------------------------------------------------------------------------- the run
+
+_WORKER: tuple[DatagenConfig, list[ObjectModel]] | None = None
+
+
+def _init_worker(config: DatagenConfig, models: list[ObjectModel]) -> None:
+    global _WORKER
+    _WORKER = (config, models)
+
+
+def _work(scene_id: int) -> SceneResult:
+    assert _WORKER is not None, "worker not initialised"
+    return generate_scene(scene_id, *_WORKER)
+
+
+def run_datagen(config: DatagenConfig) -> dict:
+    """Generate (or resume) a grasp dataset in ``config.out``; returns a summary.
+
+    Raises:
+        InputError: an empty or unknown object set, or ``out`` holding a dataset made with
+            different parameters.
+    """
+    from tqdm import tqdm
+
+    # Imported here: the dataset module pulls in torch, which the workers never need.
+    from nbv_mj.grasping.dataset import ShardWriter
+
+    models = load_object_set(config.objects)
+    if not models:
+        raise InputError(f"object set {config.objects!r} is empty; pass a set or folder with objects")
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    start = time.perf_counter()
+    with ShardWriter(config.out, config.params(models), config.scenes_per_shard) as writer:
+        done_before = len(writer.done_scene_ids)
+        todo = [i for i in range(config.n_scenes) if i not in writer.done_scene_ids]
+        workers = min(config.workers or os.cpu_count() or 1, max(1, len(todo)))
+        counts: Counter = Counter()
+        timing: Counter = Counter()
+        grasps = positives = 0
+        bar = tqdm(total=len(todo) * config.grasps_per_scene, unit="grasp", disable=not config.progress,
+                   desc=f"datagen {config.scene}", smoothing=0.05)
+        with bar:
+            for result in _results(todo, config, models, workers):
+                writer.add_scene(result.scene_id, result.values, result.weights, result.positions,
+                                 result.quaternions, result.widths, result.labels)
+                counts.update(Outcome(o).name.lower() for o in result.outcomes)
+                timing.update(result.timing)
+                grasps += len(result.labels)
+                positives += int(result.labels.sum())
+                bar.update(config.grasps_per_scene)
+                bar.set_postfix(pos=f"{positives / max(grasps, 1):.0%}", refresh=False)
+    wall = time.perf_counter() - start
+    return {
+        "out": str(Path(config.out)),
+        "scene": config.scene,
+        "objects": str(config.objects),
+        "scenes_done_before": done_before,
+        "scenes": len(todo),
+        "grasps": grasps,
+        "positives": positives,
+        "positive_rate": positives / grasps if grasps else 0.0,
+        "outcomes": dict(counts),
+        "workers": workers,
+        "wall_s": wall,
+        "grasps_per_s": grasps / wall if wall > 0 else 0.0,
+        "cpu_s": dict(timing),
+    }
+
+
+def _results(todo: list[int], config: DatagenConfig, models: list[ObjectModel], workers: int):
+    """Scene results in completion order: in this process for one worker, else from a pool."""
+    if not todo:
+        return
+    if workers == 1:
+        for scene_id in todo:
+            yield generate_scene(scene_id, config, models)
+        return
+    _warm_kernels()
+    # spawn: each worker starts clean and opens its own OpenGL context; nothing GL is inherited.
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(workers, initializer=_init_worker, initargs=(config, models)) as pool:
+        yield from pool.imap_unordered(_work, todo, chunksize=1)
+
+
+def _warm_kernels() -> None:
+    """Build the TSDF kernel once here so the workers load it from Warp's cache, not race to build it."""
+    tsdf = TSDFVolume(WORKSPACE.size, GRID_RESOLUTION, TRUNCATION_VOXELS, device="cpu")
+    intr = Intrinsics(width=8, height=6, fx=8.0, fy=8.0, cx=3.5, cy=2.5)
+    tsdf.integrate(np.zeros((6, 8), np.float32), intr, np.eye(4))

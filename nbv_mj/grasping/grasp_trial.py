@@ -1,0 +1,370 @@
+"""One self-supervised grasp trial with the free-floating Franka Hand, as VGN labels its data.
+
+A :class:`GraspWorld` is one scene compiled once in the free-hand world
+(:func:`nbv_mj.sim.world.free_hand_spec`), with a snapshot of its rest state. Every trial
+(:meth:`GraspWorld.trial`) restores that snapshot, so trials never see each other, and runs:
+
+1. **Pre-grasp and approach**, kinematically: the open hand is placed at poses from
+   ``pregrasp_offset`` behind the grasp to the grasp itself, no further apart than its shortest
+   geom along the approach axis, so the samples cover the swept volume. Any contact of the hand
+   with anything there is a failure (``collision``), as VGN labels it: the objects are at rest,
+   so a contact-free sweep is exactly an approach without contact.
+2. **Close**: the fingers first advance kinematically to just short of the nearest obstacle
+   (conservative advancement on the distances MuJoCo reports within a geom margin), which skips
+   the free travel that would otherwise cost most of the physics steps and changes nothing but
+   the fingers' speed at first touch; then the force-limited gripper squeezes with the grasp
+   force under physics until the fingers stop. A width at or below ``min_width`` is ``empty``.
+3. **Lift**: the hand's mocap target rises ``lift_height`` (as the arm lifts, straight up) and
+   holds; the hand follows through its weld.
+
+Success: after the lift one object touches both fingers, rose with the hand, and the opening
+is above ``min_width``. The label's width is that final opening.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from enum import IntEnum
+
+import mujoco
+import numpy as np
+import numpy.typing as npt
+
+from nbv_mj.errors import InputError
+from nbv_mj.geometry import Intrinsics, make_pose
+from nbv_mj.sim import panda
+from nbv_mj.sim.objects import ObjectModel, add_object
+from nbv_mj.sim.scene import Scene
+from nbv_mj.sim.world import HAND_FREE_JOINT, HAND_TARGET_BODY, SpecHook, compile_world, free_hand_spec
+
+# Where the hand waits between trials: far above the scene, beyond every camera's far plane
+# (cameras look down at the workspace), so renders of the scene never show it.
+PARK_POSITION = (0.0, 0.0, 5.0)
+
+_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+_T_TCP_HAND = np.linalg.inv(panda.T_HAND_TCP)
+
+
+class Outcome(IntEnum):
+    """How a trial ended; only ``SUCCESS`` is a positive label."""
+
+    SUCCESS = 0
+    COLLISION = 1  # the open hand touches something at the pre-grasp or along the approach
+    EMPTY = 2  # the fingers closed to the minimum width: nothing between them
+    SLIPPED = 3  # something was squeezed but not carried up by the hand
+
+
+@dataclass(frozen=True)
+class TrialConfig:
+    """Grasp trial parameters; motion defaults follow the arm's grasp execution.
+
+    Attributes:
+        grasp_force: Constant squeeze force per finger, N (the arm's execution uses 40).
+        pregrasp_offset: Pre-grasp distance behind the grasp along the approach axis, m.
+        approach_step: Largest spacing of the kinematic approach samples, m; must not exceed
+            the hand's shortest geom along its approach axis (the 2 cm pads).
+        lift_height: How far the hand rises after closing, m.
+        lift_time: Duration of the lift, s; the target follows a minimum-jerk profile, so the
+            hand accelerates smoothly (a step in speed would jerk objects out of the grasp).
+        hold_time: Time held at the top before judging, s.
+        close_time: Longest squeeze under physics, s.
+        settle_speed: Finger speed (m/s) below which the squeeze counts as finished.
+        min_width: Openings at or below this mean nothing is held, m.
+        finger_clearance: Gap left by the kinematic pre-close before physics takes over, m.
+        timestep: Physics timestep, s (the hand's MJCF uses 0.002 with implicitfast).
+        settle_time: Longest re-settling of the scene in the free-hand world, s.
+    """
+
+    grasp_force: float = 40.0
+    pregrasp_offset: float = 0.06
+    approach_step: float = 0.01
+    lift_height: float = 0.10
+    lift_time: float = 0.2
+    hold_time: float = 0.1
+    close_time: float = 0.3
+    settle_speed: float = 0.005
+    min_width: float = 0.002
+    finger_clearance: float = 0.0005
+    timestep: float = 0.002
+    settle_time: float = 0.5
+
+    def __post_init__(self) -> None:
+        panda.check_grasp_force(self.grasp_force)
+        positive = ("pregrasp_offset", "approach_step", "lift_height", "lift_time", "close_time",
+                    "settle_speed", "timestep")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise InputError(f"TrialConfig.{name} must be > 0, got {getattr(self, name)}")
+        if self.approach_step > 0.02:
+            raise InputError(f"TrialConfig.approach_step {self.approach_step} m exceeds the 2 cm finger pads; "
+                             "the approach samples would leave gaps in the swept volume")
+        if not 0 <= self.min_width < panda.MAX_WIDTH:
+            raise InputError(f"TrialConfig.min_width must be in [0, {panda.MAX_WIDTH}) m, got {self.min_width}")
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    """Outcome of one trial; ``width`` is the final opening in metres (0 unless closed)."""
+
+    outcome: Outcome
+    width: float
+
+    @property
+    def success(self) -> bool:
+        return self.outcome == Outcome.SUCCESS
+
+
+def object_hook(name: str, model: ObjectModel, position, quaternion, scale: float) -> SpecHook:
+    """A spec hook adding one scene object, as the arm's simulation adds it."""
+    return lambda spec: add_object(spec, model, name, position, quaternion, scale)
+
+
+class GraspWorld:
+    """One scene compiled in the free-hand world, ready for many independent grasp trials.
+
+    Args:
+        scene: The scene; its object poses should be settled ones (a generator's output).
+        models: Object models by name, covering every ``scene.objects[i].model``.
+        config: Trial parameters.
+        intrinsics: Intrinsics of the cameras added by ``extra_hooks`` (see ``free_hand_spec``).
+        extra_hooks: More spec hooks, e.g. a free camera for rendering the scene.
+    """
+
+    def __init__(self, scene: Scene, models: Mapping[str, ObjectModel], config: TrialConfig = TrialConfig(),
+                 intrinsics: Intrinsics | None = None, extra_hooks: Iterable[SpecHook] = ()) -> None:
+        missing = sorted({o.model for o in scene.objects} - set(models))
+        if missing:
+            raise InputError(f"scene objects {missing} are not among the given object models")
+        self.config = config
+        hooks = [object_hook(o.name, models[o.model], o.position, o.quaternion, o.scale) for o in scene.objects]
+        spec = free_hand_spec(intrinsics, objects=[*hooks, *extra_hooks], grasp_force=config.grasp_force)
+        spec.option.timestep = config.timestep
+        # MuJoCo sizes a multi-geom body's bounding-volume tree with the compile-time margins,
+        # so the pre-close distance queries need the margin compiled in; physics runs with 0.
+        self._finger_margin = panda.FINGER_MAX + 0.005  # sees every obstacle within full travel
+        for geom in spec.geoms:
+            if geom.parent.name in panda.FINGER_BODIES:
+                geom.margin = self._finger_margin
+        self.model, self.data = compile_world(spec)
+        m = self.model
+        self.object_names = scene.object_names()
+        self.object_bodies = np.array([m.body(n).id for n in self.object_names], dtype=np.int64)
+        hand = m.body(panda.HAND_BODY).id
+        finger_bodies = [m.body(b).id for b in panda.FINGER_BODIES]
+        colliding = (m.geom_contype | m.geom_conaffinity) > 0
+        hand_bodies = [hand, *finger_bodies]
+        self._is_hand = colliding & np.isin(m.geom_bodyid, hand_bodies)
+        self._finger_of = np.full(m.ngeom, -1, dtype=np.int64)  # 0 / 1: left / right finger
+        for k, b in enumerate(finger_bodies):
+            self._finger_of[colliding & (m.geom_bodyid == b)] = k
+        self._finger_geoms = np.flatnonzero(self._finger_of >= 0)
+        m.geom_margin[self._finger_geoms] = 0.0
+        # Kinematic checks only need hand-vs-rest contacts: a collision filter that drops the
+        # (many, costly) object-object and object-table pairs. Hand geoms have contype 2,
+        # conaffinity 1; giving the rest contype 0 and conaffinity 2 keeps exactly hand-vs-rest.
+        self._env_geoms = np.flatnonzero(colliding & ~self._is_hand)
+        self._env_bodies = np.setdiff1d(np.arange(m.nbody), hand_bodies)
+        self._physics_filter = (m.geom_contype.copy(), m.geom_conaffinity.copy(),
+                                m.body_contype.copy(), m.body_conaffinity.copy())
+        self._free_qpos = m.joint(HAND_FREE_JOINT).qposadr[0]
+        self._free_dof = m.joint(HAND_FREE_JOINT).dofadr[0]
+        self._finger_qpos = np.array([m.joint(j).qposadr[0] for j in panda.FINGER_JOINTS])
+        self._finger_dof = np.array([m.joint(j).dofadr[0] for j in panda.FINGER_JOINTS])
+        self._mocap = m.body(HAND_TARGET_BODY).mocapid[0]
+        self._gripper = m.actuator(panda.GRIPPER_ACTUATOR).id
+        self._park()
+        self._settle()
+        self._snapshot = np.empty(mujoco.mj_stateSize(m, _STATE))
+        mujoco.mj_getState(m, self.data, self._snapshot, _STATE)
+        self.rest_positions = self.data.xpos[self.object_bodies].copy()
+
+    # ---------------------------------------------------------------- state handling
+
+    def reset(self) -> None:
+        """Back to the scene at rest with the hand parked and open (forward-computed)."""
+        mujoco.mj_setState(self.model, self.data, self._snapshot, _STATE)
+        mujoco.mj_forward(self.model, self.data)
+
+    def _park(self) -> None:
+        T = make_pose(np.eye(3), PARK_POSITION)
+        self._place_hand(T @ panda.T_HAND_TCP, panda.MAX_WIDTH)
+        self.data.ctrl[self._gripper] = panda.MAX_WIDTH
+        mujoco.mj_forward(self.model, self.data)
+
+    def _settle(self) -> None:
+        """Let the objects come to rest in this world (they were settled in the arm's)."""
+        m, d = self.model, self.data
+        chunk = max(1, int(round(0.05 / m.opt.timestep)))
+        while d.time < self.config.settle_time:
+            mujoco.mj_step(m, d, nstep=chunk)
+            if len(self.object_bodies) == 0 or np.abs(d.cvel[self.object_bodies]).max() < 5e-3:
+                break
+        d.time = 0.0
+
+    def _place_hand(self, T_world_tcp: np.ndarray, width: float) -> None:
+        """Put hand, mocap target and fingers at a pose, at rest (no forward computation)."""
+        d = self.data
+        T_world_hand = T_world_tcp @ _T_TCP_HAND
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, T_world_hand[:3, :3].ravel())
+        a = self._free_qpos
+        d.qpos[a:a + 3] = T_world_hand[:3, 3]
+        d.qpos[a + 3:a + 7] = quat
+        d.qvel[self._free_dof:self._free_dof + 6] = 0.0
+        d.mocap_pos[self._mocap] = T_world_hand[:3, 3]
+        d.mocap_quat[self._mocap] = quat
+        d.qpos[self._finger_qpos] = width / 2.0
+        d.qvel[self._finger_dof] = 0.0
+
+    # ---------------------------------------------------------------- kinematic checks
+
+    def _kinematic_filter(self, on: bool) -> None:
+        """Switch the collision filter between kinematic checks (hand vs rest) and physics."""
+        m = self.model
+        if on:
+            m.geom_contype[self._env_geoms] = 0
+            m.geom_conaffinity[self._env_geoms] = 2
+            m.body_contype[self._env_bodies] = 0
+            m.body_conaffinity[self._env_bodies] = 2
+        else:
+            m.geom_contype[:], m.geom_conaffinity[:], m.body_contype[:], m.body_conaffinity[:] = self._physics_filter
+
+    def _contacts(self) -> tuple[np.ndarray, np.ndarray]:
+        """(ncon, 2) geom pairs and (ncon,) distances of the current configuration."""
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_collision(self.model, self.data)
+        n = self.data.ncon
+        return self.data.contact.geom[:n], self.data.contact.dist[:n]
+
+    def _hand_collides(self) -> bool:
+        geoms, _ = self._contacts()
+        return bool(self._is_hand[geoms].any())
+
+    def free_yaws(self, T_world_tcp: npt.ArrayLike, yaws: npt.ArrayLike) -> np.ndarray:
+        """Which rotations of a grasp about its approach axis leave the open hand contact-free
+        at both the grasp and the pre-grasp pose (a cheap kinematic filter before a trial).
+
+        Args:
+            T_world_tcp: Grasp TCP pose; it is rotated by each yaw about its own z axis.
+            yaws: (K,) angles in radians.
+
+        Returns:
+            (K,) bool.
+        """
+        T0 = np.asarray(T_world_tcp, dtype=np.float64)
+        mujoco.mj_setState(self.model, self.data, self._snapshot, _STATE)
+        free = np.zeros(len(yaws), dtype=bool)
+        self._kinematic_filter(True)
+        try:
+            for k, yaw in enumerate(np.asarray(yaws, dtype=np.float64)):
+                c, s = np.cos(yaw), np.sin(yaw)
+                T = T0.copy()
+                T[:3, :2] = T0[:3, :2] @ np.array([[c, -s], [s, c]])
+                self._place_hand(T, panda.MAX_WIDTH)
+                if self._hand_collides():
+                    continue
+                T[:3, 3] -= self.config.pregrasp_offset * T[:3, 2]
+                self._place_hand(T, panda.MAX_WIDTH)
+                free[k] = not self._hand_collides()
+        finally:
+            self._kinematic_filter(False)
+        return free
+
+    def _approach_collides(self, T_world_tcp: np.ndarray) -> bool:
+        approach = T_world_tcp[:3, 2]
+        n = int(np.ceil(self.config.pregrasp_offset / self.config.approach_step)) + 1
+        T = T_world_tcp.copy()
+        for back in np.linspace(self.config.pregrasp_offset, 0.0, n):
+            T[:3, 3] = T_world_tcp[:3, 3] - back * approach
+            self._place_hand(T, panda.MAX_WIDTH)
+            if self._hand_collides():
+                return True
+        return False
+
+    def _preclose(self, T_world_tcp: np.ndarray) -> float:
+        """Largest width at which the fingers are within ``finger_clearance`` of an obstacle.
+
+        Returns 0 when the fingers can close completely without touching anything.
+        """
+        clearance = self.config.finger_clearance
+        width = panda.MAX_WIDTH
+        for _ in range(8):
+            self._place_hand(T_world_tcp, width)
+            geoms, dist = self._contacts()
+            finger = self._finger_of[geoms].max(axis=1)  # hand-vs-rest pairs: at most one is >= 0
+            travel = min([self._finger_margin, *(float(dist[finger == k].min()) for k in (0, 1)
+                                                 if (finger == k).any())])
+            step = travel - clearance
+            if step <= 1e-4:
+                break
+            width = max(0.0, width - 2.0 * step)
+            if width == 0.0:
+                break
+        return width
+
+    # ---------------------------------------------------------------- the trial
+
+    def trial(self, T_world_tcp: npt.ArrayLike) -> TrialResult:
+        """Run one grasp at TCP pose ``T_world_tcp`` (z = approach, x = closing) from the rest state."""
+        T = np.asarray(T_world_tcp, dtype=np.float64)
+        cfg, m, d = self.config, self.model, self.data
+        mujoco.mj_setState(m, d, self._snapshot, _STATE)
+        self._kinematic_filter(True)
+        try:
+            if self._approach_collides(T):
+                return TrialResult(Outcome.COLLISION, 0.0)
+            m.geom_margin[self._finger_geoms] = self._finger_margin
+            width = self._preclose(T)
+        finally:
+            m.geom_margin[self._finger_geoms] = 0.0
+            self._kinematic_filter(False)
+        if width <= cfg.min_width:
+            return TrialResult(Outcome.EMPTY, 0.0)
+        self._place_hand(T, width)
+        d.ctrl[self._gripper] = panda.GRASP_CTRL
+        mujoco.mj_forward(m, d)
+
+        dt = m.opt.timestep
+        chunk = max(1, int(round(0.01 / dt)))
+        for _ in range(max(1, int(round(cfg.close_time / (chunk * dt))))):
+            mujoco.mj_step(m, d, nstep=chunk)
+            if np.abs(d.qvel[self._finger_dof]).max() < cfg.settle_speed:
+                break
+        if panda.gripper_width(m, d) <= cfg.min_width:
+            return TrialResult(Outcome.EMPTY, 0.0)
+        held = self._held_object()
+        if held < 0:
+            return TrialResult(Outcome.SLIPPED, panda.gripper_width(m, d))
+
+        start = d.mocap_pos[self._mocap].copy()
+        lift_steps = max(1, int(np.ceil(cfg.lift_time / dt)))
+        for k in range(1, lift_steps + 1):
+            u = k / lift_steps
+            d.mocap_pos[self._mocap] = start + [0.0, 0.0, cfg.lift_height * u**3 * (10 - 15 * u + 6 * u**2)]
+            mujoco.mj_step(m, d)
+        mujoco.mj_step(m, d, nstep=max(0, int(round(cfg.hold_time / dt))))
+        mujoco.mj_forward(m, d)  # contacts of the final state
+        width = panda.gripper_width(m, d)
+        held = self._held_object()
+        rose = held >= 0 and (d.xpos[self.object_bodies[held], 2] - self.rest_positions[held, 2]
+                              > 0.5 * cfg.lift_height)
+        if width > cfg.min_width and rose:
+            return TrialResult(Outcome.SUCCESS, width)
+        return TrialResult(Outcome.SLIPPED, width)
+
+    def _held_object(self) -> int:
+        """Index (in ``object_names``) of an object touching both fingers, or -1."""
+        n = self.data.ncon
+        if n == 0 or len(self.object_bodies) == 0:
+            return -1
+        geoms = self.data.contact.geom[:n]
+        finger = self._finger_of[geoms]
+        bodies = self.model.geom_bodyid[geoms]
+        other = np.where(finger[:, 0] >= 0, bodies[:, 1], bodies[:, 0])
+        side = finger.max(axis=1)
+        both = set(other[side == 0].tolist()) & set(other[side == 1].tolist())
+        for i, body in enumerate(self.object_bodies):
+            if body in both:
+                return i
+        return -1
