@@ -37,6 +37,9 @@ from _common import emit, machine, time_ms, timing, value  # noqa: E402
 
 RESOLUTIONS = (40, 80, 160)
 DOWNSAMPLES = ((10, "64x48"), (2, "320x240"), (1, "640x480"))
+# IG targets from issue 3, keyed by (downsample, clipped).
+CPU_TARGETS_MS = {(10, True): 3.0, (1, True): 300.0, (1, False): 300.0}
+GPU_TARGETS_MS = {(1, True): 2.0, (1, False): 2.0}
 NOTES = ("cpu_median_ms", "cpu_ratio", "device", "rays", "grid", "target_ms", "note")
 
 
@@ -115,10 +118,10 @@ def bench_ig(scene, device: str, repeat: int, numba_marcher) -> list[dict]:
                 scene.bbox_min, scene.bbox_max, ray_range, clip_to_box=clip)
             gains = call()
             tag = "clipped" if clip else "unclipped"
-            target = {(10, True): 3.0, (1, True): 300.0, (1, False): 300.0} if on_cpu else {(1, True): 2.0, (1, False): 2.0}
+            targets = CPU_TARGETS_MS if on_cpu else GPU_TARGETS_MS
             reps = max(5, repeat // 5) if on_cpu and rays > 1e6 else repeat
             record = _measure(f"ig_16views_{grid}_{tag}", call, reps, device=device, rays=rays,
-                              target_ms=target.get((downsample, clip)), gains=gains.tolist())
+                              target_ms=targets.get((downsample, clip)), gains=gains.tolist())
             results.append(record)
             if not on_cpu:
                 kernel = _kernel_ms(call, "_rear_side_gain", repeat)
@@ -279,7 +282,8 @@ def bench_open3d(scene, repeat: int) -> list[dict]:
         volume = integration.UniformTSDFVolume(length=0.3, resolution=n, sdf_trunc=4 * 0.3 / n,
                                                color_type=integration.TSDFVolumeColorType.NoColor)
         results.append(_measure(f"open3d_tsdf_integrate_{n}^3", lambda v=volume: v.integrate(rgbd, camera, extrinsic),
-                                repeat, device="cpu", grid=f"{n}^3", note=f"open3d {o3d.__version__}, integrate() only, multi-threaded"))
+                                repeat, device="cpu", grid=f"{n}^3",
+                                note=f"open3d {o3d.__version__}, integrate() only, multi-threaded"))
     return results
 
 

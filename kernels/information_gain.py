@@ -28,7 +28,6 @@ geometry is float64 without FMA contraction, so CPU and CUDA give identical coun
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -363,8 +362,9 @@ class RearSideGain:
             lo, hi = box_voxel_range(bbox_min, bbox_max, voxel_size, shape)
             cell_lo, cell_hi = voxel_box(lo, hi, voxel_size)
             margin = _SKIP_MARGIN * voxel_size
-            self._box_args = (lo, hi, cell_lo, cell_hi, [wp.vec3i(*lo.tolist()), wp.vec3i(*hi.tolist()),
-                                                         wp.vec3d(*(cell_lo - margin)), wp.vec3d(*(cell_hi + margin))])
+            launch_args = [wp.vec3i(*lo.tolist()), wp.vec3i(*hi.tolist()),
+                           wp.vec3d(*(cell_lo - margin)), wp.vec3d(*(cell_hi + margin))]
+            self._box_args = (lo, hi, cell_lo, cell_hi, launch_args)
             self._box_key = key
         return self._box_args
 

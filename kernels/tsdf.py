@@ -66,7 +66,9 @@ def _fuse_voxel(
     inv_z = wp.float64(1.0) / z
     u = wp.floor(f.fx * x * inv_z + f.cx + wp.float64(0.5))
     v = wp.floor(f.fy * y * inv_z + f.cy + wp.float64(0.5))
-    if u < wp.float64(0.0) or v < wp.float64(0.0) or u >= wp.float64(depth_in.shape[1]) or v >= wp.float64(depth_in.shape[0]):
+    if u < wp.float64(0.0) or v < wp.float64(0.0):
+        return
+    if u >= wp.float64(depth_in.shape[1]) or v >= wp.float64(depth_in.shape[0]):
         return
     d = wp.float64(depth_in[wp.int32(v), wp.int32(u)])
     if not (d > wp.float64(0.0) and d <= f.far):  # also rejects NaN and inf

@@ -40,7 +40,8 @@ def _check(values, weights, voxel_size, views, downsample, bbox_min, bbox_max, r
     return gains
 
 
-def _random_grid(rng: np.random.Generator, shape: tuple[int, int, int], observed: float) -> tuple[np.ndarray, np.ndarray]:
+def _random_grid(rng: np.random.Generator, shape: tuple[int, int, int],
+                 observed: float) -> tuple[np.ndarray, np.ndarray]:
     values = rng.uniform(-1, 1, shape).astype(np.float32)
     weights = (rng.uniform(size=shape) < observed).astype(np.float32) * rng.integers(1, 4, shape)
     values[weights == 0] = 0.0
@@ -53,7 +54,8 @@ def _ring(centre, radius: float, height: float, n: int, phase: float = 0.3) -> n
     return np.stack([look_at(e, centre) for e in eyes])
 
 
-def _blobby_grid(rng: np.random.Generator, shape: tuple[int, int, int], voxel: float) -> tuple[np.ndarray, np.ndarray]:
+def _blobby_grid(rng: np.random.Generator, shape: tuple[int, int, int],
+                 voxel: float) -> tuple[np.ndarray, np.ndarray]:
     """Random spheres, fused as if seen from one side: free space and surfaces observed on that
     side, a 3-voxel negative band behind every surface, unobserved interiors and unseen side, and
     10% of the voxels dropped at random."""
