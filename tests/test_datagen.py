@@ -1,0 +1,159 @@
+"""Grasp-data generation: single trials on a hand-made box, tiny seeded runs, resume, bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import replace
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+import pytest
+import trimesh
+
+from nbv_mj.errors import ConfigError, InputError
+from nbv_mj.geometry import make_pose
+from nbv_mj.grasping.dataset import GraspDataset, read_shard, shard_paths
+from nbv_mj.grasping.datagen import DatagenConfig, best_yaw, generate_scene, run_datagen
+from nbv_mj.grasping.grasp_trial import GraspWorld, Outcome
+from nbv_mj.sim.objects import MANIFEST_FORMAT, MANIFEST_NAME, load_object_set, mass_summary, write_obj
+from nbv_mj.sim.scene import PlacedObject, Scene
+
+BOXES = {"box_a": (0.05, 0.03, 0.08), "box_b": (0.04, 0.045, 0.06)}  # extents x, y, z (m)
+
+
+@pytest.fixture(scope="module")
+def box_set(tmp_path_factory) -> Path:
+    """A generated-layout object set of two upright boxes (base at z = 0)."""
+    folder = tmp_path_factory.mktemp("boxes")
+    entries = []
+    for name, ext in BOXES.items():
+        mesh = trimesh.creation.box(extents=ext)
+        mesh.apply_translation([0.0, 0.0, ext[2] / 2])
+        write_obj(folder / f"{name}.obj", mesh)
+        entries.append({"name": name, "visual": f"{name}.obj", "collision": [f"{name}.obj"], "mass": 0.2,
+                        "category": "box", **mass_summary([mesh], 0.2)})
+    (folder / MANIFEST_NAME).write_text(json.dumps({"format": MANIFEST_FORMAT, "objects": entries}))
+    return folder
+
+
+@pytest.fixture(scope="module")
+def box_world(box_set) -> GraspWorld:
+    models = {m.name: m for m in load_object_set(box_set)}
+    scene = Scene("packed", 0, str(box_set), (PlacedObject("object_0", "box_a", (0.5, 0.0, 0.0), (1, 0, 0, 0)),),
+                  (0.0,) * 7)
+    return GraspWorld(scene, models)
+
+
+# TCP x (closing) along world y, z (approach) straight down.
+TOP_DOWN = np.column_stack([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+
+
+def test_centred_top_down_grasp_on_box_succeeds(box_world):
+    result = box_world.trial(make_pose(TOP_DOWN, [0.5, 0.0, 0.06]))  # 2 cm below the top face
+    assert result.outcome == Outcome.SUCCESS
+    assert result.width == pytest.approx(BOXES["box_a"][1], abs=2e-3)  # closes on the 3 cm side
+
+
+def test_grasp_on_empty_space_fails(box_world):
+    result = box_world.trial(make_pose(TOP_DOWN, [0.5, 0.12, 0.05]))
+    assert result.outcome == Outcome.EMPTY and not result.success
+
+
+def test_grasp_into_the_box_collides(box_world):
+    # TCP 6 cm below the top face: the palm (4.5 cm behind the TCP) would be inside the box.
+    result = box_world.trial(make_pose(TOP_DOWN, [0.5, 0.0, 0.02]))
+    assert result.outcome == Outcome.COLLISION
+
+
+def test_trials_are_independent(box_world):
+    pose = make_pose(TOP_DOWN, [0.5, 0.0, 0.06])
+    first = box_world.trial(pose)
+    box_world.trial(make_pose(TOP_DOWN, [0.52, 0.0, 0.07]))
+    assert box_world.trial(pose) == first
+
+
+def test_free_yaws_on_top_and_next_to_the_table(box_world):
+    yaws = 2 * np.pi * np.arange(12) / 12
+    assert box_world.free_yaws(make_pose(TOP_DOWN, [0.5, 0.0, 0.06]), yaws).all()  # <= 5.9 cm across
+    # Approaching the box's side 1.5 cm above the table: the palm or a finger hits the table.
+    side = np.column_stack([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+    assert not box_world.free_yaws(make_pose(side, [0.49, 0.0, 0.015]), yaws).any()
+
+
+def test_best_yaw_picks_the_middle_of_the_longest_run():
+    free = np.array([1, 0, 0, 1, 1, 1, 0, 1, 1, 1, 1, 1], dtype=bool)  # longest run wraps: 7..11, 0
+    assert best_yaw(free) == pytest.approx(2 * np.pi * 9.5 / 12)
+    assert best_yaw(np.ones(12, dtype=bool)) == 0.0
+    assert best_yaw(np.zeros(12, dtype=bool)) == 0.0
+
+
+def _config(box_set: Path, out: Path, **kw) -> DatagenConfig:
+    base = dict(scene="packed", objects=str(box_set), grasps=12, grasps_per_scene=6, workers=1, out=str(out),
+                seed=3, views=(1, 2), progress=False)
+    return DatagenConfig(**{**base, **kw})
+
+
+def test_tiny_run_writes_loadable_shards_and_resumes(box_set, tmp_path):
+    out = tmp_path / "data"
+    config = _config(box_set, out)
+    summary = run_datagen(config)
+    assert summary["scenes"] == 2 and summary["grasps"] == 12
+    assert sum(summary["outcomes"].values()) == 12
+    shards = shard_paths(out)
+    assert shards
+    data = read_shard(shards[0])
+    assert sorted(data["scene_id"].tolist()) == [0, 1]
+    assert np.allclose(np.linalg.norm(data["grasp_quaternion"], axis=1), 1.0, atol=1e-4)
+    assert np.all((data["grasp_position"] >= 0) & (data["grasp_position"] < 0.3))
+    pos = data["grasp_label"] == 1
+    assert np.all(data["grasp_width"][pos] > 0.002) and np.all(data["grasp_width"][~pos] == 0)
+    assert data["tsdf_observed"].any() and (data["tsdf_values"] < 0).any()
+    dataset = GraspDataset(out, balance=False)
+    assert dataset.report.positives + dataset.report.negatives == 12
+
+    again = run_datagen(config)  # resume: nothing left to do
+    assert again["scenes"] == 0 and again["scenes_done_before"] == 2
+    more = run_datagen(replace(config, grasps=18))  # extending the run adds scene 2 only
+    assert more["scenes"] == 1 and more["scenes_done_before"] == 2
+    assert sorted(np.concatenate([read_shard(p)["scene_id"] for p in shard_paths(out)]).tolist()) == [0, 1, 2]
+    with pytest.raises(InputError, match="different parameters"):
+        run_datagen(replace(config, seed=4))
+
+
+def test_scene_is_a_function_of_seed_and_id(box_set, tmp_path):
+    config = _config(box_set, tmp_path)
+    models = load_object_set(box_set)
+    a, b = generate_scene(1, config, models), generate_scene(1, config, models)
+    assert np.array_equal(a.values, b.values) and np.array_equal(a.positions, b.positions)
+    assert np.array_equal(a.outcomes, b.outcomes)
+
+
+def test_worker_pool_matches_in_process(box_set, tmp_path):
+    single = run_datagen(_config(box_set, tmp_path / "one", grasps=6))
+    pooled = run_datagen(_config(box_set, tmp_path / "two", grasps=12, workers=2))
+    assert pooled["workers"] == 2 and pooled["grasps"] == 12
+    one = read_shard(shard_paths(tmp_path / "one")[0])
+    two = {k: v for k, v in read_shard(shard_paths(tmp_path / "two")[0]).items()}
+    i = int(np.flatnonzero(two["scene_id"] == 0)[0])
+    mine = two["grasp_scene"] == i
+    assert np.array_equal(one["grasp_label"], two["grasp_label"][mine]) and single["grasps"] == 6
+    assert np.array_equal(one["tsdf_values"][0], two["tsdf_values"][i])
+
+
+def test_empty_object_set_is_an_input_error(tmp_path):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(InputError):
+        run_datagen(DatagenConfig(objects=str(empty), out=str(tmp_path / "out"), workers=1, progress=False))
+
+
+def test_bad_config_is_rejected():
+    with pytest.raises(ConfigError):
+        DatagenConfig(scene="heap")
+    with pytest.raises(ConfigError):
+        DatagenConfig(views=(0, 3))
+    with pytest.raises(ConfigError):
+        DatagenConfig(grasps=0)
