@@ -27,7 +27,7 @@ def integrate(values: np.ndarray, weights: np.ndarray, depth: np.ndarray, intrin
     R, t = T[:3, :3], T[:3, 3]
     x, y, z = (R[r, 0] * px + R[r, 1] * py + t[r] + R[r, 2] * pz for r in range(3))
     with np.errstate(divide="ignore", invalid="ignore"):
-        inv_z = 1.0 / z  # the kernel's operations, so that nearest-pixel rounding agrees
+        inv_z = 1.0 / z
         u = np.floor(intrinsics.fx * x * inv_z + intrinsics.cx + 0.5)
         v = np.floor(intrinsics.fy * y * inv_z + intrinsics.cy + 0.5)
     height, width = depth.shape
