@@ -17,7 +17,8 @@ Reported, per device and CPU thread count (medians of ``--repeat`` samples):
   heads dense, as ``VGN.predict`` runs it;
 - ``forward_quality``: the folded trunk plus the quality head only, what ``VGN.detect`` runs;
 - ``postprocess``: smoothing, mask, threshold, sparse width/orientation heads at the
-  candidates, NMS and pose conversion, given the forward's outputs;
+  candidates, NMS and pose conversion, given the forward's outputs (``VGN.postprocess``);
+- ``postprocess_dense_outputs``: ``detect_grasps`` on ``VGN.predict``'s dense numpy outputs;
 - ``detect``: ``VGN.detect`` end to end (checks, input mapping, forward, post-processing);
 - ``detect_naive``: naive forward, then ``detect_grasps`` on its dense outputs;
 - ``ratio_*``: naive over optimised, measured in the same run.
@@ -31,7 +32,6 @@ import sys
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -95,22 +95,17 @@ def bench_device(device: str, threads: int | None, repeat: int, scene) -> list[d
            "weights": kind}
     v, w = torch.from_numpy(values).to(dev), torch.from_numpy(weights).to(dev)
     x = tsdf_to_network_input(v, w)[None, None]
-    net, fast = vgn.network, vgn._fast
+    net, fast = vgn.network, vgn.folded
     target = 2.0 if dev.type == "cuda" else 30.0
 
     with torch.inference_mode():
-        coarse = fast.coarse_features(x)
-        quality = torch.sigmoid(fast.dense(coarse, ("quality",))[0, 0])
+        coarse, quality = vgn.quality_volume(x)
 
         def postprocess():
-            def heads_at(i, names):
-                return fast.heads_at(coarse, F.pad(i, (1, 0)), names)
+            return vgn.postprocess(coarse, quality, v, w, T_base_task, vs, cfg)
 
-            idx, score = select_voxels(quality, v, w, cfg, lambda i: heads_at(i, ("width",))[:, 0] * vs)
-            raw = heads_at(idx, ("rotation", "width"))
-            return idx, score, raw
-
-        n_candidates = int(((smooth_quality(quality, cfg.sigma) >= cfg.threshold) & surface_mask(v, w, cfg)).sum())
+        passing = (smooth_quality(quality, cfg.sigma) >= cfg.threshold) & surface_mask(v, w, cfg)
+        n_candidates = int(passing.sum())
         grasps = vgn.detect(values, weights, T_base_task, vs, cfg)
         dense = vgn.predict(values, weights, vs)
 
@@ -150,8 +145,9 @@ def main() -> None:
                         help="cpu, cuda or all available (default)")
     parser.add_argument("--json", action="store_true", help="one JSON object per line")
     parser.add_argument("--repeat", type=int, default=30, help="timed samples per benchmark")
-    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="CPU thread counts (default 1 2)")
-    parser.add_argument("--tsdf", help="load the scene from this .npz instead of rendering it (no MuJoCo/Warp)")
+    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2],
+                        help="CPU thread counts (default 1 2)")
+    parser.add_argument("--tsdf", help="load the scene from this .npz instead of rendering it")
     parser.add_argument("--save-tsdf", help="also write the scene to this .npz, for --tsdf elsewhere")
     args = parser.parse_args()
 

@@ -15,6 +15,7 @@ from nbv_mj.grasping.dataset import (
     GraspDataset,
     ShardWriter,
     collate_scenes,
+    load_shards,
     read_manifest,
     read_shard,
     shard_paths,
@@ -119,6 +120,9 @@ def test_balancing_and_split(tmp_path):
     assert (len(tr), len(va)) == (8, 2)
     assert set(tr._scene_of_item).isdisjoint(va._scene_of_item)
     assert tr.report.positives == tr.report.negatives == 80
+    shared = load_shards(dirs)  # one load, several splits
+    va_shared = GraspDataset(shared, split="val", val_fraction=0.2, seed=5)
+    assert list(va_shared._scene_of_item) == list(va._scene_of_item)
 
     item = full[0]
     assert item["input"].shape == (1, G, G, G) and item["input"].dtype == torch.float32
@@ -126,7 +130,8 @@ def test_balancing_and_split(tmp_path):
     batch = collate_scenes([full[0], full[1]])
     n0 = len(full[0]["label"])
     assert batch["input"].shape == (2, 1, G, G, G)
-    assert batch["index"].shape[1] == 4 and (batch["index"][:n0, 0] == 0).all() and (batch["index"][n0:, 0] == 1).all()
+    assert batch["index"].shape[1] == 4
+    assert (batch["index"][:n0, 0] == 0).all() and (batch["index"][n0:, 0] == 1).all()
 
     write(tmp_path / "pos", [scene(rng, 5, 5)])
     with pytest.raises(InputError, match="cannot balance"):
@@ -179,14 +184,16 @@ def test_dataset_augmentation_moves_labels_with_the_grid(tmp_path):
     tags = np.linspace(-0.9, 0.9, n).astype(np.float16).astype(np.float32)
     values[tuple(voxels.T)] = tags
     quat = Rotation.random(n, random_state=1).as_quat()
-    write(tmp_path, [(values, np.ones_like(values), (voxels + 0.5) * VS, quat, np.full(n, 0.04), np.arange(n) % 2)])
+    labels = np.arange(n) % 2
+    write(tmp_path, [(values, np.ones_like(values), (voxels + 0.5) * VS, quat, np.full(n, 0.04), labels)])
     ds = GraspDataset(tmp_path, balance=False, augment=AugmentConfig(quarter_turns_only=True, max_shift_xy=3))
     torch.manual_seed(0)
     angles = set()
     for _ in range(10):
         item = ds[0]
         assert len(item["label"]) == n
-        np.testing.assert_allclose(item["input"][0][tuple(item["index"].T)].numpy(), 0.5 * (tags + 1), atol=1e-6)
+        under_grasps = item["input"][0][tuple(item["index"].T)].numpy()
+        np.testing.assert_allclose(under_grasps, 0.5 * (tags + 1), atol=1e-6)
         rel = Rotation.from_quat(item["quaternion"].numpy()) * Rotation.from_quat(quat).inv()
         Rs = rel.as_matrix()
         np.testing.assert_allclose(Rs, Rs[:1].repeat(n, 0), atol=1e-5)  # one rotation for all grasps

@@ -149,6 +149,8 @@ def test_bad_inputs_are_rejected():
         detect_grasps(out, values, weights, T_BASE_TASK, -1.0)
     with pytest.raises(InputError, match="outputs.rotation"):
         detect_grasps((out[0], out[0], out[2]), values, weights, T_BASE_TASK, VS)
-    for bad in (dict(threshold=1.5), dict(nms_window=4), dict(min_width=0.1, max_width=0.05), dict(max_grasps=0)):
+    bad_configs = (dict(threshold=1.5), dict(nms_window=4), dict(min_width=0.1, max_width=0.05),
+                   dict(max_grasps=0))
+    for bad in bad_configs:
         with pytest.raises(ConfigError):
             DetectionConfig(**bad)

@@ -88,7 +88,8 @@ def read_shard(path: str | os.PathLike) -> dict[str, np.ndarray]:
         with np.load(path) as f:
             data = {k: f[k] for k in f.files}
     except (OSError, ValueError, EOFError) as exc:
-        raise InputError(f"grasp shard {path} is unreadable ({exc}); delete it and resume the generation") from exc
+        raise InputError(f"grasp shard {path} is unreadable ({exc}); delete it and resume the "
+                         "generation") from exc
     missing = {"scene_id", "tsdf_values", "tsdf_observed", *_GRASP_KEYS} - set(data)
     if missing:
         raise InputError(f"grasp shard {path} lacks arrays {sorted(missing)}; regenerate it")
@@ -119,12 +120,13 @@ class ShardWriter:
             old = read_manifest(self.out_dir)["params"]
             if old != self.params:
                 diff = sorted(k for k in set(old) | set(self.params) if old.get(k) != self.params.get(k))
+                changes = ", ".join(f"{k}={old.get(k)!r} vs {self.params.get(k)!r}" for k in diff)
                 raise InputError(f"cannot resume {self.out_dir}: it was generated with different parameters "
-                                 f"(differing: {', '.join(f'{k}={old.get(k)!r} vs {self.params.get(k)!r}' for k in diff)}); "
-                                 "pass the same parameters or a new --out directory")
+                                 f"(stored vs given: {changes}); pass the same parameters or a new --out "
+                                 "directory")
         else:
-            _atomic_write_text(self.out_dir / MANIFEST, json.dumps(
-                {"format": SHARD_FORMAT, "version": SHARD_VERSION, "params": self.params}, indent=2, sort_keys=True))
+            manifest = {"format": SHARD_FORMAT, "version": SHARD_VERSION, "params": self.params}
+            _atomic_write_text(self.out_dir / MANIFEST, json.dumps(manifest, indent=2, sort_keys=True))
         existing = shard_paths(self.out_dir)
         self._next = int(_SHARD_RE.match(existing[-1].name).group(1)) + 1 if existing else 0
         self.done_scene_ids: set[int] = set()
@@ -284,6 +286,45 @@ class BalanceReport:
                 f"{self.positives_before} / {self.negatives_before})")
 
 
+@dataclass
+class ShardData:
+    """Every scene and grasp of some dataset directories, in memory (load with :func:`load_shards`).
+
+    ``grasps`` holds ``scene`` (index into ``values``), ``position`` and ``width`` in voxel
+    units of each directory's voxel size, ``quaternion`` (xyzw) and ``label``.
+    """
+
+    dirs: list[str]
+    values: np.ndarray
+    observed: np.ndarray
+    grasps: dict[str, np.ndarray]
+
+
+def load_shards(dirs: str | os.PathLike | Iterable[str | os.PathLike]) -> ShardData:
+    """Read all shards of ``dirs``; :class:`InputError` for a missing manifest or no shards."""
+    dirs = [dirs] if isinstance(dirs, (str, os.PathLike)) else list(dirs)
+    if not dirs:
+        raise InputError("no dataset directories given; pass at least one --data DIR")
+    values, observed, parts = [], [], []
+    offset = 0
+    for d in dirs:
+        voxel_size = float(read_manifest(d)["params"]["voxel_size"])
+        paths = shard_paths(d)
+        if not paths:
+            raise InputError(f"dataset directory {d} has no shards (shard_*.npz); generate data into it "
+                             "with `nbv-mj datagen --out DIR` or fix the path")
+        for p in paths:
+            s = read_shard(p)
+            values.append(s["tsdf_values"])
+            observed.append(s["tsdf_observed"])
+            parts.append(dict(scene=s["grasp_scene"].astype(np.int64) + offset,
+                              position=s["grasp_position"] / voxel_size, quaternion=s["grasp_quaternion"],
+                              width=s["grasp_width"] / voxel_size, label=s["grasp_label"]))
+            offset += len(s["scene_id"])
+    return ShardData([str(d) for d in dirs], np.concatenate(values), np.concatenate(observed),
+                     {k: np.concatenate([p[k] for p in parts]) for k in parts[0]})
+
+
 class GraspDataset(Dataset):
     """Scenes of one or more dataset directories, one item per scene with all its grasps.
 
@@ -291,7 +332,8 @@ class GraspDataset(Dataset):
     of it (see :func:`collate_scenes`).
 
     Args:
-        dirs: Dataset directories written by :class:`ShardWriter`.
+        data: Dataset directories written by :class:`ShardWriter`, or their :class:`ShardData`
+            (load once with :func:`load_shards` to build several splits).
         split: ``"train"``, ``"val"`` or ``"all"``; the split is by scene, seeded, and the same
             ``seed``/``val_fraction`` give complementary train and val sets.
         val_fraction: Share of scenes held out for validation.
@@ -301,39 +343,18 @@ class GraspDataset(Dataset):
 
     Items are dicts of tensors: ``input`` (1,40,40,40), ``index`` (G,3) int64 voxel of each
     grasp, ``quaternion`` (G,4) xyzw, ``width`` (G,) voxel units, ``label`` (G,) float.
-    Grasps that augmentation moves out of the grid are dropped.
+    Grasps that augmentation moves out of the grid are dropped. ``report`` has the counts.
     """
 
-    def __init__(self, dirs: str | os.PathLike | Iterable[str | os.PathLike], split: str = "all",
+    def __init__(self, data: ShardData | str | os.PathLike | Iterable[str | os.PathLike], split: str = "all",
                  val_fraction: float = 0.1, balance: bool = True, augment: AugmentConfig | None = None,
                  seed: int = 0) -> None:
         if split not in ("train", "val", "all"):
             raise ConfigError(f"split must be 'train', 'val' or 'all', got {split!r}")
         if not 0 <= val_fraction < 1:
             raise ConfigError(f"val_fraction must be in [0, 1), got {val_fraction}")
-        dirs = [dirs] if isinstance(dirs, (str, os.PathLike)) else list(dirs)
-        if not dirs:
-            raise InputError("no dataset directories given; pass at least one --data DIR")
-        values, observed, parts = [], [], []
-        for d in dirs:
-            voxel_size = float(read_manifest(d)["params"]["voxel_size"])
-            paths = shard_paths(d)
-            if not paths:
-                raise InputError(f"dataset directory {d} has no shards (shard_*.npz); generate data into it "
-                                 "with `nbv-mj datagen --out DIR` or fix the path")
-            for p in paths:
-                s = read_shard(p)
-                offset = sum(len(v) for v in values)
-                values.append(s["tsdf_values"])
-                observed.append(s["tsdf_observed"])
-                parts.append(dict(scene=s["grasp_scene"].astype(np.int64) + offset,
-                                  position=s["grasp_position"] / voxel_size,
-                                  quaternion=s["grasp_quaternion"],
-                                  width=s["grasp_width"] / voxel_size,
-                                  label=s["grasp_label"]))
-        self._values = np.concatenate(values)
-        self._observed = np.concatenate(observed)
-        grasps = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+        data = data if isinstance(data, ShardData) else load_shards(data)
+        self._values, self._observed, grasps = data.values, data.observed, data.grasps
 
         rng = np.random.default_rng(seed)
         n_scenes = len(self._values)
@@ -350,8 +371,9 @@ class GraspDataset(Dataset):
         keep = np.concatenate([pos, neg])
         if balance and len(keep):
             if not len(pos) or not len(neg):
-                raise InputError(f"cannot balance the {split} split of {dirs}: it has {len(pos)} positive and "
-                                 f"{len(neg)} negative grasps; pass balance=False or generate more data")
+                raise InputError(f"cannot balance the {split} split of {data.dirs}: it has {len(pos)} "
+                                 f"positive and {len(neg)} negative grasps; pass balance=False or generate "
+                                 "more data")
             m = min(len(pos), len(neg))
             keep = np.concatenate([rng.choice(pos, m, replace=False), rng.choice(neg, m, replace=False)])
         keep = np.sort(keep)
@@ -384,7 +406,8 @@ class GraspDataset(Dataset):
                 angle = rng.integers(4) * np.pi / 2
             else:
                 angle = rng.uniform(0, 2 * np.pi)
-            shift = [*rng.integers(-a.max_shift_xy, a.max_shift_xy + 1, 2), rng.integers(0, a.max_shift_z + 1)]
+            shift = [*rng.integers(-a.max_shift_xy, a.max_shift_xy + 1, 2),
+                     rng.integers(0, a.max_shift_z + 1)]
             grid, pos, quat = transform_scene(grid, pos, quat, angle, shift)
         index = np.floor(pos).astype(np.int64)
         ok = ((index >= 0) & (index < GRID_SIZE)).all(axis=1)
@@ -401,7 +424,8 @@ def collate_scenes(batch: list[dict[str, torch.Tensor]]) -> dict[str, torch.Tens
     """Stack scene inputs to ``(B, 1, 40, 40, 40)`` and concatenate grasps; ``index`` gains the
     scene's batch position as its first column, ``(N, 4)``."""
     out = {"input": torch.stack([b["input"] for b in batch])}
-    out["index"] = torch.cat([torch.nn.functional.pad(b["index"], (1, 0), value=i) for i, b in enumerate(batch)])
+    out["index"] = torch.cat([torch.nn.functional.pad(b["index"], (1, 0), value=i)
+                              for i, b in enumerate(batch)])
     for k in ("quaternion", "width", "label"):
         out[k] = torch.cat([b[k] for b in batch])
     return out

@@ -88,14 +88,16 @@ class DetectionConfig:
         if not -1.0 <= self.front_band <= 1.0:
             raise ConfigError(f"DetectionConfig.front_band must be in [-1, 1], got {self.front_band}")
         if int(self.interior_dilation) != self.interior_dilation or self.interior_dilation < 0:
-            raise ConfigError(f"DetectionConfig.interior_dilation must be an int >= 0, got {self.interior_dilation}")
+            raise ConfigError("DetectionConfig.interior_dilation must be an int >= 0, got "
+                              f"{self.interior_dilation}")
         if int(self.nms_window) != self.nms_window or self.nms_window < 1 or self.nms_window % 2 == 0:
             raise ConfigError(f"DetectionConfig.nms_window must be an odd int >= 1, got {self.nms_window}")
         if not 0 <= self.min_width <= self.max_width:
             raise ConfigError(f"DetectionConfig needs 0 <= min_width <= max_width, got "
                               f"{self.min_width}, {self.max_width}")
         if self.max_grasps is not None and (int(self.max_grasps) != self.max_grasps or self.max_grasps < 1):
-            raise ConfigError(f"DetectionConfig.max_grasps must be None or an int >= 1, got {self.max_grasps}")
+            raise ConfigError(f"DetectionConfig.max_grasps must be None or an int >= 1, got "
+                              f"{self.max_grasps}")
 
 
 @functools.lru_cache(maxsize=8)
@@ -180,7 +182,8 @@ def grasps_from_voxels(idx: Tensor, score: Tensor, quaternion: Tensor, width: Te
 
 
 def _check_voxel_size(voxel_size: float) -> float:
-    if not (isinstance(voxel_size, (int, float, np.floating)) and math.isfinite(voxel_size) and voxel_size > 0):
+    number = isinstance(voxel_size, (int, float, np.floating))
+    if not (number and math.isfinite(voxel_size) and voxel_size > 0):
         raise InputError(f"voxel_size must be a positive number of metres, got {voxel_size!r}")
     return float(voxel_size)
 
@@ -196,10 +199,12 @@ def _check_outputs(outputs) -> VGNOutput:
     except (TypeError, ValueError) as exc:
         raise InputError("outputs must be (quality, rotation, width) as returned by VGN.predict") from exc
     grid = (GRID_SIZE,) * 3
-    for name, arr, shape in (("quality", quality, grid), ("rotation", rotation, (4, *grid)), ("width", width, grid)):
-        if tuple(getattr(arr, "shape", ())) != shape:
-            raise InputError(f"outputs.{name} must have shape {shape}, got {tuple(getattr(arr, 'shape', ()))}; "
-                             "pass VGN.predict's result for one scene")
+    for name, arr, shape in (("quality", quality, grid), ("rotation", rotation, (4, *grid)),
+                             ("width", width, grid)):
+        got = tuple(getattr(arr, "shape", ()))
+        if got != shape:
+            raise InputError(f"outputs.{name} must have shape {shape}, got {got}; pass VGN.predict's "
+                             "result for one scene")
     return VGNOutput(quality, rotation, width)
 
 
@@ -239,12 +244,14 @@ class VGN:
         checkpoint: Checkpoint path; None loads the shipped ``assets/weights/vgn.pt``.
         device: ``"cpu"``, ``"cuda"`` or ``"auto"``.
 
-    Inference uses :class:`FoldedVGN` (an exact rewrite of the network with ~5x fewer
-    multiply-adds) under ``torch.inference_mode``. :meth:`detect` evaluates only the quality
-    head densely and the width/orientation heads at the few voxels post-processing needs.
+    Inference uses :attr:`folded`, a :class:`FoldedVGN` of :attr:`network` (an exact rewrite
+    with ~5x fewer multiply-adds), under ``torch.inference_mode``. :meth:`detect` evaluates
+    only the quality head densely and the width/orientation heads at the few voxels
+    post-processing needs. ``metadata`` is the checkpoint's training record.
     """
 
-    def __init__(self, checkpoint: str | os.PathLike | None = None, device: str | torch.device = "cpu") -> None:
+    def __init__(self, checkpoint: str | os.PathLike | None = None,
+                 device: str | torch.device = "cpu") -> None:
         net, self.metadata = load_checkpoint(checkpoint, device)
         self._setup(net)
 
@@ -260,7 +267,7 @@ class VGN:
         self.network = net.eval()
         self.device = next(net.parameters()).device
         with torch.no_grad():  # fold once; the folded weights are constants for inference
-            self._fast = FoldedVGN(self.network)
+            self.folded = FoldedVGN(self.network)
 
     def _input(self, values, weights) -> tuple[Tensor, Tensor, Tensor]:
         check_tsdf(values, weights)
@@ -274,7 +281,7 @@ class VGN:
         voxel_size = _check_voxel_size(voxel_size)
         with torch.inference_mode():
             x, _, _ = self._input(values, weights)
-            out = split_heads(self._fast.dense(self._fast.coarse_features(x))[0], dim=0)
+            out = split_heads(self.folded.dense(self.folded.coarse_features(x))[0], dim=0)
             return VGNOutput(out.quality.cpu().numpy(), out.rotation.cpu().numpy(),
                              (out.width * voxel_size).cpu().numpy())
 
@@ -286,13 +293,27 @@ class VGN:
         voxel_size = _check_voxel_size(voxel_size)
         with torch.inference_mode():
             x, v, w = self._input(values, weights)
-            coarse = self._fast.coarse_features(x)
-            quality = torch.sigmoid(self._fast.dense(coarse, ("quality",))[0, 0])
+            coarse, quality = self.quality_volume(x)
+            return self.postprocess(coarse, quality, v, w, T_base_task, voxel_size, config)
 
-            def heads_at(i: Tensor, names: tuple[str, ...]) -> Tensor:
-                return self._fast.heads_at(coarse, F.pad(i, (1, 0)), names)  # batch column 0
+    def quality_volume(self, x: Tensor) -> tuple[Tensor, Tensor]:
+        """Folded trunk features ``(1, 16, 20, 20, 20)`` and the dense ``(40, 40, 40)`` quality for a
+        ``(1, 1, 40, 40, 40)`` network input (call under ``torch.inference_mode``)."""
+        coarse = self.folded.coarse_features(x)
+        return coarse, torch.sigmoid(self.folded.dense(coarse, ("quality",))[0, 0])
 
-            idx, score = select_voxels(quality, v, w, config, lambda i: heads_at(i, ("width",))[:, 0] * voxel_size)
-            raw = heads_at(idx, ("rotation", "width"))
-            quat = F.normalize(raw[:, :4], dim=1)
-            return grasps_from_voxels(idx, score, quat, raw[:, 4] * voxel_size, T_base_task, voxel_size)
+    def postprocess(self, coarse: Tensor, quality: Tensor, values: Tensor, weights: Tensor,
+                    T_base_task: np.ndarray, voxel_size: float, config: DetectionConfig) -> list[Grasp]:
+        """Detection steps 1-5 on :meth:`quality_volume`'s outputs, with the width and orientation
+        heads evaluated only at the voxels that need them (checked inputs, inference mode)."""
+
+        def heads_at(i: Tensor, names: tuple[str, ...]) -> Tensor:
+            return self.folded.heads_at(coarse, F.pad(i, (1, 0)), names)  # batch column 0
+
+        def width_at(i: Tensor) -> Tensor:
+            return heads_at(i, ("width",))[:, 0] * voxel_size
+
+        idx, score = select_voxels(quality, values, weights, config, width_at)
+        raw = heads_at(idx, ("rotation", "width"))
+        quat = F.normalize(raw[:, :4], dim=1)
+        return grasps_from_voxels(idx, score, quat, raw[:, 4] * voxel_size, T_base_task, voxel_size)

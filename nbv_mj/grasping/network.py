@@ -88,11 +88,15 @@ def check_tsdf(values, weights, name: str = "tsdf") -> None:
     expected = (GRID_SIZE,) * 3
     for label, arr in (("values", values), ("weights", weights)):
         if not isinstance(arr, (np.ndarray, Tensor)):
-            raise InputError(f"{name} {label} must be a numpy array or torch tensor, got {type(arr).__name__}")
+            raise InputError(f"{name} {label} must be a numpy array or torch tensor, got "
+                             f"{type(arr).__name__}")
         if tuple(arr.shape) != expected:
-            raise InputError(f"{name} {label} must have shape {expected} (VGN's grid), got {tuple(arr.shape)}; "
-                             "integrate the TSDF with 40 voxels per side")
-        floating = arr.dtype.is_floating_point if isinstance(arr, Tensor) else np.issubdtype(arr.dtype, np.floating)
+            raise InputError(f"{name} {label} must have shape {expected} (VGN's grid), got "
+                             f"{tuple(arr.shape)}; integrate the TSDF with 40 voxels per side")
+        if isinstance(arr, Tensor):
+            floating = arr.dtype.is_floating_point
+        else:
+            floating = np.issubdtype(arr.dtype, np.floating)
         if not floating:
             raise InputError(f"{name} {label} has dtype {arr.dtype}; pass float32 (the kernels' TSDF output)")
     lib = torch if isinstance(values, Tensor) else np
@@ -102,8 +106,8 @@ def check_tsdf(values, weights, name: str = "tsdf") -> None:
     if not bool(lib.isfinite(weights).all()):
         raise InputError(f"{name} weights contain NaN or inf; pass the kernels' integration weights")
     if float(values.min()) < -1.001 or float(values.max()) > 1.001:
-        raise InputError(f"{name} values span [{float(values.min()):.3g}, {float(values.max()):.3g}] but must lie in "
-                         "[-1, 1] (signed distance / truncation); normalise by the truncation distance")
+        raise InputError(f"{name} values span [{float(values.min()):.3g}, {float(values.max()):.3g}] but "
+                         "must lie in [-1, 1] (signed distance / truncation); normalise by the truncation")
     if float(weights.min()) < 0:
         raise InputError(f"{name} weights must be >= 0 (0 = unobserved), got min {float(weights.min()):.3g}")
 
@@ -224,8 +228,9 @@ class FoldedVGN:
         """``(B, 16, 20, 20, 20)`` features; upsampling them 2x gives :meth:`VGNNet.trunk`."""
         for conv in self.encoder:
             x = F.relu(fast_conv3d(x, conv.weight, conv.bias, stride=2, padding=conv.padding[0]))
-        x = F.interpolate(F.relu(fast_conv3d(x, self.dec1.weight, self.dec1.bias)), scale_factor=2, mode="nearest")
-        x = F.relu(fast_conv3d(x, self.dec2.weight, self.dec2.bias))  # the upsample to 20^3 is folded into w3
+        x = F.relu(fast_conv3d(x, self.dec1.weight, self.dec1.bias))
+        x = F.interpolate(x, scale_factor=2, mode="nearest")
+        x = F.relu(fast_conv3d(x, self.dec2.weight, self.dec2.bias))  # its upsample is folded into w3
         return F.relu(pixel_shuffle3d(fast_conv3d(x, self.w3, self.b3)))
 
     def _head_params(self, names: tuple[str, ...]) -> tuple[Tensor, Tensor, int]:

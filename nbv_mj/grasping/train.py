@@ -22,7 +22,7 @@ from torch.utils.data import DataLoader
 
 from nbv_mj.errors import ConfigError, InputError
 from nbv_mj.grasping.checkpoint import save_checkpoint
-from nbv_mj.grasping.dataset import AugmentConfig, GraspDataset, collate_scenes
+from nbv_mj.grasping.dataset import AugmentConfig, GraspDataset, collate_scenes, load_shards
 from nbv_mj.grasping.network import FoldedVGN, VGNNet, resolve_device
 
 
@@ -184,8 +184,9 @@ def train(data: Sequence[str | os.PathLike], out: str | os.PathLike, config: Tra
     device = resolve_device(config.device)
     torch.manual_seed(config.seed)
     augment = config.augment_config if config.augment else None
-    train_set = GraspDataset(data, "train", config.val_fraction, config.balance, augment, config.seed)
-    val_set = GraspDataset(data, "val", config.val_fraction, config.balance, None, config.seed) \
+    shards = load_shards(data)
+    train_set = GraspDataset(shards, "train", config.val_fraction, config.balance, augment, config.seed)
+    val_set = GraspDataset(shards, "val", config.val_fraction, config.balance, None, config.seed) \
         if config.val_fraction > 0 else None
     if not len(train_set):
         raise InputError(f"no training grasps in {list(map(str, data))} after balancing; generate more data")
@@ -210,7 +211,8 @@ def train(data: Sequence[str | os.PathLike], out: str | os.PathLike, config: Tra
     start = time.perf_counter()
     for epoch in range(1, config.epochs + 1):
         t0 = time.perf_counter()
-        row = {"epoch": epoch, **_run_epoch(net, train_loader, device, config.width_weight, optimiser).summary("train")}
+        stats = _run_epoch(net, train_loader, device, config.width_weight, optimiser)
+        row = {"epoch": epoch, **stats.summary("train")}
         if val_loader is not None:
             row.update(_run_epoch(net, val_loader, device, config.width_weight, None).summary("val"))
         row["epoch_s"] = time.perf_counter() - t0
