@@ -187,7 +187,7 @@ class SceneResult:
     widths: np.ndarray  # (G,) m
     labels: np.ndarray  # (G,) uint8
     outcomes: np.ndarray  # (G,) Outcome values
-    timing: dict[str, float]
+    timing: dict[str, float]  # CPU seconds of this process per phase
 
 
 # --------------------------------------------------------------------------------- one scene
@@ -353,7 +353,7 @@ def label_candidates(world: GraspWorld, points: np.ndarray, normals: np.ndarray,
 
 def generate_scene(scene_id: int, config: DatagenConfig, models: Sequence[ObjectModel]) -> SceneResult:
     """Everything for one scene: generate, fuse views, sample and run the grasp trials."""
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     generate = generate_packed if config.scene == "packed" else generate_pile
     error: Exception | None = None
     for attempt in range(SCENE_ATTEMPTS):
@@ -365,18 +365,18 @@ def generate_scene(scene_id: int, config: DatagenConfig, models: Sequence[Object
             error = exc
     else:
         raise NbvError(f"scene {scene_id}: no valid {config.scene} scene in {SCENE_ATTEMPTS} seeds ({error})")
-    t1 = time.perf_counter()
+    t1 = time.process_time()
     by_name = {m.name: m for m in models}
     world = GraspWorld(scene, by_name, config.trial, config.intrinsics,
                        extra_hooks=(camera_hook(config.intrinsics),))
-    t2 = time.perf_counter()
+    t2 = time.process_time()
     with DepthCamera(world.model, CAMERA, config.intrinsics) as camera:
         tsdf = fuse_views(world, camera, sample_views(rng, config), config.intrinsics)
     values, weights = tsdf.values.copy(), tsdf.weights.copy()
     points, normals = tsdf.surface_points()
-    t3 = time.perf_counter()
+    t3 = time.process_time()
     positions, rotations, outcomes, widths = label_candidates(world, points, normals, rng, config)
-    t4 = time.perf_counter()
+    t4 = time.process_time()
     labels = (outcomes == Outcome.SUCCESS).astype(np.uint8)
     quats = Rotation.from_matrix(rotations).as_quat() if len(rotations) else np.zeros((0, 4))
     return SceneResult(scene_id, values, weights, positions.astype(np.float32), quats.astype(np.float32),

@@ -1,0 +1,106 @@
+"""Grasp-data generation benchmark: labelled grasps per second per core, positive rate, phases.
+
+Usage: ``MUJOCO_GL=egl python bench/bench_datagen.py [--scenes N] [--kinds packed pile]
+[--objects SET] [--pile-objects SET] [--workers W] [--json]``.
+
+Each kind runs ``--scenes`` scenes of the default :class:`~nbv_mj.grasping.datagen.DatagenConfig`
+in this process (one core) and reports, per kind:
+
+- ``datagen_<kind>_grasps_per_cpu_s``: labelled grasps per CPU second of this process, i.e. per
+  core (rendering threads included); ``..._per_wall_s``: the same per wall second;
+- ``datagen_<kind>_positive_rate`` and ``datagen_<kind>_positives_per_cpu_s``: after balancing,
+  the positives are what a dataset keeps, so they are the throughput that counts;
+- ``datagen_<kind>_<phase>_cpu_ms_per_scene``: scene generation, free-hand world build,
+  rendering + TSDF fusion, and the trials;
+- with ``--workers W``: ``datagen_<kind>_pool_grasps_per_s``, a real ``run_datagen`` with W
+  worker processes (wall clock, startup included) into a temporary directory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from collections import Counter
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import numpy as np  # noqa: E402
+from _common import emit, machine, value  # noqa: E402
+
+NOTES = ("scenes", "grasps", "objects", "workers")
+
+
+def bench_kind(kind: str, objects: str, scenes: int, workers: int) -> list[dict]:
+    from nbv_mj.grasping.datagen import DatagenConfig, generate_scene, run_datagen
+    from nbv_mj.grasping.grasp_trial import Outcome
+    from nbv_mj.sim.objects import load_object_set
+
+    models = load_object_set(objects)
+    config = DatagenConfig(scene=kind, objects=objects, progress=False)
+    generate_scene(10_000, config, models)  # warm-up: kernel load, first GL context
+    cpu, wall = time.process_time(), time.perf_counter()
+    phases: Counter = Counter()
+    outcomes = []
+    for i in range(scenes):
+        result = generate_scene(i, config, models)
+        phases.update(result.timing)
+        outcomes.append(result.outcomes)
+    cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+    o = np.concatenate(outcomes)
+    ctx = {"scenes": scenes, "grasps": len(o), "objects": objects}
+    pos = int((o == Outcome.SUCCESS).sum())
+    results = [
+        value(f"datagen_{kind}_grasps_per_cpu_s", len(o) / cpu, "1/s", **ctx),
+        value(f"datagen_{kind}_grasps_per_wall_s", len(o) / wall, "1/s", **ctx),
+        value(f"datagen_{kind}_positive_rate", pos / len(o), "ratio", **ctx),
+        value(f"datagen_{kind}_positives_per_cpu_s", pos / cpu, "1/s", **ctx),
+    ]
+    for outcome in Outcome:
+        results.append(value(f"datagen_{kind}_share_{outcome.name.lower()}", float((o == outcome).mean()),
+                             "ratio", **ctx))
+    for phase, seconds in phases.items():
+        results.append(value(f"datagen_{kind}_{phase.removesuffix('_s')}_cpu_ms_per_scene",
+                             1e3 * seconds / scenes, "ms", **ctx))
+    if workers > 1:
+        n = max(workers, scenes) * config.grasps_per_scene
+        with tempfile.TemporaryDirectory() as out:
+            summary = run_datagen(DatagenConfig(scene=kind, objects=objects, grasps=n, workers=workers, out=out,
+                                                progress=False))
+        results.append(value(f"datagen_{kind}_pool_grasps_per_s", summary["grasps_per_s"], "1/s",
+                             scenes=summary["scenes"], grasps=summary["grasps"], objects=objects,
+                             workers=workers))
+    return results
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenes", type=int, default=6, help="scenes per kind (default 6)")
+    parser.add_argument("--kinds", nargs="+", default=["packed", "pile"], choices=["packed", "pile"])
+    parser.add_argument("--objects", default="train", help="object set of packed scenes (default train)")
+    parser.add_argument("--pile-objects", default=None, help="object set of pile scenes (default: --objects)")
+    parser.add_argument("--workers", type=int, default=0, help="also time run_datagen with W workers")
+    parser.add_argument("--json", action="store_true", help="one JSON object per line")
+    args = parser.parse_args()
+
+    import warp as wp
+
+    wp.config.log_level = wp.LOG_WARNING  # keep stdout for the table or JSON lines
+    wp.config.quiet = True
+    results = []
+    for kind in args.kinds:
+        objects = args.objects if kind == "packed" else (args.pile_objects or args.objects)
+        results += bench_kind(kind, objects, args.scenes, args.workers)
+    context = machine()
+    for r in results:
+        r.update({k: v for k, v in context.items() if k not in r})
+    emit(results, args.json, NOTES)
+    if not args.json:
+        print(f"\n{context['cpu']}, {context['cpus']} cpus, python {context['python']}")
+
+
+if __name__ == "__main__":
+    main()
