@@ -16,8 +16,18 @@ import trimesh
 from nbv_mj.errors import ConfigError, InputError
 from nbv_mj.geometry import make_pose
 from nbv_mj.grasping.dataset import GraspDataset, read_shard, shard_paths
-from nbv_mj.grasping.datagen import DatagenConfig, best_yaw, generate_scene, run_datagen
+from nbv_mj.grasping.datagen import (
+    CAMERA,
+    DatagenConfig,
+    best_yaw,
+    camera_hook,
+    fuse_views,
+    generate_scene,
+    run_datagen,
+    sample_views,
+)
 from nbv_mj.grasping.grasp_trial import GraspWorld, Outcome
+from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.objects import MANIFEST_FORMAT, MANIFEST_NAME, load_object_set, mass_summary, write_obj
 from nbv_mj.sim.scene import PlacedObject, Scene
 
@@ -44,7 +54,7 @@ def box_world(box_set) -> GraspWorld:
     models = {m.name: m for m in load_object_set(box_set)}
     scene = Scene("packed", 0, str(box_set), (PlacedObject("object_0", "box_a", (0.5, 0.0, 0.0), (1, 0, 0, 0)),),
                   (0.0,) * 7)
-    return GraspWorld(scene, models)
+    return GraspWorld(scene, models, extra_hooks=(camera_hook(DatagenConfig().intrinsics),))
 
 
 # TCP x (closing) along world y, z (approach) straight down.
@@ -157,3 +167,19 @@ def test_bad_config_is_rejected():
         DatagenConfig(views=(0, 3))
     with pytest.raises(ConfigError):
         DatagenConfig(grasps=0)
+
+
+def test_numpy_tsdf_matches_the_kernel(box_world):
+    world = box_world
+    config = DatagenConfig(views=(3, 3))
+    views = sample_views(np.random.default_rng(0), config)
+    with DepthCamera(world.model, CAMERA, config.intrinsics) as camera:
+        kernel = fuse_views(world, camera, views, config.intrinsics, "warp")
+        plain = fuse_views(world, camera, views, config.intrinsics, "numpy")
+    assert np.array_equal(kernel.weights, plain.weights) and kernel.weights.any()
+    assert np.allclose(kernel.values, plain.values, atol=1e-5)
+    (pk, nk), (pn, nn) = kernel.surface_points(), plain.surface_points()
+    assert len(pk) > 100 and np.allclose(pk, pn, atol=1e-6) and np.allclose(nk, nn, atol=1e-5)
+    # The box (5 x 3 x 8 cm at x = 0.5, y = 0) is where the surface is: its top face is at 8 cm.
+    top = pk[(np.abs(nk[:, 2] - 1) < 0.1)]
+    assert np.median(top[:, 2]) == pytest.approx(0.08, abs=0.004)

@@ -8,7 +8,8 @@ Per scene (one task for a worker process):
 2. **TSDF**: 1 to 6 depth views (random count) from a free camera on a spherical cap around the
    workspace centre (distance and angle from the vertical drawn uniformly), fused with the
    kernels' :class:`~nbv_mj.kernels.tsdf.TSDFVolume` over the workspace cube (task frame =
-   its min corner, N = 40, l = 0.3 m).
+   its min corner, N = 40, l = 0.3 m), or with :class:`NumpyTSDF`, the same rule in numpy
+   for machines without Warp (its ~150 MB wheel cannot travel to the device machine).
 3. **Candidates**: TSDF surface points above the table, approach = inward normal, a uniform
    random rotation about the approach axis and a uniform random depth of the TCP into the
    surface; candidates approaching from below (normal pointing down) are never drawn.
@@ -38,9 +39,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from nbv_mj.errors import ConfigError, InputError, NbvError
-from nbv_mj.geometry import Intrinsics, look_at, make_pose
+from nbv_mj.geometry import Intrinsics, invert, look_at, make_pose
 from nbv_mj.grasping.grasp_trial import GraspWorld, Outcome, TrialConfig
-from nbv_mj.kernels.tsdf import TSDFVolume
 from nbv_mj.sim import panda
 from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.generators import SceneConfig, generate_packed, generate_pile
@@ -92,6 +92,8 @@ class DatagenConfig:
         intrinsics: Depth camera intrinsics.
         trial: Grasp trial parameters.
         scene_config: Scene generator parameters.
+        tsdf_backend: ``"warp"`` (the kernels) or ``"numpy"`` (:class:`NumpyTSDF`, for machines
+            without Warp); both give the same grid, so it is not a data parameter.
         scenes_per_shard: Scenes per shard file (storage only; not a data parameter).
         progress: Show a progress bar.
     """
@@ -114,10 +116,13 @@ class DatagenConfig:
     intrinsics: Intrinsics = field(default_factory=Intrinsics)
     trial: TrialConfig = field(default_factory=TrialConfig)
     scene_config: SceneConfig = field(default_factory=SceneConfig)
+    tsdf_backend: str = "warp"
     scenes_per_shard: int = 32
     progress: bool = True
 
     def __post_init__(self) -> None:
+        if self.tsdf_backend not in ("warp", "numpy"):
+            raise ConfigError(f"tsdf_backend must be 'warp' or 'numpy', got {self.tsdf_backend!r}")
         if self.scene not in SCENE_KINDS:
             raise ConfigError(f"scene must be one of {SCENE_KINDS}, got {self.scene!r}")
         for name in ("grasps", "grasps_per_scene", "yaws", "scenes_per_shard"):
@@ -224,11 +229,83 @@ def sample_views(rng: np.random.Generator, config: DatagenConfig) -> np.ndarray:
     return np.stack(poses)
 
 
-def fuse_views(world: GraspWorld, camera: DepthCamera, views: np.ndarray, intrinsics: Intrinsics) -> TSDFVolume:
-    """Render each view of the world at rest and fuse it into a new TSDF (kernels, CPU)."""
+class NumpyTSDF:
+    """The kernels' TSDF fusion and surface extraction (``kernels.tsdf``) in plain numpy.
+
+    For machines without Warp; the rule is the one documented in ``kernels.tsdf`` (nearest
+    pixel, ``sdf = d - z``, untouched beyond ``-truncation``, running mean of
+    ``min(sdf / truncation, 1)``), and ``tests/test_datagen.py`` checks it against the kernel.
+    """
+
+    def __init__(self, size: float, resolution: int, truncation_voxels: float) -> None:
+        self.voxel_size = size / resolution
+        self.truncation = truncation_voxels * self.voxel_size
+        shape = (resolution,) * 3
+        self.values = np.zeros(shape, np.float32)
+        self.weights = np.zeros(shape, np.float32)
+        self._centres = [(idx.ravel() + 0.5) * self.voxel_size for idx in np.indices(shape)]
+
+    def integrate(self, depth: np.ndarray, intrinsics: Intrinsics, T_task_cam: np.ndarray) -> None:
+        T = invert(T_task_cam)  # as the kernel does, so pixel rounding agrees
+        R, t = T[:3, :3], T[:3, 3]
+        px, py, pz = self._centres
+        x, y, z = (R[r, 0] * px + R[r, 1] * py + R[r, 2] * pz + t[r] for r in range(3))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = np.floor(intrinsics.fx * x / z + intrinsics.cx + 0.5)
+            v = np.floor(intrinsics.fy * y / z + intrinsics.cy + 0.5)
+        seen = (z > 0) & (u >= 0) & (u < depth.shape[1]) & (v >= 0) & (v < depth.shape[0])
+        d = np.zeros_like(z)
+        d[seen] = depth[v[seen].astype(np.int64), u[seen].astype(np.int64)]
+        sdf = d - z
+        update = seen & (d > 0) & (d <= intrinsics.far) & (sdf >= -self.truncation)
+        values, weights = self.values.reshape(-1), self.weights.reshape(-1)
+        w = weights[update].astype(np.float64)
+        tsdf = np.minimum(sdf[update] / self.truncation, 1.0)
+        values[update] = (values[update].astype(np.float64) * w + tsdf) / (w + 1.0)
+        weights[update] = w + 1.0
+
+    def surface_points(self) -> tuple[np.ndarray, np.ndarray]:
+        """Zero crossings between observed neighbours and their normals, as ``kernels.tsdf``."""
+        v = self.values.astype(np.float64)
+        observed = self.weights > 0
+        grad = np.stack(np.gradient(v, self.voxel_size), axis=-1)
+        points, normals = [], []
+        for axis in range(3):
+            lo = tuple(slice(0, -1) if a == axis else slice(None) for a in range(3))
+            hi = tuple(slice(1, None) if a == axis else slice(None) for a in range(3))
+            vp, vq = v[lo], v[hi]
+            pair = observed[lo] & observed[hi] & ((vp > 0) != (vq > 0))
+            idx = np.argwhere(pair)
+            a, b = vp[pair], vq[pair]
+            f = a / (a - b)
+            centre = (idx + 0.5) * self.voxel_size
+            centre[:, axis] += f * self.voxel_size
+            q = idx.copy()
+            q[:, axis] += 1
+            g = (1 - f)[:, None] * grad[tuple(idx.T)] + f[:, None] * grad[tuple(q.T)]
+            fallback = np.zeros_like(g)
+            fallback[:, axis] = np.where(a > 0, -1.0, 1.0)
+            norm = np.linalg.norm(g, axis=1, keepdims=True)
+            normals.append(np.where(norm > 1e-12, g / np.maximum(norm, 1e-12), fallback))
+            points.append(centre)
+        return np.concatenate(points), np.concatenate(normals)
+
+
+def new_tsdf(backend: str):
+    """An empty workspace TSDF from the kernels (``"warp"``) or :class:`NumpyTSDF` (``"numpy"``)."""
+    if backend == "numpy":
+        return NumpyTSDF(WORKSPACE.size, GRID_RESOLUTION, TRUNCATION_VOXELS)
+    from nbv_mj.kernels.tsdf import TSDFVolume  # imported here: the numpy backend runs without Warp
+
+    return TSDFVolume(WORKSPACE.size, GRID_RESOLUTION, TRUNCATION_VOXELS, device="cpu")
+
+
+def fuse_views(world: GraspWorld, camera: DepthCamera, views: np.ndarray, intrinsics: Intrinsics,
+               backend: str = "warp"):
+    """Render each view of the world at rest and fuse them into a new TSDF (see :func:`new_tsdf`)."""
     m, d = world.model, world.data
     cam_id = camera.camera_id
-    tsdf = TSDFVolume(WORKSPACE.size, GRID_RESOLUTION, TRUNCATION_VOXELS, device="cpu")
+    tsdf = new_tsdf(backend)
     T_task_world = make_pose(np.eye(3), -np.asarray(WORKSPACE.lower))
     world.reset()
     for T_world_cam in views:
@@ -371,7 +448,7 @@ def generate_scene(scene_id: int, config: DatagenConfig, models: Sequence[Object
                        extra_hooks=(camera_hook(config.intrinsics),))
     t2 = time.process_time()
     with DepthCamera(world.model, CAMERA, config.intrinsics) as camera:
-        tsdf = fuse_views(world, camera, sample_views(rng, config), config.intrinsics)
+        tsdf = fuse_views(world, camera, sample_views(rng, config), config.intrinsics, config.tsdf_backend)
     values, weights = tsdf.values.copy(), tsdf.weights.copy()
     points, normals = tsdf.surface_points()
     t3 = time.process_time()
@@ -461,7 +538,8 @@ def _results(todo: list[int], config: DatagenConfig, models: list[ObjectModel], 
         for scene_id in todo:
             yield generate_scene(scene_id, config, models)
         return
-    _warm_kernels()
+    if config.tsdf_backend == "warp":
+        _warm_kernels()
     # spawn: each worker starts clean and opens its own OpenGL context; nothing GL is inherited.
     ctx = mp.get_context("spawn")
     with ctx.Pool(workers, initializer=_init_worker, initargs=(config, models)) as pool:
@@ -470,6 +548,6 @@ def _results(todo: list[int], config: DatagenConfig, models: list[ObjectModel], 
 
 def _warm_kernels() -> None:
     """Build the TSDF kernel once here so the workers load it from Warp's cache, not race to build it."""
-    tsdf = TSDFVolume(WORKSPACE.size, GRID_RESOLUTION, TRUNCATION_VOXELS, device="cpu")
+    tsdf = new_tsdf("warp")
     intr = Intrinsics(width=8, height=6, fx=8.0, fy=8.0, cx=3.5, cy=2.5)
     tsdf.integrate(np.zeros((6, 8), np.float32), intr, np.eye(4))
