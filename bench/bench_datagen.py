@@ -1,7 +1,7 @@
 """Grasp-data generation benchmark: labelled grasps per second per core, positive rate, phases.
 
 Usage: ``MUJOCO_GL=egl python bench/bench_datagen.py [--scenes N] [--kinds packed pile]
-[--objects SET] [--pile-objects SET] [--workers W] [--json]``.
+[--objects SET] [--pile-objects SET] [--workers W] [--tsdf warp|numpy] [--json]``.
 
 Each kind runs ``--scenes`` scenes of the default :class:`~nbv_mj.grasping.datagen.DatagenConfig`
 in this process (one core) and reports, per kind:
@@ -31,16 +31,16 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import numpy as np  # noqa: E402
 from _common import emit, machine, value  # noqa: E402
 
-NOTES = ("scenes", "grasps", "objects", "workers")
+NOTES = ("scenes", "grasps", "objects", "workers", "tsdf")
 
 
-def bench_kind(kind: str, objects: str, scenes: int, workers: int) -> list[dict]:
+def bench_kind(kind: str, objects: str, scenes: int, workers: int, tsdf: str) -> list[dict]:
     from nbv_mj.grasping.datagen import DatagenConfig, generate_scene, run_datagen
     from nbv_mj.grasping.grasp_trial import Outcome
     from nbv_mj.sim.objects import load_object_set
 
     models = load_object_set(objects)
-    config = DatagenConfig(scene=kind, objects=objects, progress=False)
+    config = DatagenConfig(scene=kind, objects=objects, progress=False, tsdf_backend=tsdf)
     generate_scene(10_000, config, models)  # warm-up: kernel load, first GL context
     cpu, wall = time.process_time(), time.perf_counter()
     phases: Counter = Counter()
@@ -51,7 +51,7 @@ def bench_kind(kind: str, objects: str, scenes: int, workers: int) -> list[dict]
         outcomes.append(result.outcomes)
     cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
     o = np.concatenate(outcomes)
-    ctx = {"scenes": scenes, "grasps": len(o), "objects": objects}
+    ctx = {"scenes": scenes, "grasps": len(o), "objects": objects, "tsdf": tsdf}
     pos = int((o == Outcome.SUCCESS).sum())
     results = [
         value(f"datagen_{kind}_grasps_per_cpu_s", len(o) / cpu, "1/s", **ctx),
@@ -69,10 +69,10 @@ def bench_kind(kind: str, objects: str, scenes: int, workers: int) -> list[dict]
         n = max(workers, scenes) * config.grasps_per_scene
         with tempfile.TemporaryDirectory() as out:
             summary = run_datagen(DatagenConfig(scene=kind, objects=objects, grasps=n, workers=workers, out=out,
-                                                progress=False))
+                                                progress=False, tsdf_backend=tsdf))
         results.append(value(f"datagen_{kind}_pool_grasps_per_s", summary["grasps_per_s"], "1/s",
                              scenes=summary["scenes"], grasps=summary["grasps"], objects=objects,
-                             workers=workers))
+                             workers=workers, tsdf=tsdf))
     return results
 
 
@@ -83,17 +83,20 @@ def main() -> None:
     parser.add_argument("--objects", default="train", help="object set of packed scenes (default train)")
     parser.add_argument("--pile-objects", default=None, help="object set of pile scenes (default: --objects)")
     parser.add_argument("--workers", type=int, default=0, help="also time run_datagen with W workers")
+    parser.add_argument("--tsdf", default="warp", choices=["warp", "numpy"],
+                        help="TSDF backend (numpy where Warp is not installed)")
     parser.add_argument("--json", action="store_true", help="one JSON object per line")
     args = parser.parse_args()
 
-    import warp as wp
+    if args.tsdf == "warp":
+        import warp as wp
 
-    wp.config.log_level = wp.LOG_WARNING  # keep stdout for the table or JSON lines
-    wp.config.quiet = True
+        wp.config.log_level = wp.LOG_WARNING  # keep stdout for the table or JSON lines
+        wp.config.quiet = True
     results = []
     for kind in args.kinds:
         objects = args.objects if kind == "packed" else (args.pile_objects or args.objects)
-        results += bench_kind(kind, objects, args.scenes, args.workers)
+        results += bench_kind(kind, objects, args.scenes, args.workers, args.tsdf)
     context = machine()
     for r in results:
         r.update({k: v for k, v in context.items() if k not in r})
