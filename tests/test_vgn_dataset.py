@@ -14,12 +14,11 @@ from nbv_mj.grasping.dataset import (
     AugmentConfig,
     GraspDataset,
     ShardWriter,
-    collate_scenes,
+    augment_scenes,
     load_shards,
     read_manifest,
     read_shard,
     shard_paths,
-    transform_scene,
 )
 
 G = 40
@@ -118,20 +117,24 @@ def test_balancing_and_split(tmp_path):
     tr = GraspDataset(dirs, split="train", val_fraction=0.2, seed=5)
     va = GraspDataset(dirs, split="val", val_fraction=0.2, seed=5)
     assert (len(tr), len(va)) == (8, 2)
-    assert set(tr._scene_of_item).isdisjoint(va._scene_of_item)
+    assert set(tr._scenes.tolist()).isdisjoint(va._scenes.tolist())
     assert tr.report.positives == tr.report.negatives == 80
     shared = load_shards(dirs)  # one load, several splits
     va_shared = GraspDataset(shared, split="val", val_fraction=0.2, seed=5)
-    assert list(va_shared._scene_of_item) == list(va._scene_of_item)
+    assert va_shared._scenes.tolist() == va._scenes.tolist()
 
     item = full[0]
     assert item["input"].shape == (1, G, G, G) and item["input"].dtype == torch.float32
     assert float(item["input"].min()) >= 0 and float(item["input"].max()) <= 1
-    batch = collate_scenes([full[0], full[1]])
+    batches = list(full.batches(4, shuffle=False))
+    assert [len(b["input"]) for b in batches] == [4, 4, 2]
+    b0 = batches[0]
+    assert b0["input"].shape == (4, 1, G, G, G) and b0["index"].shape[1] == 4
     n0 = len(full[0]["label"])
-    assert batch["input"].shape == (2, 1, G, G, G)
-    assert batch["index"].shape[1] == 4
-    assert (batch["index"][:n0, 0] == 0).all() and (batch["index"][n0:, 0] == 1).all()
+    assert (b0["index"][:n0, 0] == 0).all() and (b0["index"][n0:, 0] > 0).all()
+    torch.testing.assert_close(b0["input"][1], full[1]["input"])
+    torch.testing.assert_close(b0["index"][:n0, 1:], full[0]["index"])
+    assert sum(len(b["label"]) for b in batches) == 200
 
     write(tmp_path / "pos", [scene(rng, 5, 5)])
     with pytest.raises(InputError, match="cannot balance"):
@@ -140,23 +143,28 @@ def test_balancing_and_split(tmp_path):
 
 def blob_scene():
     """An L-shaped block (no rotational symmetry) with a grasp on its short arm."""
-    grid = np.zeros((G, G, G), np.float32)
-    grid[10:30, 12:16, 0:8] = 0.25  # long arm along x
-    grid[10:14, 16:26, 0:8] = 0.75  # short arm along y at the x = 10 end
+    grid = torch.zeros(1, G, G, G)
+    grid[0, 10:30, 12:16, 0:8] = 0.25  # long arm along x
+    grid[0, 10:14, 16:26, 0:8] = 0.75  # short arm along y at the x = 10 end
     voxel = np.array([11, 22, 5])
-    pos = (voxel + 0.5)[None].astype(np.float32)
-    quat = Rotation.from_euler("xyz", [180, 0, 20], degrees=True).as_quat()[None]
+    pos = torch.tensor((voxel + 0.5)[None], dtype=torch.float32)
+    quat = torch.tensor(Rotation.from_euler("xyz", [180, 0, 20], degrees=True).as_quat()[None], dtype=torch.float32)
     return grid, voxel, pos, quat
+
+
+def transform(grid, pos, quat, degrees, shift=(0, 0, 0)):
+    return augment_scenes(grid, pos, quat, torch.zeros(1, dtype=torch.long),
+                          torch.tensor([np.deg2rad(degrees)], dtype=torch.float64), torch.tensor([shift]))
 
 
 def test_quarter_turn_moves_grid_and_grasp_consistently():
     grid, voxel, pos, quat = blob_scene()
-    g2, p2, q2 = transform_scene(grid, pos, quat, np.pi / 2)
-    np.testing.assert_array_equal(g2, np.rot90(grid, 1, axes=(0, 1)))
-    new_voxel = np.floor(p2[0]).astype(int)
+    g2, p2, q2 = transform(grid, pos, quat, 90)
+    np.testing.assert_array_equal(g2[0].numpy(), np.rot90(grid[0].numpy(), 1, axes=(0, 1)))
+    new_voxel = np.floor(p2[0].numpy()).astype(int)
     np.testing.assert_array_equal(new_voxel, [G - 1 - voxel[1], voxel[0], voxel[2]])  # (x, y) -> (-y, x)
-    assert g2[tuple(new_voxel)] == grid[tuple(voxel)] == 0.75
-    R, R2 = Rotation.from_quat(quat[0]).as_matrix(), Rotation.from_quat(q2[0]).as_matrix()
+    assert g2[0][tuple(new_voxel)] == grid[0][tuple(voxel)] == 0.75
+    R, R2 = Rotation.from_quat(quat[0].numpy()).as_matrix(), Rotation.from_quat(q2[0].numpy()).as_matrix()
     Rz = Rotation.from_euler("z", 90, degrees=True).as_matrix()
     np.testing.assert_allclose(R2, Rz @ R, atol=1e-6)
     # The closing axis (x) turned by +90 degrees about z; the approach (z) is unchanged.
@@ -166,12 +174,19 @@ def test_quarter_turn_moves_grid_and_grasp_consistently():
 
 def test_arbitrary_rotation_and_shift_keep_grasp_on_its_feature():
     grid, voxel, pos, quat = blob_scene()
-    g2, p2, q2 = transform_scene(grid, pos, quat, np.deg2rad(37.0), shift=(2, -3, 1))
-    new_voxel = np.floor(p2[0]).astype(int)
-    assert g2[tuple(new_voxel)] == 0.75
-    assert np.isclose((g2 == 0.75).sum(), (grid == 0.75).sum(), rtol=0.2)  # nearest resampling
-    angle = Rotation.from_quat(q2[0]) * Rotation.from_quat(quat[0]).inv()
-    np.testing.assert_allclose(angle.as_rotvec(), [0, 0, np.deg2rad(37.0)], atol=1e-6)
+    g2, p2, q2 = transform(grid, pos, quat, 37.0, shift=(2, -3, 1))
+    new_voxel = np.floor(p2[0].numpy()).astype(int)
+    assert g2[0][tuple(new_voxel)] == 0.75
+    assert np.isclose(int((g2 == 0.75).sum()), int((grid == 0.75).sum()), rtol=0.2)  # nearest resampling
+    assert g2[0, :, :, 0].sum() == 0  # shifted up by one voxel: the floor layer is empty
+    turn = Rotation.from_quat(q2[0].numpy()) * Rotation.from_quat(quat[0].numpy()).inv()
+    np.testing.assert_allclose(turn.as_rotvec(), [0, 0, np.deg2rad(37.0)], atol=1e-6)
+    # The same scene twice in one batch with different transforms: each gets its own.
+    g3, p3, _ = augment_scenes(grid.repeat(2, 1, 1, 1), pos.repeat(2, 1), quat.repeat(2, 1), torch.tensor([0, 1]),
+                               torch.tensor([0.0, np.pi / 2], dtype=torch.float64), torch.zeros(2, 3))
+    torch.testing.assert_close(g3[0], grid[0])
+    torch.testing.assert_close(g3[1], transform(grid, pos, quat, 90)[0][0])
+    torch.testing.assert_close(p3[0], pos[0])
 
 
 def test_dataset_augmentation_moves_labels_with_the_grid(tmp_path):
@@ -193,7 +208,7 @@ def test_dataset_augmentation_moves_labels_with_the_grid(tmp_path):
         item = ds[0]
         assert len(item["label"]) == n
         under_grasps = item["input"][0][tuple(item["index"].T)].numpy()
-        np.testing.assert_allclose(under_grasps, 0.5 * (tags + 1), atol=1e-6)
+        np.testing.assert_array_equal(under_grasps, np.float16(0.5 * (tags + 1)))  # inputs kept as float16
         rel = Rotation.from_quat(item["quaternion"].numpy()) * Rotation.from_quat(quat).inv()
         Rs = rel.as_matrix()
         np.testing.assert_allclose(Rs, Rs[:1].repeat(n, 0), atol=1e-5)  # one rotation for all grasps

@@ -133,3 +133,13 @@ def test_bad_training_inputs(tmp_path):
         train([tmp_path], tmp_path / "x.ckpt", TrainConfig(device="cpu"))
     with pytest.raises(ConfigError):
         TrainConfig(batch_size=0)
+
+
+@pytest.mark.cuda
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+def test_training_on_cuda(box_data, tmp_path):
+    cfg = TrainConfig(epochs=2, batch_size=2, val_fraction=0.2, device="cuda")
+    result = train([box_data], tmp_path / "vgn.pt", cfg, log=lambda line: None)
+    assert len(result.history) == 2 and np.isfinite(result.history[-1]["train_loss"])
+    _, meta = load_checkpoint(result.checkpoint)
+    assert meta["device"].startswith("cuda")

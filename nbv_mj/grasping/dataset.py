@@ -27,15 +27,16 @@ Storing the raw TSDF (not the network input) keeps the data independent of the i
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
-from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
-from scipy.spatial.transform import Rotation
+from torch import Tensor
 from torch.utils.data import Dataset
 
 from nbv_mj.errors import ConfigError, InputError
@@ -225,46 +226,66 @@ class AugmentConfig:
     max_shift_xy: int = 4
     max_shift_z: int = 0
 
+    def sample(self, n: int, generator: torch.Generator | None = None) -> tuple[Tensor, Tensor]:
+        """``n`` random ``(angles (n,), shifts (n, 3))`` on the CPU."""
+        if not self.rotation:
+            angles = torch.zeros(n, dtype=torch.float64)
+        elif self.quarter_turns_only:
+            angles = torch.randint(0, 4, (n,), generator=generator).double() * (math.pi / 2)
+        else:
+            angles = torch.rand(n, generator=generator, dtype=torch.float64) * (2 * math.pi)
+        xy = torch.randint(-self.max_shift_xy, self.max_shift_xy + 1, (n, 2), generator=generator)
+        z = torch.randint(0, self.max_shift_z + 1, (n, 1), generator=generator)
+        return angles, torch.cat([xy, z], dim=1)
 
-_CENTRES: np.ndarray | None = None
+
+def _quat_multiply(a: Tensor, b: Tensor) -> Tensor:
+    """Hamilton product of xyzw quaternions (rotation ``a`` after ``b``)."""
+    ax, ay, az, aw = a.unbind(-1)
+    bx, by, bz, bw = b.unbind(-1)
+    return torch.stack([aw * bx + ax * bw + ay * bz - az * by,
+                        aw * by - ax * bz + ay * bw + az * bx,
+                        aw * bz + ax * by - ay * bx + az * bw,
+                        aw * bw - ax * bx - ay * by - az * bz], dim=-1)
 
 
-def _voxel_centres() -> np.ndarray:
-    global _CENTRES
-    if _CENTRES is None:
-        _CENTRES = (np.indices((GRID_SIZE,) * 3).reshape(3, -1).T + 0.5).astype(np.float64)
-    return _CENTRES
-
-
-def transform_scene(grid: np.ndarray, positions: np.ndarray, quaternions: np.ndarray, angle: float,
-                    shift: Sequence[int] = (0, 0, 0)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Rotate a scene by ``angle`` about the vertical axis through the grid centre, then shift it.
+def augment_scenes(grids: Tensor, positions: Tensor, quaternions: Tensor, scene: Tensor, angles: Tensor,
+                   shifts: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """Rotate scene ``b`` by ``angles[b]`` about the vertical axis through the grid centre, then
+    translate it by ``shifts[b]`` voxels: the grid and its grasps together, on their device.
 
     Args:
-        grid: ``(40, 40, 40)`` network input; resampled with nearest neighbour, 0 where the
-            source falls outside the grid (unobserved).
-        positions: ``(G, 3)`` grasp positions in voxel units of the task frame.
-        quaternions: ``(G, 4)`` xyzw orientations ``R_task_tcp``.
-        angle: Radians, counter-clockwise seen from above (right-handed about +z).
-        shift: Integer translation in voxels.
+        grids: ``(B, N, N, N)`` network inputs; resampled by nearest neighbour, 0 (unobserved)
+            where the source lies outside the grid.
+        positions: ``(M, 3)`` grasp positions in voxel units of the task frame.
+        quaternions: ``(M, 4)`` xyzw orientations ``R_task_tcp``.
+        scene: ``(M,)`` index of each grasp's scene in the batch.
+        angles: ``(B,)`` radians, counter-clockwise seen from above (right-handed about +z).
+        shifts: ``(B, 3)`` integer translations.
 
     Returns:
-        The transformed grid, positions and quaternions (``R_z(angle) * R``).
+        Transformed grids, positions and quaternions (``R_z(angle) R``).
     """
-    c = np.array([GRID_SIZE / 2, GRID_SIZE / 2, 0.0])
-    cos, sin = np.cos(angle), np.sin(angle)
-    R = np.array([[cos, -sin, 0.0], [sin, cos, 0.0], [0.0, 0.0, 1.0]])
-    t = np.asarray(shift, np.float64)
-    src = np.floor((_voxel_centres() - c - t) @ R + c).astype(np.int64)  # R^T applied to rows
-    inside = ((src >= 0) & (src < GRID_SIZE)).all(axis=1)
-    flat = np.zeros(GRID_SIZE**3, grid.dtype)
-    flat[inside] = grid[src[inside, 0], src[inside, 1], src[inside, 2]]
-    new_pos = ((positions - c) @ R.T + c + t).astype(np.float32)
-    if len(quaternions):
-        new_quat = (Rotation.from_matrix(R) * Rotation.from_quat(quaternions)).as_quat().astype(np.float32)
-    else:
-        new_quat = np.asarray(quaternions, np.float32)
-    return flat.reshape(grid.shape), new_pos, new_quat
+    B, n = grids.shape[0], grids.shape[-1]
+    dev = grids.device
+    angles, shifts = angles.to(dev, torch.float64), shifts.to(dev, torch.float64)
+    cos, sin = torch.cos(angles), torch.sin(angles)
+    zero, one = torch.zeros_like(cos), torch.ones_like(cos)
+    R = torch.stack([cos, -sin, zero, sin, cos, zero, zero, zero, one], dim=1).view(B, 3, 3)
+    c = torch.tensor([n / 2, n / 2, 0.0], dtype=torch.float64, device=dev)
+    d = torch.arange(n, device=dev, dtype=torch.float64) + 0.5
+    centres = torch.stack(torch.meshgrid(d, d, d, indexing="ij"), dim=-1).view(1, -1, 3)
+    # Source voxel of each output voxel: R^T (x - c - t) + c (rows times R = R^T applied).
+    src = torch.floor((centres - c - shifts[:, None]) @ R + c).long()  # (B, N^3, 3)
+    inside = ((src >= 0) & (src < n)).all(dim=-1)
+    flat = ((src[..., 0] * n + src[..., 1]) * n + src[..., 2]).clamp(0, n**3 - 1)
+    out = torch.where(inside, torch.gather(grids.reshape(B, -1), 1, flat), 0).view_as(grids)
+    Rg = R[scene].to(positions.dtype)
+    new_pos = ((positions - c.to(positions.dtype))[:, None] @ Rg.transpose(1, 2))[:, 0] \
+        + (c + shifts).to(positions.dtype)[scene]
+    half = angles[scene].to(quaternions.dtype) / 2
+    qz = torch.stack([torch.zeros_like(half), torch.zeros_like(half), torch.sin(half), torch.cos(half)], dim=1)
+    return out, new_pos, _quat_multiply(qz, quaternions)
 
 
 # --- Dataset ----------------------------------------------------------------------------------
@@ -290,14 +311,22 @@ class BalanceReport:
 class ShardData:
     """Every scene and grasp of some dataset directories, in memory (load with :func:`load_shards`).
 
-    ``grasps`` holds ``scene`` (index into ``values``), ``position`` and ``width`` in voxel
+    ``inputs`` are the scenes' network inputs (:func:`tsdf_to_network_input`) as float16;
+    ``grasps`` holds ``scene`` (index into ``inputs``), ``position`` and ``width`` in voxel
     units of each directory's voxel size, ``quaternion`` (xyzw) and ``label``.
     """
 
     dirs: list[str]
-    values: np.ndarray
-    observed: np.ndarray
+    inputs: Tensor
     grasps: dict[str, np.ndarray]
+    _on_device: dict[str, Tensor] = field(default_factory=dict, repr=False)
+
+    def inputs_on(self, device: torch.device) -> Tensor:
+        """``inputs`` on ``device``, copied there once and shared by every split."""
+        key = str(device)
+        if key not in self._on_device:
+            self._on_device[key] = self.inputs.to(device)
+        return self._on_device[key]
 
 
 def load_shards(dirs: str | os.PathLike | Iterable[str | os.PathLike]) -> ShardData:
@@ -305,7 +334,7 @@ def load_shards(dirs: str | os.PathLike | Iterable[str | os.PathLike]) -> ShardD
     dirs = [dirs] if isinstance(dirs, (str, os.PathLike)) else list(dirs)
     if not dirs:
         raise InputError("no dataset directories given; pass at least one --data DIR")
-    values, observed, parts = [], [], []
+    inputs, parts = [], []
     offset = 0
     for d in dirs:
         voxel_size = float(read_manifest(d)["params"]["voxel_size"])
@@ -315,13 +344,13 @@ def load_shards(dirs: str | os.PathLike | Iterable[str | os.PathLike]) -> ShardD
                              "with `nbv-mj datagen --out DIR` or fix the path")
         for p in paths:
             s = read_shard(p)
-            values.append(s["tsdf_values"])
-            observed.append(s["tsdf_observed"])
+            inputs.append(torch.from_numpy(
+                tsdf_to_network_input(s["tsdf_values"], s["tsdf_observed"]).astype(np.float16)))
             parts.append(dict(scene=s["grasp_scene"].astype(np.int64) + offset,
                               position=s["grasp_position"] / voxel_size, quaternion=s["grasp_quaternion"],
                               width=s["grasp_width"] / voxel_size, label=s["grasp_label"]))
             offset += len(s["scene_id"])
-    return ShardData([str(d) for d in dirs], np.concatenate(values), np.concatenate(observed),
+    return ShardData([str(d) for d in dirs], torch.cat(inputs),
                      {k: np.concatenate([p[k] for p in parts]) for k in parts[0]})
 
 
@@ -329,7 +358,8 @@ class GraspDataset(Dataset):
     """Scenes of one or more dataset directories, one item per scene with all its grasps.
 
     One item per scene lets training run the network once per scene and gather every grasp
-    of it (see :func:`collate_scenes`).
+    of it. :meth:`batches` builds whole batches on the training device (scenes, grasps and
+    augmentation all stay there); indexing gives single scenes on the CPU.
 
     Args:
         data: Dataset directories written by :class:`ShardWriter`, or their :class:`ShardData`
@@ -338,12 +368,13 @@ class GraspDataset(Dataset):
             ``seed``/``val_fraction`` give complementary train and val sets.
         val_fraction: Share of scenes held out for validation.
         balance: Downsample the majority label to the minority's count (seeded, once).
-        augment: Random rotation/translation per item, or None.
+        augment: Random rotation/translation per scene and pass, or None.
         seed: Seed of the split and the balancing.
 
-    Items are dicts of tensors: ``input`` (1,40,40,40), ``index`` (G,3) int64 voxel of each
-    grasp, ``quaternion`` (G,4) xyzw, ``width`` (G,) voxel units, ``label`` (G,) float.
-    Grasps that augmentation moves out of the grid are dropped. ``report`` has the counts.
+    Items are dicts of tensors: ``input`` (1,40,40,40) float32, ``index`` (G,3) int64 voxel
+    of each grasp, ``quaternion`` (G,4) xyzw, ``width`` (G,) voxel units, ``label`` (G,)
+    float. Grasps that augmentation moves out of the grid are dropped. ``report`` has the
+    counts.
     """
 
     def __init__(self, data: ShardData | str | os.PathLike | Iterable[str | os.PathLike], split: str = "all",
@@ -353,11 +384,11 @@ class GraspDataset(Dataset):
             raise ConfigError(f"split must be 'train', 'val' or 'all', got {split!r}")
         if not 0 <= val_fraction < 1:
             raise ConfigError(f"val_fraction must be in [0, 1), got {val_fraction}")
-        data = data if isinstance(data, ShardData) else load_shards(data)
-        self._values, self._observed, grasps = data.values, data.observed, data.grasps
+        self.data = data if isinstance(data, ShardData) else load_shards(data)
+        grasps = self.data.grasps
 
         rng = np.random.default_rng(seed)
-        n_scenes = len(self._values)
+        n_scenes = len(self.data.inputs)
         n_val = int(round(val_fraction * n_scenes))
         if val_fraction > 0 and n_scenes >= 2:
             n_val = min(max(n_val, 1), n_scenes - 1)
@@ -371,61 +402,64 @@ class GraspDataset(Dataset):
         keep = np.concatenate([pos, neg])
         if balance and len(keep):
             if not len(pos) or not len(neg):
-                raise InputError(f"cannot balance the {split} split of {data.dirs}: it has {len(pos)} "
+                raise InputError(f"cannot balance the {split} split of {self.data.dirs}: it has {len(pos)} "
                                  f"positive and {len(neg)} negative grasps; pass balance=False or generate "
                                  "more data")
             m = min(len(pos), len(neg))
             keep = np.concatenate([rng.choice(pos, m, replace=False), rng.choice(neg, m, replace=False)])
         keep = np.sort(keep)
-        self._grasps = {k: v[keep] for k, v in grasps.items()}
-        # Group the kept grasps by scene: scene of item i and the slice of its grasps.
-        self._scene_of_item, starts = np.unique(self._grasps["scene"], return_index=True)
-        self._bounds = np.append(starts, len(keep))
-        kept_label = self._grasps["label"]
-        self.report = BalanceReport(scenes=len(self._scene_of_item), positives_before=len(pos),
-                                    negatives_before=len(neg), positives=int((kept_label == 1).sum()),
-                                    negatives=int((kept_label == 0).sum()))
+        kept = {k: v[keep] for k, v in grasps.items()}
+        # Group the kept grasps by scene: item i is scene scenes[i] with grasps bounds[i]:bounds[i+1].
+        scenes, starts = np.unique(kept["scene"], return_index=True)
+        self._scenes = torch.from_numpy(scenes)
+        self._bounds = torch.from_numpy(np.append(starts, len(keep)))
+        self._grasps = {k: torch.from_numpy(np.ascontiguousarray(v, np.float32))
+                        for k, v in kept.items() if k != "scene"}
+        self._on_device: dict[str, tuple[dict[str, Tensor], Tensor]] = {}
+        self.report = BalanceReport(scenes=len(scenes), positives_before=len(pos), negatives_before=len(neg),
+                                    positives=int((kept["label"] == 1).sum()),
+                                    negatives=int((kept["label"] == 0).sum()))
         self.augment = augment
 
     def __len__(self) -> int:
-        return len(self._scene_of_item)
+        return len(self._scenes)
 
-    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
-        s = self._scene_of_item[i]
-        sl = slice(self._bounds[i], self._bounds[i + 1])
-        grid = tsdf_to_network_input(self._values[s].astype(np.float32), self._observed[s])
-        pos, quat = self._grasps["position"][sl], self._grasps["quaternion"][sl]
-        width, label = self._grasps["width"][sl], self._grasps["label"][sl]
+    def __getitem__(self, i: int) -> dict[str, Tensor]:
+        batch = self._batch(torch.tensor([i]), torch.device("cpu"), None)
+        batch["input"] = batch["input"][0]
+        batch["index"] = batch["index"][:, 1:]
+        return batch
+
+    def batches(self, batch_size: int, device: str | torch.device = "cpu", shuffle: bool = True,
+                generator: torch.Generator | None = None) -> Iterator[dict[str, Tensor]]:
+        """One pass over the scenes in batches built on ``device``.
+
+        Yields dicts with ``input`` (B,1,40,40,40) float32 and the batch's grasps
+        concatenated; ``index`` is ``(N, 4)`` with the scene's batch position first.
+        ``generator`` (CPU) drives the order and the augmentation.
+        """
+        device = torch.device(device)
+        n = len(self)
+        order = torch.randperm(n, generator=generator) if shuffle else torch.arange(n)
+        for start in range(0, n, batch_size):
+            yield self._batch(order[start:start + batch_size], device, generator)
+
+    def _batch(self, items: Tensor, device: torch.device, generator: torch.Generator | None) -> dict[str, Tensor]:
+        key = str(device)
+        if key not in self._on_device:
+            self._on_device[key] = ({k: v.to(device) for k, v in self._grasps.items()}, self._bounds.to(device))
+        grasps, bounds = self._on_device[key]
+        items_d = items.to(device)
+        grids = self.data.inputs_on(device)[self._scenes.to(device)[items_d]].float()
+        starts, counts = bounds[items_d], bounds[items_d + 1] - bounds[items_d]
+        scene = torch.repeat_interleave(torch.arange(len(items), device=device), counts)
+        offsets = torch.cumsum(counts, 0) - counts
+        gi = starts[scene] + torch.arange(len(scene), device=device) - offsets[scene]
+        pos, quat = grasps["position"][gi], grasps["quaternion"][gi]
         if self.augment is not None:
-            # Draw from torch's RNG so DataLoader workers (seeded per worker) differ.
-            rng = np.random.default_rng(int(torch.randint(0, 2**31 - 1, ()).item()))
-            a = self.augment
-            if not a.rotation:
-                angle = 0.0
-            elif a.quarter_turns_only:
-                angle = rng.integers(4) * np.pi / 2
-            else:
-                angle = rng.uniform(0, 2 * np.pi)
-            shift = [*rng.integers(-a.max_shift_xy, a.max_shift_xy + 1, 2),
-                     rng.integers(0, a.max_shift_z + 1)]
-            grid, pos, quat = transform_scene(grid, pos, quat, angle, shift)
-        index = np.floor(pos).astype(np.int64)
-        ok = ((index >= 0) & (index < GRID_SIZE)).all(axis=1)
-        return {
-            "input": torch.from_numpy(grid)[None],
-            "index": torch.from_numpy(index[ok]),
-            "quaternion": torch.from_numpy(np.ascontiguousarray(quat[ok], np.float32)),
-            "width": torch.from_numpy(np.ascontiguousarray(width[ok], np.float32)),
-            "label": torch.from_numpy(label[ok].astype(np.float32)),
-        }
-
-
-def collate_scenes(batch: list[dict[str, torch.Tensor]]) -> dict[str, torch.Tensor]:
-    """Stack scene inputs to ``(B, 1, 40, 40, 40)`` and concatenate grasps; ``index`` gains the
-    scene's batch position as its first column, ``(N, 4)``."""
-    out = {"input": torch.stack([b["input"] for b in batch])}
-    out["index"] = torch.cat([torch.nn.functional.pad(b["index"], (1, 0), value=i)
-                              for i, b in enumerate(batch)])
-    for k in ("quaternion", "width", "label"):
-        out[k] = torch.cat([b[k] for b in batch])
-    return out
+            angles, shifts = self.augment.sample(len(items), generator)
+            grids, pos, quat = augment_scenes(grids, pos, quat, scene, angles, shifts)
+        index = torch.floor(pos).long()
+        ok = ((index >= 0) & (index < GRID_SIZE)).all(dim=1)
+        return {"input": grids[:, None], "index": torch.cat([scene[:, None], index], dim=1)[ok],
+                "quaternion": quat[ok], "width": grasps["width"][gi][ok], "label": grasps["label"][gi][ok]}

@@ -2,7 +2,9 @@
 
 Each step runs the network once per scene of the batch and evaluates the heads only at that
 scene's labelled grasps (through :class:`FoldedVGN`, an exact rewrite of the network), which
-is far cheaper than one forward pass per grasp or dense heads.
+is far cheaper than one forward pass per grasp or dense heads. Batches, with their
+augmentation, are built on the training device from a copy of the whole dataset there
+(:meth:`GraspDataset.batches`), so no loader processes are needed.
 """
 
 from __future__ import annotations
@@ -11,18 +13,17 @@ import json
 import math
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import torch
 import torch.nn.functional as F
 from torch import Tensor
-from torch.utils.data import DataLoader
 
 from nbv_mj.errors import ConfigError, InputError
 from nbv_mj.grasping.checkpoint import save_checkpoint
-from nbv_mj.grasping.dataset import AugmentConfig, GraspDataset, collate_scenes, load_shards
+from nbv_mj.grasping.dataset import AugmentConfig, GraspDataset, load_shards
 from nbv_mj.grasping.network import FoldedVGN, VGNNet, resolve_device
 
 
@@ -40,7 +41,6 @@ class TrainConfig:
         val_fraction: Share of scenes held out for validation.
         width_weight: Weight of the width MSE (voxel units) in the loss (VGN: 0.01).
         device: ``"auto"``, ``"cpu"`` or ``"cuda"``.
-        num_workers: DataLoader worker processes (0 = main process).
         seed: Seeds the split, balancing, initialisation, shuffling and augmentation.
         time_limit_s: Stop after the epoch during which this much wall time has passed.
     """
@@ -54,7 +54,6 @@ class TrainConfig:
     val_fraction: float = 0.1
     width_weight: float = 0.01
     device: str = "auto"
-    num_workers: int = 0
     seed: int = 0
     time_limit_s: float | None = None
 
@@ -64,8 +63,6 @@ class TrainConfig:
                 raise ConfigError(f"TrainConfig.{name} must be an int >= 1, got {getattr(self, name)!r}")
         if not self.lr > 0:
             raise ConfigError(f"TrainConfig.lr must be > 0, got {self.lr}")
-        if not (isinstance(self.num_workers, int) and self.num_workers >= 0):
-            raise ConfigError(f"TrainConfig.num_workers must be an int >= 0, got {self.num_workers!r}")
 
 
 @dataclass
@@ -124,15 +121,14 @@ class _EpochStats:
                 f"{prefix}_recall": self.tp / max(self.tp + self.fn, 1), f"{prefix}_grasps": self.n}
 
 
-def _run_epoch(net: VGNNet, loader: DataLoader, device: torch.device, width_weight: float,
+def _run_epoch(net: VGNNet, batches: Iterable[dict[str, Tensor]], width_weight: float,
                optimiser: torch.optim.Optimizer | None) -> _EpochStats:
     stats = _EpochStats()
     net.train(optimiser is not None)
     with torch.set_grad_enabled(optimiser is not None):
-        for batch in loader:
-            if not len(batch["label"]):
+        for b in batches:
+            if not len(b["label"]):
                 continue  # augmentation moved every grasp of these scenes out of the grid
-            b = {k: v.to(device, non_blocking=True) for k, v in batch.items()}
             fast = FoldedVGN(net)
             raw = fast.heads_at(fast.coarse_features(b["input"]), b["index"])
             loss, per_grasp = vgn_loss(raw, b["label"], b["quaternion"], b["width"], width_weight)
@@ -195,14 +191,8 @@ def train(data: Sequence[str | os.PathLike], out: str | os.PathLike, config: Tra
     if val_set:
         log(f"val:   {val_set.report}")
 
-    def loader(ds: GraspDataset, shuffle: bool) -> DataLoader:
-        return DataLoader(ds, batch_size=config.batch_size, shuffle=shuffle, collate_fn=collate_scenes,
-                          num_workers=config.num_workers, pin_memory=device.type == "cuda",
-                          persistent_workers=config.num_workers > 0,
-                          generator=torch.Generator().manual_seed(config.seed))
-
-    train_loader = loader(train_set, True)
-    val_loader = loader(val_set, False) if val_set and len(val_set) else None
+    has_val = val_set is not None and len(val_set) > 0
+    generator = torch.Generator().manual_seed(config.seed)  # batch order and augmentation
     net = VGNNet().to(device)
     optimiser = torch.optim.Adam(net.parameters(), lr=config.lr)
     curves_json, curves_png = out.with_suffix(".curves.json"), out.with_suffix(".curves.png")
@@ -211,13 +201,15 @@ def train(data: Sequence[str | os.PathLike], out: str | os.PathLike, config: Tra
     start = time.perf_counter()
     for epoch in range(1, config.epochs + 1):
         t0 = time.perf_counter()
-        stats = _run_epoch(net, train_loader, device, config.width_weight, optimiser)
+        stats = _run_epoch(net, train_set.batches(config.batch_size, device, True, generator),
+                           config.width_weight, optimiser)
         row = {"epoch": epoch, **stats.summary("train")}
-        if val_loader is not None:
-            row.update(_run_epoch(net, val_loader, device, config.width_weight, None).summary("val"))
+        if has_val:
+            val = _run_epoch(net, val_set.batches(config.batch_size, device, False), config.width_weight, None)
+            row.update(val.summary("val"))
         row["epoch_s"] = time.perf_counter() - t0
         history.append(row)
-        score = row["val_loss"] if val_loader is not None else -epoch  # no val: keep the last
+        score = row["val_loss"] if has_val else -epoch  # no validation split: keep the last epoch
         log(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()))
         if score < best:
             best = score
