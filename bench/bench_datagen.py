@@ -13,7 +13,8 @@ in this process (one core) and reports, per kind:
 - ``datagen_<kind>_<phase>_cpu_ms_per_scene``: scene generation, free-hand world build,
   rendering + TSDF fusion, and the trials;
 - with ``--workers W``: ``datagen_<kind>_pool_grasps_per_s``, a real ``run_datagen`` with W
-  worker processes (wall clock, startup included) into a temporary directory.
+  worker processes (4 scenes per worker, wall clock, startup included) into a temporary
+  directory.
 """
 
 from __future__ import annotations
@@ -66,7 +67,7 @@ def bench_kind(kind: str, objects: str, scenes: int, workers: int, tsdf: str) ->
         results.append(value(f"datagen_{kind}_{phase.removesuffix('_s')}_cpu_ms_per_scene",
                              1e3 * seconds / scenes, "ms", **ctx))
     if workers > 1:
-        n = max(workers, scenes) * config.grasps_per_scene
+        n = 4 * workers * config.grasps_per_scene  # 4 scenes per worker: startup is a small share
         with tempfile.TemporaryDirectory() as out:
             summary = run_datagen(DatagenConfig(scene=kind, objects=objects, grasps=n, workers=workers, out=out,
                                                 progress=False, tsdf_backend=tsdf))

@@ -510,8 +510,8 @@ def run_datagen(config: DatagenConfig) -> dict:
                 timing.update(result.timing)
                 grasps += len(result.labels)
                 positives += int(result.labels.sum())
-                bar.update(config.grasps_per_scene)
                 bar.set_postfix(pos=f"{positives / max(grasps, 1):.0%}", refresh=False)
+                bar.update(config.grasps_per_scene)
     wall = time.perf_counter() - start
     return {
         "out": str(Path(config.out)),
