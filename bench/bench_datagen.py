@@ -61,16 +61,17 @@ def bench_kind(kind: str, objects: str, scenes: int, workers: int, tsdf: str) ->
         value(f"datagen_{kind}_positives_per_cpu_s", pos / cpu, "1/s", **ctx),
     ]
     for outcome in Outcome:
-        results.append(value(f"datagen_{kind}_share_{outcome.name.lower()}", float((o == outcome).mean()),
-                             "ratio", **ctx))
+        share = float((o == outcome).mean())
+        results.append(value(f"datagen_{kind}_share_{outcome.name.lower()}", share, "ratio", **ctx))
     for phase, seconds in phases.items():
         results.append(value(f"datagen_{kind}_{phase.removesuffix('_s')}_cpu_ms_per_scene",
                              1e3 * seconds / scenes, "ms", **ctx))
     if workers > 1:
         n = 4 * workers * config.grasps_per_scene  # 4 scenes per worker: startup is a small share
         with tempfile.TemporaryDirectory() as out:
-            summary = run_datagen(DatagenConfig(scene=kind, objects=objects, grasps=n, workers=workers, out=out,
-                                                progress=False, tsdf_backend=tsdf))
+            pool = DatagenConfig(scene=kind, objects=objects, grasps=n, workers=workers, out=out,
+                                 progress=False, tsdf_backend=tsdf)
+            summary = run_datagen(pool)
         results.append(value(f"datagen_{kind}_pool_grasps_per_s", summary["grasps_per_s"], "1/s",
                              scenes=summary["scenes"], grasps=summary["grasps"], objects=objects,
                              workers=workers, tsdf=tsdf))
@@ -80,10 +81,14 @@ def bench_kind(kind: str, objects: str, scenes: int, workers: int, tsdf: str) ->
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", type=int, default=6, help="scenes per kind (default 6)")
-    parser.add_argument("--kinds", nargs="+", default=["packed", "pile"], choices=["packed", "pile"])
-    parser.add_argument("--objects", default="train", help="object set of packed scenes (default train)")
-    parser.add_argument("--pile-objects", default=None, help="object set of pile scenes (default: --objects)")
-    parser.add_argument("--workers", type=int, default=0, help="also time run_datagen with W workers")
+    parser.add_argument("--kinds", nargs="+", default=["packed", "pile"],
+                        choices=["packed", "pile"])
+    parser.add_argument("--objects", default="train",
+                        help="object set of packed scenes (default train)")
+    parser.add_argument("--pile-objects", default=None,
+                        help="object set of pile scenes (default: --objects)")
+    parser.add_argument("--workers", type=int, default=0,
+                        help="also time run_datagen with W workers")
     parser.add_argument("--tsdf", default="warp", choices=["warp", "numpy"],
                         help="TSDF backend (numpy where Warp is not installed)")
     parser.add_argument("--json", action="store_true", help="one JSON object per line")

@@ -28,7 +28,13 @@ from nbv_mj.grasping.datagen import (
 )
 from nbv_mj.grasping.grasp_trial import GraspWorld, Outcome
 from nbv_mj.sim.camera import DepthCamera
-from nbv_mj.sim.objects import MANIFEST_FORMAT, MANIFEST_NAME, load_object_set, mass_summary, write_obj
+from nbv_mj.sim.objects import (
+    MANIFEST_FORMAT,
+    MANIFEST_NAME,
+    load_object_set,
+    mass_summary,
+    write_obj,
+)
 from nbv_mj.sim.scene import PlacedObject, Scene
 
 BOXES = {"box_a": (0.05, 0.03, 0.08), "box_b": (0.04, 0.045, 0.06)}  # extents x, y, z (m)
@@ -43,8 +49,8 @@ def box_set(tmp_path_factory) -> Path:
         mesh = trimesh.creation.box(extents=ext)
         mesh.apply_translation([0.0, 0.0, ext[2] / 2])
         write_obj(folder / f"{name}.obj", mesh)
-        entries.append({"name": name, "visual": f"{name}.obj", "collision": [f"{name}.obj"], "mass": 0.2,
-                        "category": "box", **mass_summary([mesh], 0.2)})
+        entries.append({"name": name, "visual": f"{name}.obj", "collision": [f"{name}.obj"],
+                        "mass": 0.2, "category": "box", **mass_summary([mesh], 0.2)})
     (folder / MANIFEST_NAME).write_text(json.dumps({"format": MANIFEST_FORMAT, "objects": entries}))
     return folder
 
@@ -52,8 +58,8 @@ def box_set(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def box_world(box_set) -> GraspWorld:
     models = {m.name: m for m in load_object_set(box_set)}
-    scene = Scene("packed", 0, str(box_set), (PlacedObject("object_0", "box_a", (0.5, 0.0, 0.0), (1, 0, 0, 0)),),
-                  (0.0,) * 7)
+    box = PlacedObject("object_0", "box_a", (0.5, 0.0, 0.0), (1, 0, 0, 0))
+    scene = Scene("packed", 0, str(box_set), (box,), (0.0,) * 7)
     return GraspWorld(scene, models, extra_hooks=(camera_hook(DatagenConfig().intrinsics),))
 
 
@@ -87,7 +93,8 @@ def test_trials_are_independent(box_world):
 
 def test_free_yaws_on_top_and_next_to_the_table(box_world):
     yaws = 2 * np.pi * np.arange(12) / 12
-    assert box_world.free_yaws(make_pose(TOP_DOWN, [0.5, 0.0, 0.06]), yaws).all()  # <= 5.9 cm across
+    # From the top the box is at most 5.9 cm across: every yaw fits the 8 cm opening.
+    assert box_world.free_yaws(make_pose(TOP_DOWN, [0.5, 0.0, 0.06]), yaws).all()
     # Approaching the box's side 1.5 cm above the table: the palm or a finger hits the table.
     side = np.column_stack([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
     assert not box_world.free_yaws(make_pose(side, [0.49, 0.0, 0.015]), yaws).any()
@@ -101,8 +108,8 @@ def test_best_yaw_picks_the_middle_of_the_longest_run():
 
 
 def _config(box_set: Path, out: Path, **kw) -> DatagenConfig:
-    base = dict(scene="packed", objects=str(box_set), grasps=12, grasps_per_scene=6, workers=1, out=str(out),
-                seed=3, views=(1, 2), progress=False)
+    base = dict(scene="packed", objects=str(box_set), grasps=12, grasps_per_scene=6, workers=1,
+                out=str(out), seed=3, views=(1, 2), progress=False)
     return DatagenConfig(**{**base, **kw})
 
 
@@ -128,7 +135,8 @@ def test_tiny_run_writes_loadable_shards_and_resumes(box_set, tmp_path):
     assert again["scenes"] == 0 and again["scenes_done_before"] == 2
     more = run_datagen(replace(config, grasps=18))  # extending the run adds scene 2 only
     assert more["scenes"] == 1 and more["scenes_done_before"] == 2
-    assert sorted(np.concatenate([read_shard(p)["scene_id"] for p in shard_paths(out)]).tolist()) == [0, 1, 2]
+    ids = np.concatenate([read_shard(p)["scene_id"] for p in shard_paths(out)])
+    assert sorted(ids.tolist()) == [0, 1, 2]
     with pytest.raises(InputError, match="different parameters"):
         run_datagen(replace(config, seed=4))
 
@@ -157,7 +165,8 @@ def test_empty_object_set_is_an_input_error(tmp_path):
     empty = tmp_path / "empty"
     empty.mkdir()
     with pytest.raises(InputError):
-        run_datagen(DatagenConfig(objects=str(empty), out=str(tmp_path / "out"), workers=1, progress=False))
+        run_datagen(DatagenConfig(objects=str(empty), out=str(tmp_path / "out"), workers=1,
+                                  progress=False))
 
 
 def test_bad_config_is_rejected():

@@ -224,7 +224,8 @@ def sample_views(rng: np.random.Generator, config: DatagenConfig) -> np.ndarray:
         r = rng.uniform(*config.view_distance)
         theta = np.radians(rng.uniform(*config.view_polar))
         phi = rng.uniform(0.0, 2.0 * np.pi)
-        eye = centre + r * np.array([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
+        direction = [np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)]
+        eye = centre + r * np.array(direction)
         poses.append(look_at(eye, centre))
     return np.stack(poses)
 
@@ -302,7 +303,7 @@ def new_tsdf(backend: str):
 
 def fuse_views(world: GraspWorld, camera: DepthCamera, views: np.ndarray, intrinsics: Intrinsics,
                backend: str = "warp"):
-    """Render each view of the world at rest and fuse them into a new TSDF (see :func:`new_tsdf`)."""
+    """Render each view of the world at rest and fuse them into a new TSDF (:func:`new_tsdf`)."""
     m, d = world.model, world.data
     cam_id = camera.camera_id
     tsdf = new_tsdf(backend)
@@ -385,8 +386,9 @@ def _rot_z(angle: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def label_candidates(world: GraspWorld, points: np.ndarray, normals: np.ndarray, rng: np.random.Generator,
-                     config: DatagenConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def label_candidates(world: GraspWorld, points: np.ndarray, normals: np.ndarray,
+                     rng: np.random.Generator, config: DatagenConfig
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Draw candidates at the surface points and label ``grasps_per_scene`` of them by trials.
 
     A candidate whose open hand collides at every examined yaw (``blocked``) is labelled a
@@ -428,7 +430,8 @@ def label_candidates(world: GraspWorld, points: np.ndarray, normals: np.ndarray,
             np.array(outcomes, dtype=np.uint8), np.array(widths, dtype=np.float32))
 
 
-def generate_scene(scene_id: int, config: DatagenConfig, models: Sequence[ObjectModel]) -> SceneResult:
+def generate_scene(scene_id: int, config: DatagenConfig,
+                   models: Sequence[ObjectModel]) -> SceneResult:
     """Everything for one scene: generate, fuse views, sample and run the grasp trials."""
     t0 = time.process_time()
     generate = generate_packed if config.scene == "packed" else generate_pile
@@ -441,14 +444,16 @@ def generate_scene(scene_id: int, config: DatagenConfig, models: Sequence[Object
         except NbvError as exc:  # the generator gave up on this seed: draw another
             error = exc
     else:
-        raise NbvError(f"scene {scene_id}: no valid {config.scene} scene in {SCENE_ATTEMPTS} seeds ({error})")
+        raise NbvError(f"scene {scene_id}: no valid {config.scene} scene in {SCENE_ATTEMPTS} "
+                       f"seeds ({error})")
     t1 = time.process_time()
     by_name = {m.name: m for m in models}
     world = GraspWorld(scene, by_name, config.trial, config.intrinsics,
                        extra_hooks=(camera_hook(config.intrinsics),))
     t2 = time.process_time()
     with DepthCamera(world.model, CAMERA, config.intrinsics) as camera:
-        tsdf = fuse_views(world, camera, sample_views(rng, config), config.intrinsics, config.tsdf_backend)
+        views = sample_views(rng, config)
+        tsdf = fuse_views(world, camera, views, config.intrinsics, config.tsdf_backend)
     values, weights = tsdf.values.copy(), tsdf.weights.copy()
     points, normals = tsdf.surface_points()
     t3 = time.process_time()
@@ -456,9 +461,10 @@ def generate_scene(scene_id: int, config: DatagenConfig, models: Sequence[Object
     t4 = time.process_time()
     labels = (outcomes == Outcome.SUCCESS).astype(np.uint8)
     quats = Rotation.from_matrix(rotations).as_quat() if len(rotations) else np.zeros((0, 4))
-    return SceneResult(scene_id, values, weights, positions.astype(np.float32), quats.astype(np.float32),
-                       np.where(labels == 1, widths, 0.0).astype(np.float32), labels, outcomes,
-                       {"scene_s": t1 - t0, "world_s": t2 - t1, "views_s": t3 - t2, "trials_s": t4 - t3})
+    timing = {"scene_s": t1 - t0, "world_s": t2 - t1, "views_s": t3 - t2, "trials_s": t4 - t3}
+    widths = np.where(labels == 1, widths, 0.0).astype(np.float32)
+    return SceneResult(scene_id, values, weights, positions.astype(np.float32),
+                       quats.astype(np.float32), widths, labels, outcomes, timing)
 
 
 # --------------------------------------------------------------------------------- the run
@@ -490,7 +496,8 @@ def run_datagen(config: DatagenConfig) -> dict:
 
     models = load_object_set(config.objects)
     if not models:
-        raise InputError(f"object set {config.objects!r} is empty; pass a set or folder with objects")
+        raise InputError(f"object set {config.objects!r} is empty; pass a set or folder with "
+                         "objects")
     os.environ.setdefault("MUJOCO_GL", "egl")
     start = time.perf_counter()
     with ShardWriter(config.out, config.params(models), config.scenes_per_shard) as writer:
@@ -500,8 +507,8 @@ def run_datagen(config: DatagenConfig) -> dict:
         counts: Counter = Counter()
         timing: Counter = Counter()
         grasps = positives = 0
-        bar = tqdm(total=len(todo) * config.grasps_per_scene, unit="grasp", disable=not config.progress,
-                   desc=f"datagen {config.scene}", smoothing=0.05)
+        bar = tqdm(total=len(todo) * config.grasps_per_scene, unit="grasp",
+                   disable=not config.progress, desc=f"datagen {config.scene}", smoothing=0.05)
         with bar:
             for result in _results(todo, config, models, workers):
                 writer.add_scene(result.scene_id, result.values, result.weights, result.positions,
@@ -547,7 +554,8 @@ def _results(todo: list[int], config: DatagenConfig, models: list[ObjectModel], 
 
 
 def _warm_kernels() -> None:
-    """Build the TSDF kernel once here so the workers load it from Warp's cache, not race to build it."""
+    """Build the TSDF kernel here once, so workers load it from Warp's cache instead of racing
+    to build it."""
     tsdf = new_tsdf("warp")
     intr = Intrinsics(width=8, height=6, fx=8.0, fy=8.0, cx=3.5, cy=2.5)
     tsdf.integrate(np.zeros((6, 8), np.float32), intr, np.eye(4))

@@ -36,7 +36,13 @@ from nbv_mj.geometry import Intrinsics, make_pose
 from nbv_mj.sim import panda
 from nbv_mj.sim.objects import ObjectModel, add_object
 from nbv_mj.sim.scene import Scene
-from nbv_mj.sim.world import HAND_FREE_JOINT, HAND_TARGET_BODY, SpecHook, compile_world, free_hand_spec
+from nbv_mj.sim.world import (
+    HAND_FREE_JOINT,
+    HAND_TARGET_BODY,
+    SpecHook,
+    compile_world,
+    free_hand_spec,
+)
 
 # Where the hand waits between trials: far above the scene, beyond every camera's far plane
 # (cameras look down at the workspace), so renders of the scene never show it.
@@ -97,10 +103,12 @@ class TrialConfig:
             if not getattr(self, name) > 0:
                 raise InputError(f"TrialConfig.{name} must be > 0, got {getattr(self, name)}")
         if self.approach_step > 0.02:
-            raise InputError(f"TrialConfig.approach_step {self.approach_step} m exceeds the 2 cm finger pads; "
-                             "the approach samples would leave gaps in the swept volume")
+            raise InputError(f"TrialConfig.approach_step {self.approach_step} m exceeds the 2 cm "
+                             "finger pads; the approach samples would leave gaps in the swept "
+                             "volume")
         if not 0 <= self.min_width < panda.MAX_WIDTH:
-            raise InputError(f"TrialConfig.min_width must be in [0, {panda.MAX_WIDTH}) m, got {self.min_width}")
+            raise InputError(f"TrialConfig.min_width must be in [0, {panda.MAX_WIDTH}) m, "
+                             f"got {self.min_width}")
 
 
 @dataclass(frozen=True)
@@ -131,14 +139,17 @@ class GraspWorld:
         extra_hooks: More spec hooks, e.g. a free camera for rendering the scene.
     """
 
-    def __init__(self, scene: Scene, models: Mapping[str, ObjectModel], config: TrialConfig = TrialConfig(),
-                 intrinsics: Intrinsics | None = None, extra_hooks: Iterable[SpecHook] = ()) -> None:
+    def __init__(self, scene: Scene, models: Mapping[str, ObjectModel],
+                 config: TrialConfig = TrialConfig(), intrinsics: Intrinsics | None = None,
+                 extra_hooks: Iterable[SpecHook] = ()) -> None:
         missing = sorted({o.model for o in scene.objects} - set(models))
         if missing:
             raise InputError(f"scene objects {missing} are not among the given object models")
         self.config = config
-        hooks = [object_hook(o.name, models[o.model], o.position, o.quaternion, o.scale) for o in scene.objects]
-        spec = free_hand_spec(intrinsics, objects=[*hooks, *extra_hooks], grasp_force=config.grasp_force)
+        hooks = [object_hook(o.name, models[o.model], o.position, o.quaternion, o.scale)
+                 for o in scene.objects]
+        spec = free_hand_spec(intrinsics, objects=[*hooks, *extra_hooks],
+                              grasp_force=config.grasp_force)
         spec.option.timestep = config.timestep
         # MuJoCo sizes a multi-geom body's bounding-volume tree with the compile-time margins,
         # so the pre-close distance queries need the margin compiled in; physics runs with 0.
@@ -228,7 +239,9 @@ class GraspWorld:
             m.body_contype[self._env_bodies] = 0
             m.body_conaffinity[self._env_bodies] = 2
         else:
-            m.geom_contype[:], m.geom_conaffinity[:], m.body_contype[:], m.body_conaffinity[:] = self._physics_filter
+            geom_type, geom_aff, body_type, body_aff = self._physics_filter
+            m.geom_contype[:], m.geom_conaffinity[:] = geom_type, geom_aff
+            m.body_contype[:], m.body_conaffinity[:] = body_type, body_aff
 
     def _contacts(self) -> tuple[np.ndarray, np.ndarray]:
         """(ncon, 2) geom pairs and (ncon,) distances of the current configuration."""
@@ -306,7 +319,7 @@ class GraspWorld:
     # ---------------------------------------------------------------- the trial
 
     def trial(self, T_world_tcp: npt.ArrayLike) -> TrialResult:
-        """Run one grasp at TCP pose ``T_world_tcp`` (z = approach, x = closing) from the rest state."""
+        """Run one grasp at TCP pose ``T_world_tcp`` (z = approach, x = closing) from rest."""
         T = np.asarray(T_world_tcp, dtype=np.float64)
         cfg, m, d = self.config, self.model, self.data
         mujoco.mj_setState(m, d, self._snapshot, _STATE)
@@ -341,7 +354,8 @@ class GraspWorld:
         lift_steps = max(1, int(np.ceil(cfg.lift_time / dt)))
         for k in range(1, lift_steps + 1):
             u = k / lift_steps
-            d.mocap_pos[self._mocap] = start + [0.0, 0.0, cfg.lift_height * u**3 * (10 - 15 * u + 6 * u**2)]
+            rise = cfg.lift_height * u**3 * (10 - 15 * u + 6 * u**2)  # minimum jerk
+            d.mocap_pos[self._mocap] = start + [0.0, 0.0, rise]
             mujoco.mj_step(m, d)
         mujoco.mj_step(m, d, nstep=max(0, int(round(cfg.hold_time / dt))))
         mujoco.mj_forward(m, d)  # contacts of the final state
