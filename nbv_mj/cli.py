@@ -138,3 +138,42 @@ def demo(seed: int = typer.Option(0), out: Path = typer.Option(Path("out/demo"))
         typer.echo(run_demo(seed, out, scene, objects, policy, _policy_config(set_), checkpoint))
     except NbvError as err:
         _fail(err)
+
+
+@app.command()
+def datagen(scene: str = typer.Option("packed", help="packed or pile"),
+            objects: str = typer.Option("train", help="object set name or folder"),
+            grasps: int = typer.Option(10_000, min=1, help="labelled grasps wanted in --out in total"),
+            workers: int = typer.Option(0, min=0, help="worker processes (0 = one per CPU core)"),
+            out: Path = typer.Option(Path("runs/datagen"), help="dataset folder (resumed if it exists)"),
+            seed: int = typer.Option(0),
+            grasps_per_scene: int = typer.Option(120, min=1),
+            tsdf: str = typer.Option("warp", help="TSDF backend: warp or numpy")) -> None:
+    """Self-supervised VGN grasp data in MuJoCo: scenes, fused TSDFs, labelled grasp trials."""
+    from nbv_mj.grasping.datagen import DatagenConfig, run_datagen
+
+    try:
+        summary = run_datagen(DatagenConfig(scene=scene, objects=objects, grasps=grasps, out=str(out),
+                                            workers=workers, seed=seed, grasps_per_scene=grasps_per_scene,
+                                            tsdf_backend=tsdf))
+    except NbvError as err:
+        _fail(err)
+    typer.echo(summary)
+
+
+@app.command()
+def train(data: list[Path] = typer.Option(..., "--data", help="dataset folders (repeatable)"),
+          epochs: int = typer.Option(30, min=1), out: Path = typer.Option(Path("runs/vgn.pt")),
+          batch_size: int = typer.Option(16, min=1), lr: float = typer.Option(3e-4),
+          device: str = typer.Option("auto", help="auto, cpu or cuda"), seed: int = typer.Option(0),
+          time_limit: float = typer.Option(None, help="stop after the epoch that passes this many seconds")) -> None:
+    """Train VGN on datagen shards (balanced, augmented, with a validation split)."""
+    from nbv_mj.grasping.train import TrainConfig
+    from nbv_mj.grasping.train import train as train_vgn
+
+    try:
+        result = train_vgn(data, out, TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, device=device,
+                                                   seed=seed, time_limit_s=time_limit))
+    except NbvError as err:
+        _fail(err)
+    typer.echo(f"checkpoint {result.checkpoint}; curves {result.curves_png}")
