@@ -20,6 +20,9 @@ from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.simulation import Simulation
 
 CONTROL_RATE = 30.0  # Hz, the paper's camera-rate controller
+# rad: the servos lag (kv + damping) / kp ~ 0.02 s behind a moving set-point, i.e. at most
+# ~0.05 rad at Franka's joint speed limits; a larger lead means the arm is blocked.
+MAX_SETPOINT_LEAD = 0.06
 
 
 class SimRobot(Robot):
@@ -35,9 +38,10 @@ class SimRobot(Robot):
         self._act_ids = panda.arm_actuator_ids(self.model)
         self._grip_id = self.model.actuator(panda.GRIPPER_ACTUATOR).id
         self._tcp_id = self.model.site(panda.TCP_SITE).id
-        obstacles = np.concatenate([[sim.table_geom]] + [sim.object_geoms(n) for n in sim.object_body_ids])
-        self.diff_ik = DifferentialIK(self.model, panda.TCP_SITE, list(panda.ARM_JOINTS), panda.V_MAX,
-                                      panda.HOME, robot_geoms=sim.robot_geoms.tolist(),
+        obstacles = np.concatenate([[sim.table_geom]]
+                                   + [sim.object_geoms(n) for n in sim.object_body_ids])
+        self.diff_ik = DifferentialIK(self.model, panda.TCP_SITE, list(panda.ARM_JOINTS),
+                                      panda.V_MAX, panda.HOME, robot_geoms=sim.robot_geoms.tolist(),
                                       obstacle_geoms=obstacles.astype(int).tolist())
         self.T_tcp_cam = invert(self.tcp_pose()) @ self.camera_pose()
 
@@ -46,7 +50,8 @@ class SimRobot(Robot):
         return float(self.data.time)
 
     def joint_state(self) -> JointState:
-        return JointState(self.data.qpos[self._qpos_ids].copy(), self.data.qvel[self._dof_ids].copy(),
+        return JointState(self.data.qpos[self._qpos_ids].copy(),
+                          self.data.qvel[self._dof_ids].copy(),
                           self.time())
 
     def camera_pose(self) -> np.ndarray:
@@ -62,31 +67,47 @@ class SimRobot(Robot):
         return self.camera.intrinsics
 
     def depth_frame(self) -> DepthFrame:
-        return DepthFrame(self.camera.render_depth(self.data), self.camera.intrinsics, self.camera_pose(),
+        return DepthFrame(self.camera.render_depth(self.data), self.camera.intrinsics,
+                          self.camera_pose(),
                           self.time())
 
     # --- motion ------------------------------------------------------------------------
     def command_camera_twist(self, twist: np.ndarray, duration: float) -> None:
-        """Track a base-frame camera twist for ``duration`` s, re-solving IK every control period."""
+        """Track a base-frame camera twist for ``duration`` s, re-solving IK every control period.
+
+        The duration is rounded to whole physics steps; a remainder shorter than a control
+        period is run as one shorter period, so the simulated clock advances by ``duration``.
+        """
         twist = np.asarray(twist, dtype=np.float64)
         if twist.shape != (6,) or not np.all(np.isfinite(twist)):
             raise InputError(f"camera twist must be 6 finite numbers [v, w], got {twist.tolist()}")
-        steps_per_period = max(1, int(round(self.control_period / self.model.opt.timestep)))
-        periods = max(1, int(round(duration / self.control_period)))
-        for _ in range(periods):
+        if not (np.isfinite(duration) and duration > 0):
+            raise InputError(f"twist duration must be a positive number of seconds, got {duration}")
+        dt = self.model.opt.timestep
+        steps_per_period = max(1, round(self.control_period / dt))
+        remaining = max(1, round(duration / dt))
+        while remaining > 0:
+            steps = min(steps_per_period, remaining)
             p_cam, p_tcp = self.camera_pose()[:3, 3], self.data.site_xpos[self._tcp_id]
-            qdot = self.diff_ik.joint_velocities(self.data.qpos, twist_of_site(twist, p_cam, p_tcp),
-                                                 self.control_period)
-            self._stream_velocity(qdot, steps_per_period)
+            twist_tcp = twist_of_site(twist, p_cam, p_tcp)
+            qdot = self.diff_ik.joint_velocities(self.data.qpos, twist_tcp, steps * dt)
+            self._stream_velocity(qdot, steps)
+            remaining -= steps
 
     def _stream_velocity(self, qdot: np.ndarray, steps: int) -> None:
+        """Integrate ``qdot`` into the servo set-points, one physics step at a time.
+
+        The set-point runs ahead of the measured position by the servo's tracking lag; it is
+        integrated from the previous set-point (re-anchoring on the measurement would drop the
+        lag from every tick and lose commanded motion) and kept within ``MAX_SETPOINT_LEAD`` of
+        the measurement, so an arm held back by a contact does not wind up.
+        """
         dt = self.model.opt.timestep
         q_cmd = self.data.ctrl[self._act_ids].copy()
-        # Re-anchor on the measured position so servo lag does not accumulate into drift.
-        q_cmd = 0.5 * q_cmd + 0.5 * self.data.qpos[self._qpos_ids]
         for _ in range(steps):
-            q_cmd = np.clip(q_cmd + qdot * dt, panda.Q_MIN, panda.Q_MAX)
-            self.data.ctrl[self._act_ids] = q_cmd
+            q = self.data.qpos[self._qpos_ids]
+            q_cmd = np.clip(q_cmd + qdot * dt, q - MAX_SETPOINT_LEAD, q + MAX_SETPOINT_LEAD)
+            self.data.ctrl[self._act_ids] = np.clip(q_cmd, panda.Q_MIN, panda.Q_MAX)
             mujoco.mj_step(self.model, self.data)
 
     def execute_joint_trajectory(self, waypoints: np.ndarray, speed_scale: float = 1.0) -> None:
