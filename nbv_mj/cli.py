@@ -166,14 +166,23 @@ def train(data: list[Path] = typer.Option(..., "--data", help="dataset folders (
           epochs: int = typer.Option(30, min=1), out: Path = typer.Option(Path("runs/vgn.pt")),
           batch_size: int = typer.Option(16, min=1), lr: float = typer.Option(3e-4),
           device: str = typer.Option("auto", help="auto, cpu or cuda"), seed: int = typer.Option(0),
-          time_limit: float = typer.Option(None, help="stop after the epoch that passes this many seconds")) -> None:
-    """Train VGN on datagen shards (balanced, augmented, with a validation split)."""
+          time_limit: float = typer.Option(None, help="stop after the epoch that passes this many seconds"),
+          shift_z: int = typer.Option(7, min=0, help="largest random upward shift of a training grid, voxels")) -> None:
+    """Train VGN on datagen shards (balanced, augmented, with a validation split).
+
+    Datagen grids have the table at the grid floor; the policy's grid floor lies 5 cm (6.7
+    voxels) below the target, so the default upward shift covers both.
+    """
+    from nbv_mj.grasping.dataset import AugmentConfig
     from nbv_mj.grasping.train import TrainConfig
     from nbv_mj.grasping.train import train as train_vgn
 
     try:
-        result = train_vgn(data, out, TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, device=device,
-                                                   seed=seed, time_limit_s=time_limit))
+        config = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, device=device, seed=seed,
+                             time_limit_s=time_limit, augment_config=AugmentConfig(max_shift_z=shift_z))
+        result = train_vgn(data, out, config)
     except NbvError as err:
         _fail(err)
     typer.echo(f"checkpoint {result.checkpoint}; curves {result.curves_png}")
+if __name__ == "__main__":
+    app()
