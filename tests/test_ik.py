@@ -4,7 +4,8 @@ import pytest
 
 from nbv_mj.errors import InputError
 from nbv_mj.experiments.episode import robot_only_ik
-from nbv_mj.geometry import make_pose
+from nbv_mj.geometry import invert, make_pose, rotation_angle
+from nbv_mj.planning.views import ViewSphere
 from nbv_mj.robot.trajectory import time_joint_path
 from nbv_mj.sim import panda
 
@@ -35,6 +36,37 @@ def test_ik_reports_unreachable_poses():
     result = ik.solve(far)
     assert not result.reachable
     assert result.position_error > 0.5
+
+
+def test_ik_reaches_the_hemisphere_views_over_a_typical_box():
+    ik = robot_only_ik()
+    T_tcp_cam = invert(panda.T_HAND_TCP) @ panda.T_HAND_CAM
+    views = ViewSphere.around([0.46, -0.04, 0.0], [0.54, 0.04, 0.12]).candidates()
+    reachable = 0
+    for T_cam in views:
+        T_tcp = T_cam @ invert(T_tcp_cam)
+        result = ik.solve(T_tcp, panda.HOME)
+        assert np.all(result.q >= panda.Q_MIN) and np.all(result.q <= panda.Q_MAX)
+        if result.reachable:
+            reachable += 1
+            T = _fk(ik.model, result.q)
+            assert np.linalg.norm(T[:3, 3] - T_tcp[:3, 3]) <= 1e-3
+            assert rotation_angle(T[:3, :3], T_tcp[:3, :3]) <= 1e-2
+    # Two 30-degree views, in line with the robot (looking towards it and away from it), are
+    # not reachable from home with the views' fixed image roll.
+    assert reachable >= 14
+
+
+def test_unreachable_answer_stays_within_the_joint_limits():
+    result = robot_only_ik().solve(make_pose(np.eye(3), [0.0, 0.0, -0.6]))
+    assert not result.reachable
+    assert np.all(result.q >= panda.Q_MIN) and np.all(result.q <= panda.Q_MAX)
+
+
+@pytest.mark.parametrize("seed", [np.zeros(6), np.full(7, np.nan)])
+def test_ik_rejects_bad_seeds(seed):
+    with pytest.raises(InputError, match="seed"):
+        robot_only_ik().solve(make_pose(np.eye(3), [0.5, 0.0, 0.3]), seed)
 
 
 def test_ik_rejects_non_rigid_targets():
