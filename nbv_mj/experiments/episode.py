@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from functools import lru_cache
 
-import mujoco
 import numpy as np
 
 from nbv_mj.geometry import invert
@@ -13,13 +12,18 @@ from nbv_mj.grasping.detection import VGN
 from nbv_mj.planning.controller import ControllerConfig, camera_twist
 from nbv_mj.policies.config import PolicyConfig
 from nbv_mj.policies.policy import Decision, make_policy
-from nbv_mj.robot.grasp_execution import GraspExecutionConfig, execute_grasp, plan_grasp
+from nbv_mj.robot.grasp_execution import (
+    GraspExecutionConfig,
+    execute_grasp,
+    judge_grasp,
+    plan_grasp,
+)
 from nbv_mj.robot.ik import PoseIK
 from nbv_mj.robot.sim_robot import SimRobot
 from nbv_mj.sim import panda
 from nbv_mj.sim.objects import ObjectModel
 from nbv_mj.sim.scene import Scene
-from nbv_mj.sim.simulation import Simulation
+from nbv_mj.sim.simulation import ApproachChecker, Simulation
 from nbv_mj.sim.targets import select_target
 from nbv_mj.sim.workspace import WORKSPACE
 
@@ -108,39 +112,14 @@ def _search(robot: SimRobot, policy, config: PolicyConfig, result: EpisodeResult
 def _grasp(sim: Simulation, robot: SimRobot, ik: PoseIK, decision: Decision, target: str,
            config: GraspExecutionConfig) -> tuple[str, str]:
     grasp = decision.grasp
-    checker = _PathChecker(sim, target)
-    plan = plan_grasp(ik, grasp.grasp.T_base_tcp, grasp.q, config, checker)
+    plan = plan_grasp(ik, grasp.grasp.T_base_tcp, grasp.q, config, ApproachChecker(sim, target))
     if plan is None:
         return "no_motion_plan", "grasp approach unreachable or in collision"
     z_before = sim.object_pose(target)[0][2]
-    width = execute_grasp(robot, plan, grasp.grasp.width, config)
+    width = execute_grasp(robot, plan, config)
     lifted = sim.object_pose(target)[0][2] - z_before
-    held = sim.contacts_between(sim.object_geoms(target), sim.finger_geoms) > 0
-    if width > config.min_width and held and lifted > 0.5 * config.lift_height:
-        return "succeeded", f"lifted {lifted:.3f} m"
-    return "failed", f"target rose {lifted:.3f} m, width {width:.4f} m, held={held}"
-
-
-class _PathChecker:
-    """Kinematic collision check of arm configurations against the scene, on scratch data."""
-
-    def __init__(self, sim: Simulation, target: str) -> None:
-        self.sim = sim
-        self.data = mujoco.MjData(sim.model)
-        self.data.qpos[:] = sim.data.qpos
-        self.obstacles = np.concatenate([[sim.table_geom]] + [sim.object_geoms(n) for n in sim.object_body_ids
-                                                              if n != target])
-        self.target = sim.object_geoms(target)
-
-    def __call__(self, approach_q: np.ndarray) -> bool:
-        ids = panda.arm_qpos_ids(self.sim.model)
-        for k, q in enumerate(approach_q):
-            self.data.qpos[ids] = q
-            mujoco.mj_forward(self.sim.model, self.data)
-            blocked = self.obstacles if k == len(approach_q) - 1 else np.concatenate([self.obstacles, self.target])
-            if self.sim.contacts_between(self.sim.robot_geoms, blocked, depth=0.001, data=self.data) > 0:
-                return False
-        return True
+    verdict = judge_grasp(lifted, width, sim.held_by_fingers(target), config)
+    return ("succeeded" if verdict.success else "failed"), verdict.reason
 
 
 def stage_summary(result: EpisodeResult) -> dict[str, dict[str, float]]:

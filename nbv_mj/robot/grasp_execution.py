@@ -49,7 +49,8 @@ def plan_grasp(ik: PoseIK, T_base_grasp: np.ndarray, seed_q: np.ndarray,
     T = check_rigid(T_base_grasp, "grasp pose")
     approach = T[:3, 2]
     fractions = np.linspace(1.0, 0.0, config.approach_steps + 1)
-    poses = [make_pose(T[:3, :3], T[:3, 3] - f * config.pregrasp_offset * approach) for f in fractions]
+    poses = [make_pose(T[:3, :3], T[:3, 3] - f * config.pregrasp_offset * approach)
+             for f in fractions]
     qs = []
     seed = np.asarray(seed_q, dtype=np.float64)
     for pose in poses:
@@ -70,14 +71,44 @@ def plan_grasp(ik: PoseIK, T_base_grasp: np.ndarray, seed_q: np.ndarray,
     return GraspPlan(approach_q[0], approach_q, lift.q)
 
 
-def execute_grasp(robot: Robot, plan: GraspPlan, width: float,
+def execute_grasp(robot: Robot, plan: GraspPlan,
                   config: GraspExecutionConfig = GraspExecutionConfig()) -> float:
-    """Run the planned grasp on ``robot``; returns the finger opening after closing."""
+    """Run the planned grasp on ``robot``: open fully, go to the pre-grasp, approach straight,
+    close with the constant grasp force, lift. Returns the finger opening after closing (m)."""
     q_now = robot.joint_state().position
-    robot.open_gripper(max(0.08, width))
+    robot.open_gripper()
     robot.execute_joint_trajectory(np.vstack([q_now, plan.pregrasp_q]))
     robot.execute_joint_trajectory(plan.approach_q, speed_scale=config.approach_speed_scale)
     closed_width = robot.grasp(config.grasp_force)
     robot.execute_joint_trajectory(np.vstack([plan.approach_q[-1], plan.lift_q]),
                                    speed_scale=config.approach_speed_scale)
     return closed_width
+
+
+@dataclass(frozen=True)
+class GraspVerdict:
+    """Whether an executed grasp lifted its target, with a one-line reason for the record."""
+
+    success: bool
+    reason: str
+
+
+def judge_grasp(lifted: float, width: float, held: bool,
+                config: GraspExecutionConfig = GraspExecutionConfig()) -> GraspVerdict:
+    """The paper's success test after the lift.
+
+    Args:
+        lifted: how far the target rose during the grasp (m).
+        width: finger opening after closing (m); at or below ``config.min_width`` the fingers
+            closed on nothing.
+        held: the target still touches both fingers after the lift.
+        config: lift height and minimum width.
+
+    Returns:
+        Success when the target rose by more than half the lift height, is held, and the
+        fingers did not close on nothing.
+    """
+    ok = width > config.min_width and held and lifted > 0.5 * config.lift_height
+    if ok:
+        return GraspVerdict(True, f"lifted {lifted:.3f} m, width {width:.4f} m")
+    return GraspVerdict(False, f"target rose {lifted:.3f} m, width {width:.4f} m, held={held}")

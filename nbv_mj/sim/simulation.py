@@ -1,20 +1,25 @@
-"""A built scene: MuJoCo model and data for a :class:`~nbv_mj.sim.scene.Scene`, plus ground truth.
+"""A built scene: MuJoCo model and data for a :class:`~nbv_mj.sim.scene.Scene`, plus ground
+truth.
 
 Ground truth here (object poses, bounding boxes, contacts) is what the simulator knows and the
-policy does not; the policy sees the world only through :class:`nbv_mj.robot.sim_robot.SimRobot`.
+policy does not; the policy sees the world only through
+:class:`nbv_mj.robot.sim_robot.SimRobot`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import replace
 
 import mujoco
 import numpy as np
 
+from nbv_mj.errors import InputError
 from nbv_mj.geometry import Intrinsics
 from nbv_mj.sim import panda
 from nbv_mj.sim.objects import ObjectModel, add_object
 from nbv_mj.sim.scene import PlacedObject, Scene
+from nbv_mj.sim.workspace import WORKSPACE, Workspace
 from nbv_mj.sim.world import TABLE_GEOM, build_world
 
 ROBOT_ROOT_BODY = "link0"  # the Panda base link; every robot body descends from it
@@ -25,41 +30,80 @@ class Simulation:
     """MuJoCo model/data of one scene; object bodies are named after the scene's objects."""
 
     def __init__(self, scene: Scene, models: Mapping[str, ObjectModel],
-                 intrinsics: Intrinsics | None = None, grasp_force: float = panda.DEFAULT_GRASP_FORCE,
-                 extra_hooks: tuple = ()) -> None:
+                 intrinsics: Intrinsics | None = None,
+                 grasp_force: float = panda.DEFAULT_GRASP_FORCE, extra_hooks: tuple = ()) -> None:
+        missing = sorted({o.model for o in scene.objects} - set(models))
+        if missing:
+            raise InputError(f"scene objects use models {missing} that are not in the object set "
+                             f"({len(models)} models); load the set the scene was made with")
         self.scene = scene
         self.intrinsics = intrinsics or Intrinsics()
         hooks = [_object_hook(o, models[o.model]) for o in scene.objects] + list(extra_hooks)
         self.model, self.data = build_world(hooks, self.intrinsics, arm_q=scene.arm_q,
                                             grasp_force=grasp_force)
         self.object_body_ids = {o.name: self.model.body(o.name).id for o in scene.objects}
-        self._body_geoms = {name: np.flatnonzero((self.model.geom_bodyid == bid)
-                                                 & (self.model.geom_contype | self.model.geom_conaffinity > 0))
+        m = self.model
+        colliding = (m.geom_contype | m.geom_conaffinity) > 0
+        self._body_geoms = {name: np.flatnonzero((m.geom_bodyid == bid) & colliding)
                             for name, bid in self.object_body_ids.items()}
         self.robot_geoms = _robot_geoms(self.model)
-        fingers = [self.model.body(b).id for b in FINGER_BODIES]
-        self.finger_geoms = np.flatnonzero(np.isin(self.model.geom_bodyid, fingers))
-        self.table_geom = self.model.geom(TABLE_GEOM).id
+        fingers = [m.body(b).id for b in FINGER_BODIES]
+        self.finger_geoms = np.flatnonzero(np.isin(m.geom_bodyid, fingers))
+        self._each_finger_geoms = [np.flatnonzero(m.geom_bodyid == f) for f in fingers]
+        # The 6 free-joint dofs of every object body, in scene order.
+        starts = [m.jnt_dofadr[m.body_jntadr[b]] for b in self.object_body_ids.values()]
+        self._object_dofs = (np.asarray(starts, dtype=int)[:, None] + np.arange(6)).ravel()
+        self.table_geom = m.geom(TABLE_GEOM).id
 
     def step(self, n: int = 1) -> None:
         mujoco.mj_step(self.model, self.data, nstep=n)
 
-    def settle(self, max_time: float = 2.0, speed_tolerance: float = 5e-3, min_time: float = 0.5) -> float:
-        """Step until every object has been at rest for 0.1 s (after at least ``min_time``, so
-        objects released at rest get to fall) or ``max_time``; returns the simulated time used."""
-        t0 = self.data.time
-        steps = int(0.05 / self.model.opt.timestep)
-        calm = 0
-        while self.data.time - t0 < max_time:
-            self.step(steps)
-            calm = calm + 1 if self.max_object_speed() < speed_tolerance else 0
-            if calm >= 2 and self.data.time - t0 >= min_time:
-                break
-        return self.data.time - t0
+    def settle(self, max_time: float = 2.0, speed_tolerance: float = 5e-3,
+               angular_tolerance: float = 0.05, min_time: float = 0.5) -> bool:
+        """Step until every object has been at rest for 0.1 s, but at least ``min_time`` (so
+        objects released at rest get to fall) and at most ``max_time`` of simulated time.
 
-    def max_object_speed(self) -> float:
-        speeds = [np.linalg.norm(self.data.cvel[bid]) for bid in self.object_body_ids.values()]
-        return float(max(speeds, default=0.0))
+        At rest: every free body moves slower than ``speed_tolerance`` (m/s) and turns slower
+        than ``angular_tolerance`` (rad/s). Returns whether the objects came to rest.
+        """
+        t0 = self.data.time
+        steps = max(1, round(0.05 / self.model.opt.timestep))
+        calm = 0
+        while self.data.time - t0 < max_time - 1e-9:
+            self.step(steps)
+            linear, angular = self.max_object_speeds()
+            calm = calm + 1 if linear < speed_tolerance and angular < angular_tolerance else 0
+            if calm >= 2 and self.data.time - t0 >= min_time - 1e-9:
+                return True
+        return False
+
+    def max_object_speeds(self) -> tuple[float, float]:
+        """Largest linear (m/s) and angular (rad/s) speed of any object body."""
+        if self._object_dofs.size == 0:
+            return 0.0, 0.0
+        v = self.data.qvel[self._object_dofs].reshape(-1, 6)  # free joint: [v world, w local]
+        speeds = np.linalg.norm(v.reshape(-1, 2, 3), axis=2).max(axis=0)
+        return float(speeds[0]), float(speeds[1])
+
+    def objects_outside(self, workspace: Workspace = WORKSPACE) -> list[str]:
+        """Objects whose bounding-box centre left the workspace or that sank below the table."""
+        out = []
+        for name in self.object_body_ids:
+            lo, hi = self.object_bbox(name)
+            if not workspace.contains((lo + hi) / 2) or lo[2] < -0.01:
+                out.append(name)
+        return out
+
+    def penetrating_objects(self, depth: float = 0.005) -> list[str]:
+        """Objects that penetrate the table or another object deeper than ``depth`` (m) now."""
+        scene = np.concatenate([[self.table_geom], *self._body_geoms.values()]).astype(int)
+        return [n for n, g in self._body_geoms.items()
+                if self.contacts_between(g, np.setdiff1d(scene, g), depth) > 0]
+
+    def held_by_fingers(self, name: str) -> bool:
+        """True if object ``name`` touches both finger bodies (it is between the fingers)."""
+        geoms = self.object_geoms(name)
+        return all(self.contacts_between(geoms, g) > 0 for g in self._each_finger_geoms)
 
     def object_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """Position and (w, x, y, z) quaternion of an object body in the base frame."""
@@ -80,8 +124,9 @@ class Simulation:
             start, count = m.mesh_vertadr[mesh], m.mesh_vertnum[mesh]
             local = m.mesh_vert[start:start + count]
         else:  # primitives: the corners of their local bounding box
-            local = np.array(np.meshgrid(*[[-s, s] for s in m.geom_aabb[geom][3:]])).reshape(3, -1).T
-            local = local + m.geom_aabb[geom][:3]
+            half = m.geom_aabb[geom][3:]
+            corners = np.meshgrid(*[[-h, h] for h in half])
+            local = np.array(corners).reshape(3, -1).T + m.geom_aabb[geom][:3]
         return local @ R.T + p
 
     def settled_scene(self) -> Scene:
@@ -89,10 +134,9 @@ class Simulation:
         objs = []
         for o in self.scene.objects:
             pos, quat = self.object_pose(o.name)
-            objs.append(PlacedObject(o.name, o.model, tuple(pos.tolist()), tuple(quat.tolist()), o.scale))
-        s = self.scene
-        return Scene(s.kind, s.seed, s.object_set, tuple(objs), s.arm_q, s.target, s.bbox_min, s.bbox_max,
-                     dict(s.extras))
+            objs.append(PlacedObject(o.name, o.model, tuple(pos.tolist()), tuple(quat.tolist()),
+                                     o.scale))
+        return replace(self.scene, objects=tuple(objs), extras=dict(self.scene.extras))
 
     def contacts_between(self, geoms_a: np.ndarray, geoms_b: np.ndarray, depth: float = 0.0,
                          data: mujoco.MjData | None = None) -> int:
@@ -108,6 +152,39 @@ class Simulation:
 
     def object_geoms(self, name: str) -> np.ndarray:
         return self._body_geoms[name]
+
+
+class ApproachChecker:
+    """Kinematic collision check of arm configurations against a simulation's scene.
+
+    Called with the (k, 7) configurations of a grasp approach, from the pre-grasp to the grasp,
+    it poses the arm on scratch data (the simulation state is untouched) and returns False if
+    the arm or hand penetrates the table or another object by more than ``depth`` at any of
+    them, or the target before the last one (closing on the target is the point of a grasp).
+    """
+
+    def __init__(self, sim: Simulation, target: str, depth: float = 0.001) -> None:
+        self.sim = sim
+        self.depth = depth
+        self.data = mujoco.MjData(sim.model)
+        self.data.qpos[:] = sim.data.qpos
+        for joint in panda.FINGER_JOINTS:  # the hand approaches fully open
+            self.data.qpos[sim.model.joint(joint).qposadr[0]] = panda.FINGER_MAX
+        self._arm = panda.arm_qpos_ids(sim.model)
+        others = [sim.object_geoms(n) for n in sim.object_body_ids if n != target]
+        self.obstacles = np.concatenate([[sim.table_geom], *others]).astype(int)
+        self.with_target = np.concatenate([self.obstacles, sim.object_geoms(target)]).astype(int)
+
+    def __call__(self, approach_q: np.ndarray) -> bool:
+        qs = np.atleast_2d(approach_q)
+        for k, q in enumerate(qs):
+            self.data.qpos[self._arm] = q
+            mujoco.mj_forward(self.sim.model, self.data)
+            blocked = self.obstacles if k == len(qs) - 1 else self.with_target
+            hits = self.sim.contacts_between(self.sim.robot_geoms, blocked, self.depth, self.data)
+            if hits > 0:
+                return False
+        return True
 
 
 def _object_hook(obj: PlacedObject, model: ObjectModel):

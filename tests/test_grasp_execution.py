@@ -1,0 +1,101 @@
+"""Grasp execution on the simulated Panda: pre-grasp, straight approach, constant-force close,
+lift, and the paper's success test (target lifted and still between the fingers)."""
+
+import numpy as np
+import pytest
+from sim_helpers import box_model, hand_scene, resting_box
+
+from nbv_mj.experiments.episode import robot_only_ik
+from nbv_mj.geometry import make_pose
+from nbv_mj.robot.grasp_execution import (
+    GraspExecutionConfig,
+    execute_grasp,
+    judge_grasp,
+    plan_grasp,
+)
+from nbv_mj.robot.sim_robot import SimRobot
+from nbv_mj.sim.simulation import ApproachChecker, Simulation
+
+BOX_SIZE = (0.05, 0.035, 0.08)  # the short side (y) is the one the fingers close across
+CONFIG = GraspExecutionConfig()
+
+
+@pytest.fixture(scope="module")
+def box(tmp_path_factory):
+    return box_model(tmp_path_factory.mktemp("objects"), "box", BOX_SIZE)
+
+
+def _top_down(position, closing=(0.0, 1.0, 0.0)) -> np.ndarray:
+    """TCP pose with z (approach) pointing down and x (closing) along ``closing``."""
+    z = np.array([0.0, 0.0, -1.0])
+    x = np.asarray(closing, dtype=float)
+    return make_pose(np.column_stack([x, np.cross(z, x), z]), position)
+
+
+def _run(sim: Simulation, target: str, T_grasp: np.ndarray):
+    """Plan and execute like the episode does; returns (plan, verdict, lifted, width)."""
+    robot = SimRobot(sim)
+    try:
+        plan = plan_grasp(robot_only_ik(), T_grasp, robot.joint_state().position, CONFIG,
+                          ApproachChecker(sim, target))
+        if plan is None:
+            return None, None, 0.0, 0.0
+        z0 = sim.object_pose(target)[0][2]
+        width = execute_grasp(robot, plan, CONFIG)
+        lifted = sim.object_pose(target)[0][2] - z0
+        return plan, judge_grasp(lifted, width, sim.held_by_fingers(target), CONFIG), lifted, width
+    finally:
+        robot.camera.close()
+
+
+def test_top_down_grasp_lifts_a_lone_box(box):
+    sim = Simulation(hand_scene((resting_box("target", box, 0.5, 0.02),)), {"box": box})
+    sim.settle()
+    centre = sim.object_pose("target")[0]
+    plan, verdict, lifted, width = _run(sim, "target", _top_down(centre))
+    assert plan is not None
+    assert verdict.success, verdict.reason
+    assert lifted == pytest.approx(CONFIG.lift_height, abs=0.015)
+    assert width == pytest.approx(BOX_SIZE[1], abs=0.004)  # closed on the short side
+    assert sim.held_by_fingers("target")
+    # The box hangs between the fingers: its centre sits on the TCP's approach axis.
+    tcp = sim.data.site_xpos[sim.model.site("tcp").id]
+    assert np.linalg.norm(sim.object_pose("target")[0][:2] - tcp[:2]) < 0.01
+
+
+def test_grasp_in_empty_space_fails(box):
+    sim = Simulation(hand_scene((resting_box("target", box, 0.5, 0.1),)), {"box": box})
+    sim.settle()
+    z0 = sim.object_pose("target")[0][2]
+    plan, verdict, lifted, width = _run(sim, "target", _top_down([0.5, -0.06, 0.04]))
+    assert plan is not None  # reachable and free: it is executed, and fails
+    assert not verdict.success
+    assert width <= CONFIG.min_width
+    assert abs(sim.object_pose("target")[0][2] - z0) < 0.005 and abs(lifted) < 0.005
+
+
+def test_unreachable_grasp_has_no_motion_plan():
+    ik = robot_only_ik()
+    assert plan_grasp(ik, _top_down([1.2, 0.0, 0.05]), ik.home_q, CONFIG) is None
+
+
+def test_grasp_through_a_neighbour_has_no_motion_plan(box):
+    # The target stands 2 cm from a neighbour across the closing direction: the fingers would
+    # come down on the neighbour, so the approach is refused before anything moves.
+    objects = (resting_box("target", box, 0.5, 0.0), resting_box("other", box, 0.5, 0.055))
+    sim = Simulation(hand_scene(objects), {"box": box})
+    sim.settle()
+    checker = ApproachChecker(sim, "target")
+    ik = robot_only_ik()
+    centre = sim.object_pose("target")[0]
+    assert plan_grasp(ik, _top_down(centre), ik.home_q, CONFIG, checker) is None
+    # Turned 90 degrees the fingers close along x, away from the neighbour: a valid plan.
+    along_x = _top_down(centre, closing=(1.0, 0.0, 0.0))
+    assert plan_grasp(ik, along_x, ik.home_q, CONFIG, checker) is not None
+
+
+@pytest.mark.parametrize("lifted, width, held, success", [
+    (0.1, 0.03, True, True), (0.04, 0.03, True, False), (0.1, 0.001, True, False),
+    (0.1, 0.03, False, False)])
+def test_success_needs_lift_width_and_contact(lifted, width, held, success):
+    assert judge_grasp(lifted, width, held).success is success
