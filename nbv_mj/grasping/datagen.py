@@ -28,6 +28,7 @@ import hashlib
 import math
 import multiprocessing as mp
 import os
+import signal
 import time
 from collections import Counter
 from collections.abc import Sequence
@@ -475,6 +476,9 @@ _WORKER: tuple[DatagenConfig, list[ObjectModel]] | None = None
 def _init_worker(config: DatagenConfig, models: list[ObjectModel]) -> None:
     global _WORKER
     _WORKER = (config, models)
+    # Ctrl-C (or `timeout -s INT`) reaches the whole process group: let the main process alone
+    # handle it, stop the pool and flush the finished scenes.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _work(scene_id: int) -> SceneResult:
@@ -506,26 +510,33 @@ def run_datagen(config: DatagenConfig) -> dict:
         workers = min(config.workers or os.cpu_count() or 1, max(1, len(todo)))
         counts: Counter = Counter()
         timing: Counter = Counter()
-        grasps = positives = 0
+        scenes = grasps = positives = 0
         bar = tqdm(total=len(todo) * config.grasps_per_scene, unit="grasp",
                    disable=not config.progress, desc=f"datagen {config.scene}", smoothing=0.05)
+        interrupted = False
         with bar:
-            for result in _results(todo, config, models, workers):
-                writer.add_scene(result.scene_id, result.values, result.weights, result.positions,
-                                 result.quaternions, result.widths, result.labels)
-                counts.update(Outcome(o).name.lower() for o in result.outcomes)
-                timing.update(result.timing)
-                grasps += len(result.labels)
-                positives += int(result.labels.sum())
-                bar.set_postfix(pos=f"{positives / max(grasps, 1):.0%}", refresh=False)
-                bar.update(config.grasps_per_scene)
+            try:
+                for result in _results(todo, config, models, workers):
+                    writer.add_scene(result.scene_id, result.values, result.weights,
+                                     result.positions, result.quaternions, result.widths,
+                                     result.labels)
+                    counts.update(Outcome(o).name.lower() for o in result.outcomes)
+                    timing.update(result.timing)
+                    scenes += 1
+                    grasps += len(result.labels)
+                    positives += int(result.labels.sum())
+                    bar.set_postfix(pos=f"{positives / max(grasps, 1):.0%}", refresh=False)
+                    bar.update(config.grasps_per_scene)
+            except KeyboardInterrupt:  # the finished scenes are kept: resume with the same config
+                interrupted = True
     wall = time.perf_counter() - start
     return {
         "out": str(Path(config.out)),
         "scene": config.scene,
         "objects": str(config.objects),
         "scenes_done_before": done_before,
-        "scenes": len(todo),
+        "scenes": scenes,
+        "interrupted": interrupted,
         "grasps": grasps,
         "positives": positives,
         "positive_rate": positives / grasps if grasps else 0.0,
