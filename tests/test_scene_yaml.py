@@ -28,6 +28,28 @@ def test_valid_scene_parses_and_randomizes_reproducibly(tmp_path):
     assert abs(s0.objects[0].position[0] - 0.5) <= 0.01 and s0.objects[0].scale == 0.9
 
 
+def test_a_group_is_randomized_as_one_rigid_body(tmp_path):
+    p = _write(tmp_path, """
+randomize: {position: 0.01, yaw: 0.1}
+objects:
+  - {name: a, model: m0, position: [0.5, 0.0, 0.05], group: g}
+  - {name: b, model: m1, position: [0.5, 0.04, 0.0], group: g}
+  - {name: c, model: m1, position: [0.4, 0.1, 0.0]}
+""")
+    for seed in range(5):
+        a, b, _ = load_scene_yaml(p, seed).objects
+        offset = np.subtract(b.position, a.position)
+        assert np.isclose(np.linalg.norm(offset), np.hypot(0.04, 0.05))  # distance kept
+        assert np.allclose(a.quaternion, b.quaternion)  # one common yaw
+        yaw = 2 * np.arctan2(a.quaternion[3], a.quaternion[0])
+        assert np.allclose(offset[:2], [-0.04 * np.sin(yaw), 0.04 * np.cos(yaw)])  # turned about a
+        assert abs(yaw) <= 0.1 and abs(a.position[0] - 0.5) <= 0.01
+    # Grouping does not change the draws of the other objects.
+    plain = tmp_path / "plain.yaml"
+    plain.write_text(p.read_text().replace(", group: g", ""))
+    assert load_scene_yaml(plain, 2).objects[2] == load_scene_yaml(p, 2).objects[2]
+
+
 def test_rpy_quaternion_is_unit_and_matches_yaw():
     q = rpy_to_quat(np.array([0.0, 0.0, np.pi / 2]))
     assert np.allclose(q, [np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)])
@@ -43,10 +65,15 @@ def test_rpy_quaternion_is_unit_and_matches_yaw():
     ("objects: [{name: a, model: m, position: [0.5, 0, 0], scale: -1}]", "scale"),
     ("objects: [{name: a, model: m, position: [0.5, 0, 0], colour: red}]", "unknown key"),
     ("target: z\nobjects: [{name: a, model: m, position: [0.5, 0, 0]}]", "target"),
-    ("arm_q: [0, 0, 0, 0, 0, 0, 0]\nobjects: [{name: a, model: m, position: [0.5, 0, 0]}]", "joint limits"),
-    ("objects: [{name: a, model: m, position: [0.5, 0, 0]}, {name: a, model: m, position: [0.5, 0, 0]}]",
-     "duplicate"),
+    ("arm_q: [0, 0, 0, 0, 0, 0, 0]\nobjects: [{name: a, model: m, position: [0.5, 0, 0]}]",
+     "joint limits"),
+    (("objects: [{name: a, model: m, position: [0.5, 0, 0]},"
+      " {name: a, model: m, position: [0.5, 0, 0]}]"), "duplicate"),
     ("objects: [oops", "not valid YAML"),
+    ("objects: [{name: a, model: m, position: [0.5, 0, 0], group: 3}]", "group must be a string"),
+    ("randomize: {position: 0.01, roll: 1}\nobjects: [{name: a, model: m, position: [0.5, 0, 0]}]",
+     "unknown key"),
+    ("randomize: {position: x}\nobjects: [{name: a, model: m, position: [0.5, 0, 0]}]", "number"),
     ("- 1\n- 2", "mapping"),
 ])
 def test_invalid_scene_files_name_the_problem(tmp_path, text, match):

@@ -1,8 +1,10 @@
 """Seeded scene generators: VGN's ``packed`` and ``pile`` protocols on the table workspace.
 
 Every generator is a pure function of its seed (MuJoCo is deterministic on one machine), so
-the same seed gives the same ``scene.json``. A scene whose objects leave the workspace while
-settling is rejected and drawn again, for at most ``max_attempts`` attempts.
+the same seed gives the same ``scene.json``. A scene whose objects leave the workspace or do
+not come to rest while settling is rejected and drawn again, for at most ``max_attempts``
+attempts; then :class:`~nbv_mj.errors.NbvError` is raised. Object sets that cannot fit the
+workspace at all are refused before any attempt.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from nbv_mj.errors import NbvError
+from nbv_mj.errors import InputError, NbvError
 from nbv_mj.sim import panda
 from nbv_mj.sim.objects import ObjectModel
 from nbv_mj.sim.scene import PlacedObject, Scene
@@ -28,12 +30,26 @@ class SceneConfig:
     min_objects: int = 4
     max_objects: int = 5
     scale_range: tuple[float, float] = (0.8, 1.0)
-    placement_margin: float = 0.02  # keep footprints this far inside the workspace
+    placement_margin: float = 0.01  # packed footprints stay this far inside the workspace (m)
+    clearance: float = 0.005  # packed: gap between footprints, so nothing touches at first (m)
+    placement_tries: int = 20  # packed: positions drawn per object before it is left out
     arm_perturbation: float = 0.05  # rad, uniform per joint around the home configuration
     max_attempts: int = 20
-    settle_time: float = 2.0
-    pile_box_height: float = 0.15
-    pile_drop_height: float = 0.2
+    settle_time: float = 2.0  # s of simulated time per settling phase
+    pile_box_height: float = 0.15  # m
+    pile_drop_height: float = 0.2  # m, lowest object centre above the table
+    pile_spread: float = 0.08  # m, drop centres keep this far from the box walls
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.min_objects <= self.max_objects:
+            raise InputError(f"SceneConfig needs 1 <= min_objects <= max_objects, got "
+                             f"{self.min_objects} and {self.max_objects}")
+        lo, hi = self.scale_range
+        if not 0 < lo <= hi:
+            raise InputError("SceneConfig.scale_range must satisfy 0 < min <= max, "
+                             f"got {self.scale_range}")
+        if self.max_attempts < 1 or self.placement_tries < 1:
+            raise InputError("SceneConfig.max_attempts and placement_tries must be >= 1")
 
 
 def perturbed_home(rng: np.random.Generator, amplitude: float) -> tuple[float, ...]:
@@ -52,76 +68,143 @@ def _random_quat(rng: np.random.Generator) -> tuple[float, float, float, float]:
     return tuple((q if q[0] >= 0 else -q).tolist())
 
 
-def _check_models(models: Sequence[ObjectModel]) -> None:
+def _fitting_models(models: Sequence[ObjectModel], config: SceneConfig, workspace: Workspace,
+                    kind: str) -> list[ObjectModel]:
+    """The models that fit the workspace footprint at the smallest scale; refuse if none does."""
     if not models:
-        raise NbvError("the object set is empty; pass a set with at least one object")
+        raise InputError("the object set is empty; pass a set with at least one object")
+    room = np.subtract(workspace.upper[:2], workspace.lower[:2]) - 2 * config.placement_margin
+    room = np.sort(room)
+    s = config.scale_range[0]
+    footprints = {m.name: np.subtract(m.bounds(s)[1], m.bounds(s)[0])[:2] for m in models}
+    fitting = [m for m in models if np.all(np.sort(footprints[m.name]) <= room)]
+    if not fitting:
+        smallest = min(models, key=lambda m: float(np.prod(footprints[m.name])))
+        raise NbvError(f"no object fits a {kind} scene: the smallest footprint, {smallest.name!r} "
+                       f"at scale {s}, is {np.round(footprints[smallest.name], 3).tolist()} m but "
+                       f"the workspace leaves {np.round(room, 3).tolist()} m; use smaller objects "
+                       "or a larger workspace")
+    return fitting
 
 
 def generate_packed(models: Sequence[ObjectModel], seed: int, object_set: str = "train",
                     config: SceneConfig = SceneConfig(), workspace: Workspace = WORKSPACE) -> Scene:
-    """Upright objects with random yaw and scale, placed without initial contact, then settled."""
-    _check_models(models)
+    """VGN's packed protocol: upright objects with random yaw and scale, footprints apart
+    (no initial contact), dropped 2 mm onto the table and settled.
+
+    Raises:
+        NbvError: no valid scene in ``config.max_attempts`` attempts, or no object fits.
+    """
+    candidates = _fitting_models(models, config, workspace, "packed")
     by_name = {m.name: m for m in models}
     rng = np.random.default_rng(seed)
     for _ in range(config.max_attempts):
-        count = int(rng.integers(config.min_objects, config.max_objects + 1))
-        placed: list[tuple[PlacedObject, np.ndarray, float]] = []
-        for i in range(count):
-            model = models[int(rng.integers(len(models)))]
-            obj = _place_upright(model, f"object_{i}", rng, placed, config, workspace)
-            if obj is not None:
-                placed.append(obj)
-        scene = Scene("packed", seed, object_set, tuple(p[0] for p in placed),
-                      perturbed_home(rng, config.arm_perturbation))
+        placed = place_packed(candidates, rng, config, workspace)
+        arm = perturbed_home(rng, config.arm_perturbation)
+        if len(placed) < config.min_objects:
+            continue
+        scene = Scene("packed", seed, object_set, placed, arm)
         settled = _settle_and_check(scene, by_name, config, workspace)
-        if settled is not None and len(settled.objects) >= 1:
+        if settled is not None:
             return settled
-    raise NbvError(f"could not generate a packed scene for seed {seed} in {config.max_attempts} attempts")
+    raise NbvError(f"could not generate a packed scene for seed {seed} in {config.max_attempts} "
+                   f"attempts (needs {config.min_objects}+ objects that stay in the workspace); "
+                   "use smaller objects, fewer objects or more attempts")
+
+
+def place_packed(models: Sequence[ObjectModel], rng: np.random.Generator,
+                 config: SceneConfig = SceneConfig(),
+                 workspace: Workspace = WORKSPACE) -> tuple[PlacedObject, ...]:
+    """One draw of VGN's packed placement, before any physics: ``min_objects`` to
+    ``max_objects`` upright objects whose footprints lie in the workspace and keep
+    ``config.clearance`` from each other; objects that find no free spot are left out."""
+    count = int(rng.integers(config.min_objects, config.max_objects + 1))
+    placed: list[PlacedObject] = []
+    footprints: list[np.ndarray] = []
+    for _ in range(count):
+        model = models[int(rng.integers(len(models)))]
+        found = _place_upright(model, f"object_{len(placed)}", rng, footprints, config, workspace)
+        if found is not None:
+            placed.append(found[0])
+            footprints.append(found[1])
+    return tuple(placed)
 
 
 def _place_upright(model: ObjectModel, name: str, rng: np.random.Generator,
-                   placed: list[tuple[PlacedObject, np.ndarray, float]], config: SceneConfig,
-                   workspace: Workspace, tries: int = 20) -> tuple[PlacedObject, np.ndarray, float] | None:
-    """Sample a collision-free upright placement (footprints as circles), or None."""
+                   footprints: list[np.ndarray], config: SceneConfig,
+                   workspace: Workspace) -> tuple[PlacedObject, np.ndarray] | None:
+    """A random upright placement whose footprint (the rotated xy bounds, a rectangle) lies in
+    the workspace and clears every earlier footprint; None after ``placement_tries`` draws."""
     scale = float(rng.uniform(*config.scale_range))
     lo, hi = model.bounds(scale)
-    radius = float(np.linalg.norm(np.maximum(np.abs(lo[:2]), np.abs(hi[:2]))))
-    for _ in range(tries):
+    local = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
+    for _ in range(config.placement_tries):
         yaw = float(rng.uniform(0, 2 * np.pi))
-        inner_lo = np.asarray(workspace.lower[:2]) + radius + config.placement_margin
-        inner_hi = np.asarray(workspace.upper[:2]) - radius - config.placement_margin
-        if np.any(inner_hi <= inner_lo):
-            return None
-        xy = rng.uniform(inner_lo, inner_hi)
-        if all(np.linalg.norm(xy - q_xy) > radius + r + 0.005 for _, q_xy, r in placed):
+        c, s = np.cos(yaw), np.sin(yaw)
+        rotated = local @ np.array([[c, s], [-s, c]])
+        # Draw the origin so that the rotated rectangle lies inside the margin-shrunk workspace.
+        low = np.asarray(workspace.lower[:2]) + config.placement_margin - rotated.min(axis=0)
+        high = np.asarray(workspace.upper[:2]) - config.placement_margin - rotated.max(axis=0)
+        if np.any(high < low):
+            continue
+        xy = rng.uniform(low, high)
+        corners = rotated + xy
+        if all(_rectangles_apart(corners, other, config.clearance) for other in footprints):
             pos = (float(xy[0]), float(xy[1]), float(-lo[2] + 0.002))
-            return PlacedObject(name, model.name, pos, _yaw_quat(yaw), scale), xy, radius
+            return PlacedObject(name, model.name, pos, _yaw_quat(yaw), scale), corners
     return None
+
+
+def _rectangles_apart(a: np.ndarray, b: np.ndarray, gap: float) -> bool:
+    """True if two convex polygons ((4, 2) corners, in order) are at least ``gap`` apart along
+    some edge normal (separating axis test)."""
+    for poly in (a, b):
+        edges = np.roll(poly, -1, axis=0) - poly
+        for nx, ny in np.stack([-edges[:, 1], edges[:, 0]], axis=1):
+            n = np.array([nx, ny]) / np.hypot(nx, ny)
+            pa, pb = a @ n, b @ n
+            if pa.min() - pb.max() >= gap or pb.min() - pa.max() >= gap:
+                return True
+    return False
 
 
 def generate_pile(models: Sequence[ObjectModel], seed: int, object_set: str = "train",
                   config: SceneConfig = SceneConfig(), workspace: Workspace = WORKSPACE) -> Scene:
-    """Objects dropped with random orientations into a box that is then removed."""
-    _check_models(models)
+    """VGN's pile protocol: objects with random orientations dropped into a box on the
+    workspace, settled, then the box is removed and the pile settles again.
+
+    Raises:
+        NbvError: no valid scene in ``config.max_attempts`` attempts, or no object fits.
+    """
+    candidates = _fitting_models(models, config, workspace, "pile")
     by_name = {m.name: m for m in models}
     rng = np.random.default_rng(seed)
+    lo_xy = np.asarray(workspace.lower[:2]) + config.pile_spread
+    hi_xy = np.maximum(np.asarray(workspace.upper[:2]) - config.pile_spread, lo_xy)
     for _ in range(config.max_attempts):
         count = int(rng.integers(config.min_objects, config.max_objects + 1))
-        objs = []
+        objs, top = [], 0.0
         for i in range(count):
-            model = models[int(rng.integers(len(models)))]
+            model = candidates[int(rng.integers(len(candidates)))]
             scale = float(rng.uniform(*config.scale_range))
-            xy = rng.uniform(np.asarray(workspace.lower[:2]) + 0.08, np.asarray(workspace.upper[:2]) - 0.08)
-            z = config.pile_drop_height + 0.12 * i
+            xy = rng.uniform(lo_xy, hi_xy)
+            # Stack the drop heights by bounding spheres so no two objects start in contact.
+            radius = float(np.max(np.linalg.norm(np.array(model.bounds(scale)), axis=1)))
+            z = max(config.pile_drop_height, radius + 0.005) if i == 0 else top + radius + 0.005
+            top = z + radius
             objs.append(PlacedObject(f"object_{i}", model.name, (float(xy[0]), float(xy[1]), z),
                                      _random_quat(rng), scale))
-        scene = Scene("pile", seed, object_set, tuple(objs), perturbed_home(rng, config.arm_perturbation))
-        boxed = Simulation(scene, by_name, extra_hooks=(_pile_box_hook(workspace, config.pile_box_height),))
+        arm = perturbed_home(rng, config.arm_perturbation)
+        box = _pile_box_hook(workspace, config.pile_box_height)
+        boxed = Simulation(Scene("pile", seed, object_set, tuple(objs), arm), by_name,
+                           extra_hooks=(box,))
         boxed.settle(config.settle_time)
         settled = _settle_and_check(boxed.settled_scene(), by_name, config, workspace)
         if settled is not None:
             return settled
-    raise NbvError(f"could not generate a pile scene for seed {seed} in {config.max_attempts} attempts")
+    raise NbvError(f"could not generate a pile scene for seed {seed} in {config.max_attempts} "
+                   "attempts (objects left the workspace or kept moving); use smaller or fewer "
+                   "objects")
 
 
 def _pile_box_hook(workspace: Workspace, height: float):
@@ -129,21 +212,46 @@ def _pile_box_hook(workspace: Workspace, height: float):
         lo, hi = np.asarray(workspace.lower), np.asarray(workspace.upper)
         c, half, t = (lo + hi) / 2, (hi - lo) / 2, 0.005
         body = spec.worldbody.add_body(name="pile_box")
-        for k, (dx, dy, sx, sy) in enumerate([(half[0] + t, 0, t, half[1]), (-half[0] - t, 0, t, half[1]),
-                                               (0, half[1] + t, half[0], t), (0, -half[1] - t, half[0], t)]):
-            body.add_geom(name=f"pile_wall_{k}", type=mujoco.mjtGeom.mjGEOM_BOX, size=[sx, sy, height / 2],
-                          pos=[c[0] + dx, c[1] + dy, height / 2], rgba=[0.5, 0.5, 0.5, 0.3])
+        walls = [(half[0] + t, 0, t, half[1]), (-half[0] - t, 0, t, half[1]),
+                 (0, half[1] + t, half[0], t), (0, -half[1] - t, half[0], t)]
+        for k, (dx, dy, sx, sy) in enumerate(walls):
+            body.add_geom(name=f"pile_wall_{k}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                          size=[sx, sy, height / 2], pos=[c[0] + dx, c[1] + dy, height / 2],
+                          rgba=[0.5, 0.5, 0.5, 0.3])
     return add
+
+
+def settle_scene(scene: Scene, models: dict[str, ObjectModel], config: SceneConfig = SceneConfig(),
+                 workspace: Workspace = WORKSPACE, source: str = "scene") -> Scene:
+    """Settle an explicit scene (e.g. from YAML) and return it with the settled poses.
+
+    Raises:
+        InputError: an object starts more than 5 mm inside the table or another object, leaves
+            the workspace while settling, or is still moving after ``config.settle_time``; the
+            message names ``source`` and the objects.
+    """
+    sim = Simulation(scene, models)
+    overlapping = sim.penetrating_objects(0.005)
+    if overlapping:
+        raise InputError(f"{source}: objects {overlapping} start inside the table or another "
+                         "object (by more than 5 mm); raise them or move them apart")
+    at_rest = sim.settle(config.settle_time)
+    outside = sim.objects_outside(workspace)
+    if outside:
+        raise InputError(f"{source}: objects {outside} left the workspace "
+                         f"{list(workspace.lower)}..{list(workspace.upper)} while settling; move "
+                         "them inward or give them stable poses")
+    if not at_rest:
+        linear, angular = sim.max_object_speeds()
+        raise InputError(f"{source}: objects still move after {config.settle_time} s of settling "
+                         f"({linear:.3f} m/s, {angular:.2f} rad/s); give them stable poses")
+    return sim.settled_scene()
 
 
 def _settle_and_check(scene: Scene, models: dict[str, ObjectModel], config: SceneConfig,
                       workspace: Workspace) -> Scene | None:
-    """Settle the physics; None if any object ended outside the workspace."""
+    """Settle the physics; None if an object kept moving or ended outside the workspace."""
     sim = Simulation(scene, models)
-    sim.settle(config.settle_time)
-    for name in scene.object_names():
-        lo, hi = sim.object_bbox(name)
-        centre = (lo + hi) / 2
-        if not workspace.contains(centre) or lo[2] < -0.01:
-            return None
-    return sim.settled_scene()
+    if not sim.settle(config.settle_time):
+        return None
+    return sim.settled_scene() if not sim.objects_outside(workspace) else None

@@ -12,6 +12,9 @@ Format (positions in metres, base frame; angles in radians)::
         position: [0.5, 0.0, 0.05]
         rpy: [0, 0, 1.57]         # optional (roll, pitch, yaw), default upright
         scale: 1.0                # optional
+        group: propped            # optional: objects of a group are randomized as one rigid
+                                  # body (one shift, one yaw about the group's first object),
+                                  # e.g. an object leaning on another
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from nbv_mj.sim.scene import PlacedObject, Scene
 from nbv_mj.sim.workspace import WORKSPACE, Workspace
 
 _TOP_KEYS = {"object_set", "arm_q", "target", "randomize", "objects"}
-_OBJECT_KEYS = {"name", "model", "position", "rpy", "scale"}
+_OBJECT_KEYS = {"name", "model", "position", "rpy", "scale", "group"}
 _RANDOM_KEYS = {"position", "yaw", "arm"}
 
 
@@ -49,10 +52,12 @@ def _number(path: str, where: str, value: Any) -> float:
     return float(value)
 
 
-def _check_keys(path: str, where: str, got: dict, allowed: set[str], required: set[str] = frozenset()) -> None:
+def _check_keys(path: str, where: str, got: dict, allowed: set[str],
+                required: set[str] = frozenset()) -> None:
     unknown = set(got) - allowed
     if unknown:
-        raise _fail(path, f"unknown key(s) {sorted(unknown)} in {where}; allowed: {sorted(allowed)}")
+        raise _fail(path, f"unknown key(s) {sorted(unknown)} in {where}; "
+                          f"allowed: {sorted(allowed)}")
     missing = set(required) - set(got)
     if missing:
         raise _fail(path, f"missing key(s) {sorted(missing)} in {where}")
@@ -64,6 +69,11 @@ def rpy_to_quat(rpy: np.ndarray) -> tuple[float, float, float, float]:
     sr, sp, sy = np.sin(rpy / 2)
     return (float(cr * cp * cy + sr * sp * sy), float(sr * cp * cy - cr * sp * sy),
             float(cr * sp * cy + sr * cp * sy), float(cr * cp * sy - sr * sp * cy))
+
+
+def _yaw_matrix(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def load_scene_yaml(path: str | Path, seed: int = 0, workspace: Workspace = WORKSPACE) -> Scene:
@@ -88,14 +98,17 @@ def load_scene_yaml(path: str | Path, seed: int = 0, workspace: Workspace = WORK
     if not isinstance(objs, list) or not objs:
         raise _fail(p, "objects must be a non-empty list")
     placed, names = [], set()
+    groups: dict[str, tuple[np.ndarray, np.ndarray, float]] = {}  # group -> (anchor, shift, yaw)
     for i, o in enumerate(objs):
         where = f"objects[{i}]"
         if not isinstance(o, dict):
             raise _fail(p, f"{where} must be a mapping")
         _check_keys(p, where, o, _OBJECT_KEYS, {"name", "model", "position"})
-        name, model = o["name"], o["model"]
+        name, model, group = o["name"], o["model"], o.get("group")
         if not isinstance(name, str) or not isinstance(model, str):
             raise _fail(p, f"{where}.name and .model must be strings")
+        if group is not None and not isinstance(group, str):
+            raise _fail(p, f"{where}.group must be a string, got {group!r}")
         if name in names:
             raise _fail(p, f"duplicate object name {name!r}")
         names.add(name)
@@ -107,10 +120,17 @@ def load_scene_yaml(path: str | Path, seed: int = 0, workspace: Workspace = WORK
         if not workspace.contains(pos):
             raise _fail(p, f"{where}.position {pos.tolist()} is outside the workspace "
                            f"{list(workspace.lower)}..{list(workspace.upper)}")
+        # Every object draws its jitter (so groups do not shift the others' draws); group
+        # members after the first use the first member's draw instead.
         d = jitter.get("position", 0.0)
-        pos = pos + np.array([*rng.uniform(-d, d, 2), 0.0])
-        rpy = rpy + np.array([0.0, 0.0, rng.uniform(-1, 1) * jitter.get("yaw", 0.0)])
-        placed.append(PlacedObject(name, model, tuple(pos.tolist()), rpy_to_quat(rpy), scale))
+        shift = np.array([*rng.uniform(-d, d, 2), 0.0])
+        yaw = float(rng.uniform(-1, 1) * jitter.get("yaw", 0.0))
+        if group is not None:
+            anchor, shift, yaw = groups.setdefault(group, (pos.copy(), shift, yaw))
+            pos = anchor + _yaw_matrix(yaw) @ (pos - anchor)
+        # Fixed-axis rpy means R = Rz Ry Rx, so adding to the yaw turns about the base z axis.
+        quat = rpy_to_quat(rpy + [0.0, 0.0, yaw])
+        placed.append(PlacedObject(name, model, tuple((pos + shift).tolist()), quat, scale))
     arm = panda.HOME if "arm_q" not in doc else _vector(p, "arm_q", doc["arm_q"], 7)
     arm = arm + rng.uniform(-1, 1, 7) * jitter.get("arm", 0.0)
     if np.any(arm < panda.Q_MIN) or np.any(arm > panda.Q_MAX):

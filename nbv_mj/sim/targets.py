@@ -1,4 +1,5 @@
-"""Target selection as in the paper: the object with the fewest visible pixels in the initial view."""
+"""Target selection as in the paper: the object with the fewest visible pixels in the initial
+view."""
 
 from __future__ import annotations
 

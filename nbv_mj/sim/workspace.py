@@ -28,7 +28,8 @@ class Workspace:
     def contains(self, point: npt.ArrayLike, margin: float = 0.0) -> bool:
         """True if ``point`` lies inside the box grown by ``margin`` metres on every side."""
         p = np.asarray(point, dtype=np.float64)
-        return bool(np.all(p >= np.asarray(self.lower) - margin) and np.all(p <= np.asarray(self.upper) + margin))
+        return bool(np.all(p >= np.asarray(self.lower) - margin)
+                    and np.all(p <= np.asarray(self.upper) + margin))
 
     def check_bbox(self, bbox_min: npt.ArrayLike, bbox_max: npt.ArrayLike, margin: float = 0.05,
                    name: str = "bbox") -> tuple[np.ndarray, np.ndarray]:
@@ -43,8 +44,9 @@ class Workspace:
             raise InputError(f"{name} is empty or inverted (max must exceed min on every axis): "
                              f"min={lo.round(4).tolist()} max={hi.round(4).tolist()}")
         if not (self.contains(lo, margin) and self.contains(hi, margin)):
-            raise InputError(f"{name} min={lo.round(3).tolist()} max={hi.round(3).tolist()} lies outside the "
-                             f"workspace {list(self.lower)}..{list(self.upper)} (margin {margin} m); "
+            raise InputError(f"{name} min={lo.round(3).tolist()} max={hi.round(3).tolist()} lies "
+                             f"outside the workspace {list(self.lower)}..{list(self.upper)} "
+                             f"(margin {margin} m); "
                              "give the box in the robot base frame, in metres")
         return lo, hi
 
