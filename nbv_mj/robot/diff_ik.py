@@ -28,7 +28,8 @@ class DiffIKConfig:
 
 
 def twist_of_site(twist_cam: np.ndarray, p_cam: np.ndarray, p_site: np.ndarray) -> np.ndarray:
-    """Re-express a base-frame twist of the camera origin at another point of the same rigid body."""
+    """Re-express a base-frame twist of the camera origin at another point of the same rigid
+    body."""
     v, w = np.asarray(twist_cam[:3]), np.asarray(twist_cam[3:])
     return np.concatenate([v + np.cross(w, p_site - p_cam), w])
 
@@ -51,7 +52,8 @@ class DifferentialIK:
         self._home_q = np.asarray(home_q, dtype=np.float64)
         self.limits: list[mink.Limit] = [
             mink.ConfigurationLimit(model),
-            mink.VelocityLimit(model, dict(zip(arm_joints, np.asarray(velocity_limits, dtype=np.float64)))),
+            mink.VelocityLimit(model, dict(zip(arm_joints,
+                                               np.asarray(velocity_limits, dtype=np.float64)))),
         ]
         if robot_geoms and obstacle_geoms:
             self.limits.append(mink.CollisionAvoidanceLimit(
@@ -61,8 +63,10 @@ class DifferentialIK:
         frozen = [i for i in range(model.nv) if i not in set(self.arm_dofs.tolist())]
         self.constraints = [mink.DofFreezingTask(model, dof_indices=frozen)] if frozen else []
 
-    def joint_velocities(self, qpos: npt.ArrayLike, twist_site: npt.ArrayLike, dt: float) -> np.ndarray:
-        """Arm joint velocities (7,) that move ``site`` with ``twist_site`` (base frame) over ``dt``."""
+    def joint_velocities(self, qpos: npt.ArrayLike, twist_site: npt.ArrayLike,
+                         dt: float) -> np.ndarray:
+        """Arm joint velocities (7,) that move ``site`` with ``twist_site`` (base frame) over
+        ``dt``."""
         self.configuration.update(np.asarray(qpos, dtype=np.float64))
         T = self.configuration.get_transform_frame_to_world(self.site, "site").as_matrix()
         twist = np.asarray(twist_site, dtype=np.float64)
@@ -74,7 +78,8 @@ class DifferentialIK:
         q_post[self.arm_qpos] = self._home_q
         self.posture.set_target(q_post)
         v = mink.solve_ik(self.configuration, [self.task, self.posture], dt, self.config.solver,
-                          damping=self.config.damping, limits=self.limits, constraints=self.constraints)
+                          damping=self.config.damping, limits=self.limits,
+                          constraints=self.constraints)
         return v[self.arm_dofs]
 
 

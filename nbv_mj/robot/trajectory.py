@@ -11,7 +11,8 @@ from nbv_mj.errors import InputError
 
 def time_joint_path(waypoints: npt.ArrayLike, velocity: npt.ArrayLike, acceleration: npt.ArrayLike,
                     jerk: npt.ArrayLike, dt: float, scale: float = 1.0) -> np.ndarray:
-    """Sample a path through (M, n) waypoints at ``dt``; returns (T, n) positions ending at the last.
+    """Sample a path through (M, n) waypoints at ``dt``; returns (T, n) positions ending at the
+    last.
 
     Each segment starts and ends at rest, so the motion stops exactly on every waypoint (the free
     ruckig edition has no intermediate waypoints). ``scale`` in (0, 1] slows all limits down.
@@ -34,7 +35,8 @@ def time_joint_path(waypoints: npt.ArrayLike, velocity: npt.ArrayLike, accelerat
         traj = ruckig.Trajectory(n)
         result = ruckig.Ruckig(n).calculate(inp, traj)
         if result not in (ruckig.Result.Working, ruckig.Result.Finished):
-            raise InputError(f"ruckig could not time the segment {a.round(3)} -> {b.round(3)}: {result}")
+            raise InputError(f"ruckig could not time the segment {a.round(3)} -> {b.round(3)}: "
+                             f"{result}")
         steps = max(1, int(np.ceil(traj.duration / dt)))
         times = np.minimum(np.arange(1, steps + 1) * dt, traj.duration)
         samples.append(np.array([traj.at_time(t)[0] for t in times]))

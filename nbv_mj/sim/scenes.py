@@ -44,7 +44,8 @@ def make_scene(kind_or_file: str, seed: int, objects: str | None = None,
                              f"the object set {set_name!r}; pick another --objects set or fix "
                              "the names")
         scene = settle_scene(replace(scene, object_set=str(set_name)),
-                             {m.name: m for m in models}, config, source=f"scene file {kind_or_file}")
+                             {m.name: m for m in models}, config,
+                             source=f"scene file {kind_or_file}")
     else:
         hint = " (file not found)" if not Path(kind_or_file).exists() else ""
         raise InputError(f"unknown scene {kind_or_file!r}{hint}; use one of {list(SCENE_KINDS)} "
