@@ -2,7 +2,11 @@
 that stay in the workspace, bounded attempts, bad input, and the ``nbv-mj scene`` command."""
 
 import json
+import os
+import subprocess
+import sys
 from dataclasses import replace
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -166,6 +170,20 @@ def test_scene_command_writes_json_and_images(kind, tmp_path):
     target_label = 1 + [o["name"] for o in doc["objects"]].index(doc["target"])
     assert np.count_nonzero(seg == target_label) >= 100
     assert set(np.unique(seg)) <= set(range(len(doc["objects"]) + 1))
+
+
+def test_console_script_matches_in_process_scene(tmp_path):
+    # A fresh process (the installed nbv-mj entry point) places the same objects at the same
+    # poses as this one.
+    script = Path(sys.executable).with_name("nbv-mj")
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    subprocess.run([str(script), "scene", "--scene", "packed", "--seed", "2", "--out",
+                    str(tmp_path / "cli")], check=True, env=env, capture_output=True, timeout=120)
+    scene, _ = make_scene("packed", 2)
+    written = json.loads((tmp_path / "cli" / "scene.json").read_text())
+    assert written["objects"] == scene.to_json()["objects"]
+    for name in ("depth.png", "segmentation.png"):
+        assert (tmp_path / "cli" / name).stat().st_size > 0
 
 
 def test_scene_command_reports_bad_input_without_a_traceback(tmp_path):
