@@ -74,12 +74,29 @@ def run(policy: str = typer.Option("nbv", help="nbv, initial-view, top-view or t
         out: Path = typer.Option(Path("out/results.jsonl"), help="JSONL results file (resumed if it exists)"),
         set_: list[str] = typer.Option(None, "--set", help="override a policy parameter: name=value"),
         checkpoint: str = typer.Option(None, help="VGN checkpoint (default: the shipped weights)"),
-        force: bool = typer.Option(False, help="append to a results file of another config")) -> None:
-    """Run seeded simulated trials of a policy; every finished trial is one JSON line in --out."""
+        force: bool = typer.Option(False, help="append to a results file of another config"),
+        robot: str = typer.Option("sim", help="sim, or franka for the real robot (docs/hardware.md)"),
+        host: str = typer.Option(None, help="franka: FCI host name or IP"),
+        bbox: tuple[float, float, float, float, float, float] = typer.Option(
+            None, help="franka: target box XMIN YMIN ZMIN XMAX YMAX ZMAX (m, base frame)"),
+        bbox_file: Path = typer.Option(None, help="franka: YAML/JSON file with bbox_min and bbox_max"),
+        calibration: Path = typer.Option(None, help="franka: hand-eye calibration YAML"),
+        arm: str = typer.Option("panda", help="franka: panda or fr3"),
+        dry_run: bool = typer.Option(False, help="franka: perceive and plan, send no motion")) -> None:
+    """Run trials of a policy; every finished trial is one JSON line in --out.
+
+    In simulation (the default) the trials are seeded scenes run in parallel workers. With
+    ``--robot franka`` each trial is one episode on the real arm, after the operator confirms.
+    """
     from nbv_mj.experiments.runner import RunSpec, run_trials
 
     try:
         config = _policy_config(set_)
+        if robot == "franka":
+            _run_franka(policy, config, trials, out, host, bbox, bbox_file, calibration, arm, dry_run, checkpoint)
+            return
+        if robot != "sim":
+            raise NbvError(f"unknown --robot {robot!r}; use sim or franka")
         spec = RunSpec(policy, scene, objects, seed, checkpoint, config.to_dict())
         if not (scene in ("packed", "pile") or Path(scene).is_file()):
             raise NbvError(f"unknown scene {scene!r}: use packed, pile or an existing .yaml file")
@@ -90,6 +107,38 @@ def run(policy: str = typer.Option("nbv", help="nbv, initial-view, top-view or t
     except NbvError as err:
         _fail(err)
     typer.echo(f"results in {out}")
+
+
+def _run_franka(policy: str, config, trials: int, out: Path, host: str | None, bbox, bbox_file: Path | None,
+               calibration: Path | None, arm: str, dry_run: bool, checkpoint: str | None) -> None:
+    """Episodes on the real robot, appended to the same JSONL format as simulation."""
+    from nbv_mj.experiments.episode import stage_summary
+    from nbv_mj.experiments.hardware_episode import run_hardware_episode
+    from nbv_mj.experiments.results import ResultsWriter
+    from nbv_mj.grasping.detection import VGN
+    from nbv_mj.hardware import HardwareConfig, make_franka_robot, parse_bbox
+
+    if host is None or calibration is None:
+        raise NbvError("--robot franka needs --host and --calibration (see docs/hardware.md)")
+    if (bbox is None) == (bbox_file is None):
+        raise NbvError("--robot franka needs exactly one of --bbox or --bbox-file")
+    lo, hi = parse_bbox(values=bbox) if bbox is not None else parse_bbox(path=bbox_file)
+    vgn = VGN(checkpoint, device=config.device)
+    spec = {"policy": policy, "robot": "franka", "host": host, "bbox": [lo.tolist(), hi.tolist()],
+            "config": config.to_dict()}
+    writer = ResultsWriter(out, spec)
+    hw = HardwareConfig(host=host, calibration=calibration, dry_run=dry_run, arm=arm,
+                        ig_downsample=config.ig_downsample)
+    with make_franka_robot(hw) as franka:
+        for trial in range(trials):
+            if trial in writer.done:
+                continue
+            r = run_hardware_episode(franka, lo, hi, policy, config, vgn)
+            writer.write({"trial": trial, "seed": None, "policy": policy, "scene": "hardware", "target": "bbox",
+                          "outcome": r.outcome, "reason": r.reason, "views": r.views, "updates": r.updates,
+                          "search_s": round(r.search_s, 4), "total_s": round(r.total_s, 4),
+                          "update_ms": stage_summary(r), "config": config.to_dict()})
+            typer.echo(f"trial {trial}: {r.outcome} ({r.reason})")
 
 
 @app.command()
@@ -184,5 +233,23 @@ def train(data: list[Path] = typer.Option(..., "--data", help="dataset folders (
     except NbvError as err:
         _fail(err)
     typer.echo(f"checkpoint {result.checkpoint}; curves {result.curves_png}")
+@app.command()
+def clutter(scene: str = typer.Option("packed", help="packed or pile"),
+            rounds: int = typer.Option(100, min=1), objects: str = typer.Option("test"),
+            seed: int = typer.Option(0), views: int = typer.Option(1, min=1, help="views fused per grasp"),
+            checkpoint: str = typer.Option(None),
+            out: Path = typer.Option(Path("out/clutter.json"))) -> None:
+    """VGN's clutter-removal benchmark with the free-floating hand: GSR and DR."""
+    from nbv_mj.grasping.clutter import ClutterConfig, run_clutter
+
+    try:
+        summary = run_clutter(ClutterConfig(scene=scene, objects=objects, rounds=rounds, seed=seed, views=views,
+                                            checkpoint=checkpoint), out)
+    except NbvError as err:
+        _fail(err)
+    typer.echo(f"{scene}: GSR {100 * summary['gsr']:.1f} %, DR {100 * summary['dr']:.1f} % "
+               f"over {summary['rounds']} rounds, {summary['attempts']} attempts -> {out}")
+
+
 if __name__ == "__main__":
     app()

@@ -19,6 +19,7 @@ from nbv_mj.robot.grasp_execution import (
     plan_grasp,
 )
 from nbv_mj.robot.ik import PoseIK
+from nbv_mj.robot.interface import Robot
 from nbv_mj.robot.sim_robot import SimRobot
 from nbv_mj.sim import panda
 from nbv_mj.sim.objects import ObjectModel
@@ -74,7 +75,7 @@ def run_episode(scene: Scene, models: dict[str, ObjectModel], policy_name: str, 
         policy.activate(bbox_min, bbox_max, T_tcp_cam, robot.joint_state().position)
         result = EpisodeResult(target, "aborted", "", 0, 0, 0.0, 0.0)
         t0 = robot.time()
-        decision = _search(robot, policy, config, result, frame_callback)
+        decision = search(robot, policy, config, result, frame_callback)
         result.search_s = robot.time() - t0
         result.views, result.updates = policy.views, policy.updates
         if decision.action == "grasp":
@@ -88,7 +89,8 @@ def run_episode(scene: Scene, models: dict[str, ObjectModel], policy_name: str, 
         robot.camera.close()
 
 
-def _search(robot: SimRobot, policy, config: PolicyConfig, result: EpisodeResult, frame_callback) -> Decision:
+def search(robot: Robot, policy, config: PolicyConfig, result: EpisodeResult, frame_callback=None) -> Decision:
+    """The closed loop: a policy update per period, the camera controller in between."""
     ctrl = ControllerConfig(max_linear_velocity=config.linear_velocity, rate=config.control_rate)
     period, tick = 1.0 / config.policy_rate, 1.0 / config.control_rate
     t_start = robot.time()

@@ -288,13 +288,23 @@ class VGN:
     def detect(self, values, weights, T_base_task, voxel_size: float,
                config: DetectionConfig | None = None) -> list[Grasp]:
         """Grasps for one TSDF, best first; same result as ``detect_grasps(predict(...), ...)``."""
+        return self.detect_with_quality(values, weights, T_base_task, voxel_size, config, smoothed=False)[0]
+
+    def detect_with_quality(self, values, weights, T_base_task, voxel_size: float,
+                            config: DetectionConfig | None = None,
+                            smoothed: bool = True) -> tuple[list[Grasp], np.ndarray | None]:
+        """:meth:`detect` plus the Gaussian-smoothed dense quality ``(40, 40, 40)`` as numpy, the
+        per-update quality tensor the policy's stability criterion averages (None if not
+        ``smoothed``)."""
         config = config or DetectionConfig()
         T_base_task = check_rigid(T_base_task, "T_base_task")
         voxel_size = _check_voxel_size(voxel_size)
         with torch.inference_mode():
             x, v, w = self._input(values, weights)
             coarse, quality = self.quality_volume(x)
-            return self.postprocess(coarse, quality, v, w, T_base_task, voxel_size, config)
+            grasps = self.postprocess(coarse, quality, v, w, T_base_task, voxel_size, config)
+            dense = smooth_quality(quality.float(), config.sigma).cpu().numpy() if smoothed else None
+            return grasps, dense
 
     def quality_volume(self, x: Tensor) -> tuple[Tensor, Tensor]:
         """Folded trunk features ``(1, 16, 20, 20, 20)`` and the dense ``(40, 40, 40)`` quality for a

@@ -1,0 +1,54 @@
+"""One episode on the real robot: the simulator's search loop and grasp execution, on hardware.
+
+The target box comes from the operator (``--bbox``/``--bbox-file``), and success is judged from
+the gripper: the fingers still hold something (opening above the minimum) after the lift.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from nbv_mj.experiments.episode import EpisodeResult, robot_only_ik, search
+from nbv_mj.grasping.detection import VGN
+from nbv_mj.hardware import SafetyStop
+from nbv_mj.hardware.robot import FrankaRobot
+from nbv_mj.policies.config import PolicyConfig
+from nbv_mj.policies.policy import make_policy
+from nbv_mj.robot.grasp_execution import GraspExecutionConfig, execute_grasp, plan_grasp
+from nbv_mj.geometry import invert
+
+
+def run_hardware_episode(robot: FrankaRobot, bbox_min: np.ndarray, bbox_max: np.ndarray, policy_name: str,
+                         config: PolicyConfig, vgn: VGN,
+                         grasp_config: GraspExecutionConfig = GraspExecutionConfig()) -> EpisodeResult:
+    """Search and grasp once; any safety stop ends the episode as ``aborted`` with its reason."""
+    ik = robot_only_ik()
+    policy = make_policy(policy_name, config, vgn, ik)
+    result = EpisodeResult("target", "aborted", "", 0, 0, 0.0, 0.0)
+    robot.require_confirmation()
+    t0 = robot.time()
+    try:
+        with robot.guard(f"{policy_name} episode"):
+            T_tcp_cam = invert(robot.tcp_pose()) @ robot.camera_pose()
+            policy.activate(bbox_min, bbox_max, T_tcp_cam, robot.joint_state().position)
+            decision = search(robot, policy, config, result)
+            result.search_s = robot.time() - t0
+            result.views, result.updates = policy.views, policy.updates
+            if decision.action != "grasp":
+                result.reason = decision.reason
+            else:
+                plan = plan_grasp(ik, decision.grasp.grasp.T_base_tcp, decision.grasp.q, grasp_config)
+                result.grasp_pose = decision.grasp.grasp.T_base_tcp.tolist()
+                if plan is None:
+                    result.outcome, result.reason = "no_motion_plan", "grasp approach unreachable"
+                else:
+                    execute_grasp(robot, plan, decision.grasp.grasp.width, grasp_config)
+                    width = robot.gripper_width()
+                    held = width > grasp_config.min_width
+                    result.outcome = "succeeded" if held else "failed"
+                    result.reason = f"width after lift {width:.4f} m"
+    except SafetyStop as stop:
+        result.outcome, result.reason = "aborted", f"safety stop: {stop}"
+        robot.recover()
+    result.total_s = robot.time() - t0
+    return result

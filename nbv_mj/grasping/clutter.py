@@ -1,0 +1,136 @@
+"""VGN's clutter-removal benchmark in our simulator (``nbv-mj clutter``).
+
+Each round generates a scene of 5 test objects, then repeats: fuse one side-top view (or
+several), detect grasps with VGN, execute the best one with the free-floating hand, and remove
+the object it lifted, until the scene is empty, no grasp is detected, or two grasps in a row
+fail. GSR = successful grasps / attempts, DR = removed objects / initial objects.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from nbv_mj.errors import InputError, NbvError
+from nbv_mj.geometry import Intrinsics, look_at, make_pose
+from nbv_mj.grasping.datagen import CAMERA, camera_hook, fuse_views
+from nbv_mj.grasping.detection import VGN, DetectionConfig
+from nbv_mj.grasping.grasp_trial import GraspWorld, TrialConfig
+from nbv_mj.sim.generators import SceneConfig, generate_packed, generate_pile
+from nbv_mj.sim.camera import DepthCamera
+from nbv_mj.sim.objects import load_object_set
+from nbv_mj.sim.scene import PlacedObject, Scene
+from nbv_mj.sim.workspace import WORKSPACE
+
+
+@dataclass(frozen=True)
+class ClutterConfig:
+    """Benchmark protocol; defaults follow VGN's single-view evaluation."""
+
+    scene: str = "packed"
+    objects: str = "test"
+    rounds: int = 100
+    seed: int = 0
+    objects_per_scene: int = 5
+    views: int = 1  # > 1: a multi-view TSDF on an arc, as in VGN/GIGA
+    view_distance: float = 0.6  # m from the workspace centre
+    view_polar_deg: float = 30.0  # side-top
+    max_consecutive_failures: int = 2
+    quality_threshold: float = 0.9
+    checkpoint: str | None = None
+
+
+def clutter_views(config: ClutterConfig) -> np.ndarray:
+    """Camera poses looking at the workspace centre from the side-top (an arc for several views)."""
+    centre = WORKSPACE.centre.copy()
+    centre[2] = 0.0
+    theta = np.deg2rad(config.view_polar_deg)
+    phis = np.pi + np.linspace(-np.pi / 3, np.pi / 3, config.views) if config.views > 1 else [np.pi]
+    eyes = [centre + config.view_distance * np.array([np.sin(theta) * np.cos(p), np.sin(theta) * np.sin(p),
+                                                      np.cos(theta)]) for p in phis]
+    return np.array([look_at(e, centre) for e in eyes])
+
+
+def _current_scene(world: GraspWorld, scene: Scene, drop: set[str]) -> Scene:
+    objs = []
+    for o, body in zip(scene.objects, world.object_bodies):
+        if o.name in drop:
+            continue
+        pos, quat = world.data.xpos[body], world.data.xquat[body]
+        if not WORKSPACE.contains(pos, margin=0.02) or pos[2] < -0.02:
+            continue  # fell off: VGN removes objects outside the workspace
+        objs.append(PlacedObject(o.name, o.model, tuple(pos.tolist()), tuple(quat.tolist()), o.scale))
+    return replace(scene, objects=tuple(objs))
+
+
+def run_round(scene: Scene, models: dict, vgn: VGN, config: ClutterConfig) -> dict:
+    """Clear one scene; returns attempts, successes and removed/initial object counts."""
+    intr = Intrinsics()
+    detection = DetectionConfig(threshold=config.quality_threshold)
+    T_base_task = make_pose(np.eye(3), WORKSPACE.lower)
+    initial, attempts, successes, failures_in_row = len(scene.objects), 0, 0, 0
+    while scene.objects and failures_in_row < config.max_consecutive_failures:
+        world = GraspWorld(scene, models, TrialConfig(), intr, extra_hooks=(camera_hook(intr),))
+        with DepthCamera(world.model, CAMERA, intr) as camera:
+            tsdf = fuse_views(world, camera, clutter_views(config), intr)
+        grasps = vgn.detect(tsdf.values, tsdf.weights, T_base_task, tsdf.voxel_size, detection)
+        if not grasps:
+            break
+        world.reset()
+        z_before = world.data.xpos[world.object_bodies, 2].copy()
+        result = world.trial(grasps[0].T_base_tcp)
+        attempts += 1
+        lifted = {n for n, z0, z1 in zip(scene.object_names(), z_before,
+                                          world.data.xpos[world.object_bodies, 2]) if z1 - z0 > 0.05}
+        successes += result.success
+        failures_in_row = 0 if result.success else failures_in_row + 1
+        scene = _current_scene(world, scene, lifted if result.success else set())
+    return {"attempts": attempts, "successes": successes, "initial": initial, "removed": successes}
+
+
+def run_clutter(config: ClutterConfig, out: Path) -> dict:
+    """All rounds, with one JSON line per round in ``out.rounds.jsonl`` (resumed), summary in ``out``."""
+    models = load_object_set(config.objects)
+    if not models:
+        raise InputError(f"object set {config.objects!r} is empty")
+    by_name = {m.name: m for m in models}
+    if config.scene not in ("packed", "pile"):
+        raise InputError(f"clutter --scene must be packed or pile, got {config.scene!r}")
+    generate = generate_packed if config.scene == "packed" else generate_pile
+    scene_config = SceneConfig(min_objects=config.objects_per_scene, max_objects=config.objects_per_scene)
+    vgn = VGN(config.checkpoint)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    log = out.with_suffix(".rounds.jsonl")
+    done = {}
+    if log.exists():
+        for line in log.read_text().splitlines():
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError:
+                continue  # a torn last line of a killed run
+            if row.get("config") == asdict(config):
+                done[row["round"]] = row
+    with open(log, "a") as f:
+        for r in tqdm(range(config.rounds), desc=f"clutter {config.scene}", unit="round"):
+            if r in done:
+                continue
+            try:
+                scene = generate(models, config.seed * 100_003 + r, config.objects, scene_config)
+            except NbvError:
+                continue
+            row = {"round": r, "config": asdict(config), **run_round(scene, by_name, vgn, config)}
+            f.write(json.dumps(row) + "\n")
+            f.flush()
+            done[r] = row
+    rows = list(done.values())
+    attempts = sum(r["attempts"] for r in rows)
+    summary = {"scene": config.scene, "rounds": len(rows), "objects": config.objects,
+               "gsr": sum(r["successes"] for r in rows) / max(1, attempts),
+               "dr": sum(r["removed"] for r in rows) / max(1, sum(r["initial"] for r in rows)),
+               "attempts": attempts, "config": asdict(config)}
+    out.write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
