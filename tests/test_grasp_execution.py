@@ -41,7 +41,7 @@ def _run(sim: Simulation, target: str, T_grasp: np.ndarray):
         if plan is None:
             return None, None, 0.0, 0.0
         z0 = sim.object_pose(target)[0][2]
-        width = execute_grasp(robot, plan, CONFIG)
+        width = execute_grasp(robot, plan, 0.08, CONFIG)
         lifted = sim.object_pose(target)[0][2] - z0
         return plan, judge_grasp(lifted, width, sim.held_by_fingers(target), CONFIG), lifted, width
     finally:

@@ -118,7 +118,7 @@ def _grasp(sim: Simulation, robot: SimRobot, ik: PoseIK, decision: Decision, tar
     if plan is None:
         return "no_motion_plan", "grasp approach unreachable or in collision"
     z_before = sim.object_pose(target)[0][2]
-    width = execute_grasp(robot, plan, config)
+    width = execute_grasp(robot, plan, grasp.grasp.width, config)
     lifted = sim.object_pose(target)[0][2] - z_before
     verdict = judge_grasp(lifted, width, sim.held_by_fingers(target), config)
     return ("succeeded" if verdict.success else "failed"), verdict.reason

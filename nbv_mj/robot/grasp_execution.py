@@ -16,6 +16,7 @@ import numpy as np
 from nbv_mj.geometry import check_rigid, make_pose
 from nbv_mj.robot.ik import PoseIK
 from nbv_mj.robot.interface import Robot
+from nbv_mj.sim.panda import MAX_WIDTH
 
 
 @dataclass(frozen=True)
@@ -71,12 +72,23 @@ def plan_grasp(ik: PoseIK, T_base_grasp: np.ndarray, seed_q: np.ndarray,
     return GraspPlan(approach_q[0], approach_q, lift.q)
 
 
-def execute_grasp(robot: Robot, plan: GraspPlan,
+def execute_grasp(robot: Robot, plan: GraspPlan, width: float,
                   config: GraspExecutionConfig = GraspExecutionConfig()) -> float:
-    """Run the planned grasp on ``robot``: open fully, go to the pre-grasp, approach straight,
-    close with the constant grasp force, lift. Returns the finger opening after closing (m)."""
+    """Run the planned grasp on ``robot``: open, go to the pre-grasp, approach straight, close
+    with the constant grasp force, lift.
+
+    Args:
+        robot: the arm.
+        plan: from :func:`plan_grasp`.
+        width: the detected grasp width (m); the hand opens at least this wide, i.e. fully
+            (8 cm), so an underestimated width never makes the fingers hit the object.
+        config: approach speed and grasp force.
+
+    Returns:
+        The finger opening after closing (m).
+    """
     q_now = robot.joint_state().position
-    robot.open_gripper()
+    robot.open_gripper(max(MAX_WIDTH, width))
     robot.execute_joint_trajectory(np.vstack([q_now, plan.pregrasp_q]))
     robot.execute_joint_trajectory(plan.approach_q, speed_scale=config.approach_speed_scale)
     closed_width = robot.grasp(config.grasp_force)
