@@ -189,7 +189,7 @@ def generate_pile(models: Sequence[ObjectModel], seed: int, object_set: str = "t
             scale = float(rng.uniform(*config.scale_range))
             xy = rng.uniform(lo_xy, hi_xy)
             # Stack the drop heights by bounding spheres so no two objects start in contact.
-            radius = float(np.max(np.linalg.norm(np.array(model.bounds(scale)), axis=1)))
+            radius = float(np.linalg.norm(np.max(np.abs(model.bounds(scale)), axis=0)))
             z = max(config.pile_drop_height, radius + 0.005) if i == 0 else top + radius + 0.005
             top = z + radius
             objs.append(PlacedObject(f"object_{i}", model.name, (float(xy[0]), float(xy[1]), z),
