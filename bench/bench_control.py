@@ -10,8 +10,6 @@ with ``--json`` one JSON object per line (``name``, ``median_ms`` or ``value``, 
   checks them in every update;
 - ``pose_ik_unreachable``: 20 of those targets moved 1 m out of reach (the full iteration
   budget, from the seed only since it is home);
-- ``pose_ik_mink_*``: the same targets through ``mink.solve_ik`` (frame and posture tasks,
-  configuration limit, daqp), the baseline the direct QP replaced;
 - ``diff_ik_tick``: mink's velocity QP with joint, velocity and collision limits for one
   control tick in a packed scene, and ``twist_tick`` that plus the tick's physics steps;
 - ``ruckig_*``: timing a rest-to-rest joint motion (home to a pre-grasp) sampled at 2 ms.
@@ -23,7 +21,6 @@ import argparse
 import os
 import sys
 
-import mink
 import mujoco
 import numpy as np
 
@@ -64,35 +61,6 @@ def view_targets() -> list[np.ndarray]:
     return [T @ invert(T_tcp_cam) for T in views]
 
 
-class MinkIK:
-    """The same damped Gauss-Newton steps through ``mink.solve_ik`` (bench baseline only)."""
-
-    def __init__(self, ik: PoseIK) -> None:
-        cfg = ik.config
-        self.ik, self.cfg = ik, cfg
-        self.configuration = mink.Configuration(ik.model)
-        self.task = mink.FrameTask(panda.TCP_SITE, "site", position_cost=1.0,
-                                   orientation_cost=cfg.orientation_weight, lm_damping=cfg.damping)
-        self.posture = mink.PostureTask(ik.model, cost=cfg.posture_cost)
-        self.limits = [mink.ConfigurationLimit(ik.model, min_distance_from_limits=cfg.limit_margin)]
-
-    def solve(self, T: np.ndarray) -> bool:
-        q = self.configuration.q.copy()
-        q[self.ik.qpos_ids] = panda.HOME
-        self.configuration.update(q)
-        self.posture.set_target(q)
-        self.task.set_target(mink.SE3.from_matrix(T))
-        for _ in range(self.cfg.max_iterations):
-            err = self.task.compute_error(self.configuration)
-            if (np.linalg.norm(err[:3]) < self.cfg.position_tolerance
-                    and np.linalg.norm(err[3:]) < self.cfg.orientation_tolerance):
-                return True
-            v = mink.solve_ik(self.configuration, [self.task, self.posture], 1.0, "daqp",
-                              damping=self.cfg.damping, limits=self.limits)
-            self.configuration.integrate_inplace(v, 1.0)
-        return False
-
-
 def bench_pose_ik(n: int, context: dict) -> list[dict]:
     ik = robot_only_ik()
     results = []
@@ -106,14 +74,6 @@ def bench_pose_ik(n: int, context: dict) -> list[dict]:
         results.append(timing(name, samples, targets=len(targets),
                               reachable=sum(r.reachable for r in outcomes),
                               median_iterations=float(np.median([r.iterations for r in outcomes])),
-                              **context))
-    mink_ik = MinkIK(ik)
-    for name, targets in (("pose_ik_mink_near_home", reachable_targets(ik, n)),
-                          ("pose_ik_mink_views", view_targets())):
-        it, solved = iter(targets), []
-        samples = time_ms(lambda it=it, solved=solved: solved.append(mink_ik.solve(next(it))),
-                          len(targets), warmup=0)
-        results.append(timing(name, samples, targets=len(targets), reachable=sum(solved),
                               **context))
     return results
 

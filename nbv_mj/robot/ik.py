@@ -1,23 +1,17 @@
-"""Pose inverse kinematics: a pose in, a joint configuration or a clear "unreachable" out.
+"""Pose inverse kinematics with mink: a pose in, a joint configuration or a clear "unreachable" out.
 
 Each solve runs damped Gauss-Newton steps from a seed until the frame is within tolerance, and
-retries from the home posture if the seed's basin fails. A step is the small box-constrained QP
-
-    min_dq  |J dq - e|_W^2 + (damping |e|^2 + posture) |dq|^2   s.t.  q + dq within the limits
-
-(mink's frame task with Levenberg-Marquardt damping and its configuration limit; a small step
-penalty stands in for the posture task), solved by daqp. It
-is built directly from MuJoCo's site Jacobian instead of through ``mink.solve_ik``: the policy
-checks 16 views and dozens of grasps per update, and skipping mink's per-step task and limit
-assembly makes a solve 2-3x faster (``bench/bench_control.py`` times both). The solver works
-on a robot-only model, so it never disturbs the simulation state.
+retries from the home posture if the seed's basin fails. A step is one ``mink.solve_ik`` QP
+(a frame task with Levenberg-Marquardt damping, a small posture task, and the configuration
+limit), solved by daqp with a unit time step. It works on a robot-only model, so it never
+disturbs the simulation state. ``bench/bench_control.py`` times it.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import daqp
+import mink
 import mujoco
 import numpy as np
 import numpy.typing as npt
@@ -56,29 +50,26 @@ class PoseIK:
     def __init__(self, model: mujoco.MjModel, site: str, arm_joints: list[str],
                  home_q: npt.ArrayLike, config: IKConfig = IKConfig()) -> None:
         self.model = model
-        self.data = mujoco.MjData(model)
         self.config = config
         self.site_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site)
         if self.site_id < 0:
             raise InputError(f"site {site!r} is not in the IK model; pass one of its sites")
         joints = [model.joint(j).id for j in arm_joints]
         self.qpos_ids = model.jnt_qposadr[joints]
-        self.dof_ids = model.jnt_dofadr[joints]
         self.home_q = np.asarray(home_q, dtype=np.float64)
         self._lower = model.jnt_range[joints, 0] + config.limit_margin
         self._upper = model.jnt_range[joints, 1] - config.limit_margin
-        n = len(joints)
-        self._jacp, self._jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
-        self._no_rows, self._sense = np.zeros((0, n)), np.zeros(n, dtype=np.int32)
-        self._w = np.sqrt(config.orientation_weight)
-        self._eye = np.eye(n)
-        self._quat, self._quat_inv, self._quat_err = np.zeros(4), np.zeros(4), np.zeros(4)
-        self._target_quat, self._rot_err = np.zeros(4), np.zeros(3)
+        self.configuration = mink.Configuration(model)
+        self.task = mink.FrameTask(site, "site", position_cost=1.0, orientation_cost=config.orientation_weight,
+                                   lm_damping=config.damping)
+        self.posture = mink.PostureTask(model, cost=config.posture_cost)
+        self.limits = [mink.ConfigurationLimit(model, min_distance_from_limits=config.limit_margin)]
+        self._q = self.configuration.q.copy()
 
     def solve(self, T_base_site: npt.ArrayLike, seed: npt.ArrayLike | None = None) -> IKResult:
         """Solve from ``seed`` (default: home), then from home if that fails."""
         T = check_rigid(T_base_site, "IK target pose")
-        mujoco.mju_mat2Quat(self._target_quat, np.ascontiguousarray(T[:3, :3]).ravel())
+        self.task.set_target(mink.SE3.from_matrix(T))
         seeds = [self.home_q]
         if seed is not None:
             s = np.asarray(seed, dtype=np.float64)
@@ -89,7 +80,7 @@ class PoseIK:
                 seeds.insert(0, s)
         best: IKResult | None = None
         for s in seeds:
-            result = self._solve_from(T[:3, 3], np.clip(s, self._lower, self._upper))
+            result = self._solve_from(np.clip(s, self._lower, self._upper))
             if result.reachable:
                 return result
             if best is None or result.position_error < best.position_error:
@@ -97,34 +88,22 @@ class PoseIK:
         assert best is not None
         return best
 
-    def _solve_from(self, position: np.ndarray, q: np.ndarray) -> IKResult:
+    def _solve_from(self, seed: np.ndarray) -> IKResult:
         cfg = self.config
+        q = self._q.copy()
+        q[self.qpos_ids] = seed
+        self.configuration.update(q)
+        self.posture.set_target(q)
+        pos_err = rot_err = np.inf
         for it in range(cfg.max_iterations + 1):
-            e = self._error(position, q)
-            pos_err, rot_err = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:])) / self._w
+            err = self.task.compute_error(self.configuration)
+            pos_err, rot_err = float(np.linalg.norm(err[:3])), float(np.linalg.norm(err[3:]))
             if pos_err < cfg.position_tolerance and rot_err < cfg.orientation_tolerance:
-                return IKResult(q, True, pos_err, rot_err, it)
+                return IKResult(self.configuration.q[self.qpos_ids].copy(), True, pos_err, rot_err, it)
             if it == cfg.max_iterations:
                 break
-            mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.site_id)
-            J = np.vstack([self._jacp[:, self.dof_ids], self._w * self._jacr[:, self.dof_ids]])
-            H = J.T @ J + (cfg.damping * float(e @ e) + cfg.posture_cost) * self._eye
-            dq, _, flag, _ = daqp.solve(H, -J.T @ e, self._no_rows, self._upper - q,
-                                        self._lower - q, self._sense)
-            if flag < 1:  # cannot happen for a positive-definite box QP; stop rather than guess
-                break
-            q = np.clip(q + dq, self._lower, self._upper)
-        return IKResult(q, False, pos_err, rot_err, it)
-
-    def _error(self, position: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """Weighted 6-D error [dp, w * dtheta] (base frame) of the site at ``q``; updates the
-        kinematics of the IK data."""
-        m, d = self.model, self.data
-        d.qpos[self.qpos_ids] = q
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)  # the site Jacobian needs the com-based motion dofs
-        mujoco.mju_mat2Quat(self._quat, d.site_xmat[self.site_id])
-        mujoco.mju_negQuat(self._quat_inv, self._quat)
-        mujoco.mju_mulQuat(self._quat_err, self._target_quat, self._quat_inv)
-        mujoco.mju_quat2Vel(self._rot_err, self._quat_err, 1.0)  # rotation vector, shortest way
-        return np.concatenate([position - d.site_xpos[self.site_id], self._w * self._rot_err])
+            v = mink.solve_ik(self.configuration, [self.task, self.posture], 1.0, "daqp",
+                              damping=cfg.damping, limits=self.limits)
+            self.configuration.integrate_inplace(v, 1.0)
+        q_arm = np.clip(self.configuration.q[self.qpos_ids], self._lower, self._upper)
+        return IKResult(q_arm, False, pos_err, rot_err, it)
