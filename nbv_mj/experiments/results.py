@@ -48,6 +48,7 @@ class ResultsWriter:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         header, records = read_results(self.path)
         self.done = {int(r["trial"]) for r in records}
+        run_config = json.loads(json.dumps(run_config))  # compare as stored (tuples become lists)
         wanted = {HEADER_KEY: FORMAT_VERSION, "run": run_config}
         if header is not None and header.get("run") != run_config and not force:
             raise InputError(f"{self.path} holds results of a different run config; "

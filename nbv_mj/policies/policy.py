@@ -173,15 +173,15 @@ class TopViewPolicy(Policy):
         self.updates += 1
         if not self.goal_reachable:
             return Decision("abort", reason="top view unreachable", timings=timer.finish())
+        # No update budget here: the episode's max_search_time ends a top view never reached.
         arrived = np.linalg.norm(frame.T_base_cam[:3, 3] - self.goal[:3, 3]) < self.config.arrival_tolerance
-        timed_out = self.updates >= self.config.max_updates
-        if self.integrate_on_the_way or arrived or timed_out:
+        if self.integrate_on_the_way or arrived:
             self.integrate(frame)
         timer.lap("tsdf")
-        if not (arrived or timed_out):
+        if not arrived:
             return Decision("move", goal=self.goal[:3, 3], timings=timer.finish())
         best, _ = self._detect_best(q, timer)
-        return self.conclude(best, "top view reached" if arrived else "top view not reached", timer.finish())
+        return self.conclude(best, "top view reached", timer.finish())
 
 
 def make_policy(name: str, config: PolicyConfig, vgn: VGN, ik: PoseIK) -> Policy:

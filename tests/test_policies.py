@@ -1,0 +1,107 @@
+"""Every policy runs a whole episode in a small scene, and the runner writes whole JSON lines.
+
+The network is a seeded, untrained VGN with a low quality threshold: these tests check the
+closed loop's mechanics (simulated clock, stage timings, outcomes), not grasp quality.
+"""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from nbv_mj.experiments.episode import OUTCOMES, run_episode, stage_summary
+from nbv_mj.grasping.checkpoint import save_checkpoint
+from nbv_mj.grasping.detection import VGN
+from nbv_mj.grasping.network import VGNNet
+from nbv_mj.policies.config import POLICIES, PolicyConfig
+from nbv_mj.sim.scenes import make_scene
+from tests.sim_helpers import box_model, hand_scene, resting_box
+
+FAST = PolicyConfig(quality_threshold=0.5, max_updates=6, window=3, policy_rate=8.0)
+
+
+@pytest.fixture(scope="module")
+def untrained_vgn():
+    torch.manual_seed(0)
+    torch.set_num_threads(1)
+    return VGN.from_network(VGNNet())
+
+
+@pytest.fixture(scope="module")
+def two_boxes(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("boxes")
+    big, small = box_model(folder, "big", (0.06, 0.12, 0.14)), box_model(folder, "small", (0.04, 0.05, 0.05))
+    scene = hand_scene((resting_box("front", big, 0.47, 0.0), resting_box("target", small, 0.56, 0.02)))
+    return scene.__class__(**{**scene.__dict__, "target": "target"}), {"big": big, "small": small}
+
+
+@pytest.mark.parametrize("policy", POLICIES)
+def test_each_policy_runs_an_episode_end_to_end(policy, untrained_vgn, two_boxes):
+    scene, models = two_boxes
+    result = run_episode(scene, models, policy, FAST, untrained_vgn)
+    assert result.outcome in OUTCOMES and result.target == "target"
+    assert result.views >= 1 and result.updates >= 1
+    assert 0.0 <= result.search_s <= result.total_s
+    stages = stage_summary(result)
+    assert "total" in stages and all(v["max"] >= v["median"] >= 0 for v in stages.values())
+    if policy == "nbv":
+        assert {"tsdf", "vgn", "select", "views"} <= set(stages)
+    if policy == "initial-view":
+        assert result.views == 1 and result.search_s == 0.0
+    if policy in ("top-view", "top-trajectory"):
+        assert result.search_s > 1.0  # the camera had to travel to the top of the sphere
+        final = np.array(result.camera_path[-1])
+        assert np.linalg.norm(final[:2] - [0.56, 0.02]) < 0.02  # above the target's centre
+    if policy == "top-view":
+        assert result.views == 1
+    if policy == "top-trajectory":
+        assert result.views == result.updates > 1
+
+
+def test_nbv_stops_within_the_update_budget(untrained_vgn, two_boxes):
+    scene, models = two_boxes
+    config = PolicyConfig(quality_threshold=0.99, max_updates=4, window=10, min_gain=0.0, policy_rate=8.0)
+    result = run_episode(scene, models, "nbv", config, untrained_vgn)
+    assert result.updates <= 4
+    assert result.outcome == "aborted"  # nothing reaches 0.99 with an untrained network
+
+
+def test_generated_scene_episode(untrained_vgn):
+    scene, models = make_scene("packed", 1, "test")
+    result = run_episode(scene, models, "initial-view", FAST, untrained_vgn)
+    assert result.target in scene.object_names()
+    assert result.outcome in OUTCOMES
+
+
+def test_run_cli_writes_and_resumes(tmp_path):
+    from typer.testing import CliRunner
+
+    from nbv_mj.cli import app
+
+    torch.manual_seed(0)
+    ckpt = save_checkpoint(tmp_path / "untrained.pt", VGNNet())
+    out = tmp_path / "r.jsonl"
+    args = ["run", "--policy", "initial-view", "--scene", "packed", "--objects", "test", "--trials", "2",
+            "--seed", "3", "--workers", "1", "--out", str(out), "--checkpoint", str(ckpt),
+            "--set", "quality_threshold=0.5"]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    lines = [json.loads(line) for line in out.read_text().splitlines()]
+    records = [r for r in lines if "trial" in r]
+    assert sorted(r["trial"] for r in records) == [0, 1]
+    for r in records:
+        for key in ("seed", "policy", "scene", "target", "outcome", "views", "search_s", "total_s",
+                    "update_ms", "config"):
+            assert key in r
+    args[args.index("--trials") + 1] = "3"
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    records = [json.loads(line) for line in out.read_text().splitlines() if '"trial"' in line]
+    assert sorted(r["trial"] for r in records) == [0, 1, 2]  # resumed: nothing run twice
+    bad = CliRunner().invoke(app, args[:-1] + ["window=eight"])
+    assert bad.exit_code != 0 and "window" in bad.output
+    unknown = CliRunner().invoke(app, ["run", "--policy", "best", "--out", str(tmp_path / "x.jsonl"),
+                                       "--checkpoint", str(ckpt)])
+    assert unknown.exit_code != 0 and "unknown policy" in unknown.output
+    np.testing.assert_equal(out.exists(), True)
