@@ -16,7 +16,7 @@ from nbv_mj.grasping.detection import VGN
 from nbv_mj.grasping.network import VGNNet
 from nbv_mj.policies.config import POLICIES, PolicyConfig
 from nbv_mj.sim.scenes import make_scene
-from tests.sim_helpers import box_model, hand_scene, resting_box
+from sim_helpers import box_model, hand_scene, resting_box
 
 FAST = PolicyConfig(quality_threshold=0.5, max_updates=6, window=3, policy_rate=8.0)
 

@@ -66,7 +66,10 @@ class Perception:
         """Both fingertips (TCP +- width/2 along the closing axis) lie inside the target box."""
         T = grasp.T_base_tcp
         tips = T[:3, 3] + np.outer([-0.5, 0.5], T[:3, 0]) * grasp.width
-        return bool(np.all(tips >= self.bbox_min) and np.all(tips <= self.bbox_max))
+        # The predicted width is the closed opening, so the tips sit on the object's faces,
+        # i.e. on the box's boundary: the margin keeps that from being a coin flip.
+        m = self.config.bbox_margin
+        return bool(np.all(tips >= self.bbox_min - m) and np.all(tips <= self.bbox_max + m))
 
     def select(self, grasps: list[Grasp], q_seed: np.ndarray) -> SelectedGrasp | None:
         """The highest-quality grasp on the target that has an IK solution."""
