@@ -79,7 +79,7 @@ def run(policy: str = typer.Option("nbv", help="nbv, initial-view, top-view or t
         host: str = typer.Option(None, help="franka: FCI host name or IP"),
         bbox: tuple[float, float, float, float, float, float] = typer.Option(
             None, help="franka: target box XMIN YMIN ZMIN XMAX YMAX ZMAX (m, base frame)"),
-        bbox_file: Path = typer.Option(None, help="franka: YAML/JSON file with bbox_min and bbox_max"),
+        bbox_file: Path = typer.Option(None, help="franka: YAML/JSON file {min: [x, y, z], max: [x, y, z]}"),
         calibration: Path = typer.Option(None, help="franka: hand-eye calibration YAML"),
         arm: str = typer.Option("panda", help="franka: panda or fr3"),
         dry_run: bool = typer.Option(False, help="franka: perceive and plan, send no motion")) -> None:
