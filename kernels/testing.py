@@ -13,6 +13,7 @@ import numpy as np
 
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import Intrinsics, look_at, make_pose, transform_points
+from nbv_mj.planning.views import ViewSphere
 from nbv_mj.kernels.tsdf import TSDFVolume
 
 # The MuJoCo camera looks along its -z with y up; the optical frame looks along +z with y down.
@@ -82,18 +83,6 @@ class DepthRenderer:
         self._renderer.close()
 
 
-def hemisphere_views(centre: np.ndarray, height: float, thetas_deg: tuple[float, ...] = (15.0, 30.0),
-                     n_azimuths: int = 8, min_distance: float = 0.3) -> np.ndarray:
-    """Paper-style view candidates looking at ``centre``: radius 0.5 h + min_distance, (len(thetas) * n, 4, 4)."""
-    r = 0.5 * height + min_distance
-    views = []
-    for theta in np.radians(thetas_deg):
-        for phi in np.arange(n_azimuths) * 2 * np.pi / n_azimuths:
-            eye = centre + r * np.array([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
-            views.append(look_at(eye, centre))
-    return np.stack(views)
-
-
 @dataclass
 class FusedScene:
     """A TSDF fused from rendered views, with the target box and view candidates in the task frame."""
@@ -134,6 +123,6 @@ def fuse_box_scene(resolution: int = 40, n_views: int = 2, intrinsics: Intrinsic
         fused.append(T_task_cam)
         depths.append(depth)
     renderer.close()
-    candidates = np.einsum("ij,kjl->kil", T_task_base, hemisphere_views(centre, hi[2] - lo[2]))
+    candidates = np.einsum("ij,kjl->kil", T_task_base, ViewSphere(centre, 0.5 * (hi[2] - lo[2]) + 0.3).candidates())
     return FusedScene(volume, intrinsics, T_base_task, transform_points(T_task_base, lo),
                       transform_points(T_task_base, hi), np.stack(fused), candidates, depths)
