@@ -13,7 +13,3 @@ class InputError(NbvError, ValueError):
 
 class ConfigError(InputError):
     """A configuration value or name is unknown or has the wrong type."""
-
-
-class UnreachableError(NbvError):
-    """No joint configuration or motion reaches the requested pose."""
