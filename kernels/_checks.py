@@ -16,10 +16,8 @@ import numpy.typing as npt
 import warp as wp
 
 from nbv_mj.errors import InputError
-from nbv_mj.geometry import RIGID_TOLERANCE, Intrinsics, check_depth, check_rigid_batch
+from nbv_mj.geometry import MILLIMETRE_MEDIAN, RIGID_TOLERANCE, Intrinsics, check_depth, check_rigid_batch
 
-# check_depth rejects depth whose median valid value exceeds this (it looks like millimetres).
-_MILLIMETRE_MEDIAN = 20.0
 
 
 def rigid_poses(poses: npt.ArrayLike, name: str = "poses") -> np.ndarray:
@@ -52,7 +50,7 @@ def depth_image(depth: npt.ArrayLike, intrinsics: Intrinsics, name: str = "depth
             negative = bool((d < 0).any())  # also true for -inf, which the helper allows
             valid = (d > 0) & (d < np.inf)
             n_valid = int(np.count_nonzero(valid))
-            n_large = int(np.count_nonzero(valid & (d > _MILLIMETRE_MEDIAN)))
+            n_large = int(np.count_nonzero(valid & (d > MILLIMETRE_MEDIAN)))
         # With at most n/2 - 1 large values both middle elements are small: median <= threshold.
         if not negative and (n_large == 0 or 2 * n_large <= n_valid - 2):
             return d

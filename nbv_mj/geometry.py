@@ -14,6 +14,8 @@ import numpy.typing as npt
 from nbv_mj.errors import InputError
 
 RIGID_TOLERANCE = 1e-5
+# A depth image whose median valid value exceeds this many "metres" is taken to be millimetres.
+MILLIMETRE_MEDIAN = 20.0
 
 
 def check_rigid(pose: npt.ArrayLike, name: str = "pose") -> np.ndarray:
@@ -177,6 +179,6 @@ def check_depth(depth: npt.ArrayLike, intrinsics: Intrinsics | None = None, name
     if finite.size and float(finite.min()) < 0:
         raise InputError(f"{name} has negative values; depth must be >= 0 metres")
     valid = finite[finite > 0]
-    if valid.size and float(np.median(valid)) > 20.0:
+    if valid.size and float(np.median(valid)) > MILLIMETRE_MEDIAN:
         raise InputError(f"{name} median is {np.median(valid):.1f}: it looks like millimetres; convert to metres")
     return d.astype(np.float32, copy=False)
