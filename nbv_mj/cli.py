@@ -237,6 +237,7 @@ def train(data: list[Path] = typer.Option(..., "--data", help="dataset folders (
 def clutter(scene: str = typer.Option("packed", help="packed or pile"),
             rounds: int = typer.Option(100, min=1), objects: str = typer.Option("test"),
             seed: int = typer.Option(0), views: int = typer.Option(1, min=1, help="views fused per grasp"),
+            threshold: float = typer.Option(0.9, min=0.0, max=1.0, help="VGN quality threshold"),
             checkpoint: str = typer.Option(None),
             out: Path = typer.Option(Path("out/clutter.json"))) -> None:
     """VGN's clutter-removal benchmark with the free-floating hand: GSR and DR."""
@@ -244,7 +245,7 @@ def clutter(scene: str = typer.Option("packed", help="packed or pile"),
 
     try:
         summary = run_clutter(ClutterConfig(scene=scene, objects=objects, rounds=rounds, seed=seed, views=views,
-                                            checkpoint=checkpoint), out)
+                                            quality_threshold=threshold, checkpoint=checkpoint), out)
     except NbvError as err:
         _fail(err)
     typer.echo(f"{scene}: GSR {100 * summary['gsr']:.1f} %, DR {100 * summary['dr']:.1f} % "
