@@ -43,7 +43,6 @@ from nbv_mj.grasping.detection import (  # noqa: E402
     VGN,
     DetectionConfig,
     detect_grasps,
-    select_voxels,
     smooth_quality,
     surface_mask,
 )
