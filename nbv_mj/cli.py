@@ -133,12 +133,14 @@ def _run_franka(policy: str, config, trials: int, out: Path, host: str | None, b
         for trial in range(trials):
             if trial in writer.done:
                 continue
-            r = run_hardware_episode(franka, lo, hi, policy, config, vgn)
+            r, stop_requested = run_hardware_episode(franka, lo, hi, policy, config, vgn)
             writer.write({"trial": trial, "seed": None, "policy": policy, "scene": "hardware", "target": "bbox",
                           "outcome": r.outcome, "reason": r.reason, "views": r.views, "updates": r.updates,
                           "search_s": round(r.search_s, 4), "total_s": round(r.total_s, 4),
                           "update_ms": stage_summary(r), "config": config.to_dict()})
             typer.echo(f"trial {trial}: {r.outcome} ({r.reason})")
+            if stop_requested:
+                break
 
 
 @app.command()

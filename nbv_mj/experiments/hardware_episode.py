@@ -10,7 +10,7 @@ import numpy as np
 
 from nbv_mj.experiments.episode import EpisodeResult, robot_only_ik, search
 from nbv_mj.grasping.detection import VGN
-from nbv_mj.hardware import SafetyStop
+from nbv_mj.hardware import Interrupted, SafetyStop
 from nbv_mj.hardware.robot import FrankaRobot
 from nbv_mj.policies.config import PolicyConfig
 from nbv_mj.policies.policy import make_policy
@@ -20,13 +20,18 @@ from nbv_mj.geometry import invert
 
 def run_hardware_episode(robot: FrankaRobot, bbox_min: np.ndarray, bbox_max: np.ndarray, policy_name: str,
                          config: PolicyConfig, vgn: VGN,
-                         grasp_config: GraspExecutionConfig = GraspExecutionConfig()) -> EpisodeResult:
-    """Search and grasp once; any safety stop ends the episode as ``aborted`` with its reason."""
+                         grasp_config: GraspExecutionConfig = GraspExecutionConfig()) -> tuple[EpisodeResult, bool]:
+    """Search and grasp once; any safety stop ends the episode as ``aborted`` with its reason.
+
+    Returns the result and whether the operator asked to stop (Ctrl-C, SIGTERM or a "no" at the
+    confirmation prompt), in which case no further episode should start.
+    """
     ik = robot_only_ik()
     policy = make_policy(policy_name, config, vgn, ik)
     result = EpisodeResult("target", "aborted", "", 0, 0, 0.0, 0.0)
     robot.require_confirmation()
     t0 = robot.time()
+    stop_requested = False
     try:
         with robot.guard(f"{policy_name} episode"):
             T_tcp_cam = invert(robot.tcp_pose()) @ robot.camera_pose()
@@ -47,8 +52,10 @@ def run_hardware_episode(robot: FrankaRobot, bbox_min: np.ndarray, bbox_max: np.
                     held = width > grasp_config.min_width
                     result.outcome = "succeeded" if held else "failed"
                     result.reason = f"width after lift {width:.4f} m"
+    except Interrupted as stop:
+        result.outcome, result.reason, stop_requested = "aborted", f"interrupted: {stop}", True
     except SafetyStop as stop:
         result.outcome, result.reason = "aborted", f"safety stop: {stop}"
         robot.recover()
     result.total_s = robot.time() - t0
-    return result
+    return result, stop_requested
