@@ -31,6 +31,8 @@ class IKConfig:
     posture_cost: float = 1e-3  # keeps steps small in the redundant direction
     orientation_weight: float = 0.5  # weight of rad against m in the step's least squares
     limit_margin: float = 0.01  # rad kept clear of every joint limit
+    stall_window: int = 4  # iterations over which the error must shrink ...
+    stall_progress: float = 0.02  # ... by at least this fraction, or the solve stops
 
 
 @dataclass(frozen=True)
@@ -95,12 +97,18 @@ class PoseIK:
         self.configuration.update(q)
         self.posture.set_target(q)
         pos_err = rot_err = np.inf
+        history: list[float] = []
         for it in range(cfg.max_iterations + 1):
             err = self.task.compute_error(self.configuration)
             pos_err, rot_err = float(np.linalg.norm(err[:3])), float(np.linalg.norm(err[3:]))
             if pos_err < cfg.position_tolerance and rot_err < cfg.orientation_tolerance:
                 return IKResult(self.configuration.q[self.qpos_ids].copy(), True, pos_err, rot_err, it)
-            if it == cfg.max_iterations:
+            history.append(pos_err + rot_err)
+            # Stalled (e.g. a target out of reach, pressed against the joint limits): give up
+            # early, since grasp selection may try many unreachable poses per update.
+            stalled = len(history) > cfg.stall_window and history[-1] > (1 - cfg.stall_progress) * history[
+                -1 - cfg.stall_window]
+            if it == cfg.max_iterations or stalled:
                 break
             v = mink.solve_ik(self.configuration, [self.task, self.posture], 1.0, "daqp",
                               damping=cfg.damping, limits=self.limits)
