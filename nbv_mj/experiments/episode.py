@@ -55,6 +55,7 @@ def robot_only_ik() -> PoseIK:
 
 
 def _stage_summary(update_ms: list[dict[str, float]]) -> dict[str, dict[str, float]]:
+    update_ms = [u for u in update_ms if u]  # updates that only kept moving computed nothing
     stages = sorted({k for u in update_ms for k in u})
     return {s: {"median": float(np.median([u.get(s, 0.0) for u in update_ms])),
                 "max": float(np.max([u.get(s, 0.0) for u in update_ms]))} for s in stages}

@@ -175,8 +175,9 @@ class TopViewPolicy(Policy):
             return Decision("abort", reason="top view unreachable", timings=timer.finish())
         # No update budget here: the episode's max_search_time ends a top view never reached.
         arrived = np.linalg.norm(frame.T_base_cam[:3, 3] - self.goal[:3, 3]) < self.config.arrival_tolerance
-        if self.integrate_on_the_way or arrived:
-            self.integrate(frame)
+        if not (self.integrate_on_the_way or arrived):
+            return Decision("move", goal=self.goal[:3, 3])  # no perception: no compute to record
+        self.integrate(frame)
         timer.lap("tsdf")
         if not arrived:
             return Decision("move", goal=self.goal[:3, 3], timings=timer.finish())
