@@ -105,3 +105,24 @@ def test_run_cli_writes_and_resumes(tmp_path):
                                        "--checkpoint", str(ckpt)])
     assert unknown.exit_code != 0 and "unknown policy" in unknown.output
     np.testing.assert_equal(out.exists(), True)
+
+
+def test_nbv_keeps_only_reachable_views_rolling_those_it_must(untrained_vgn):
+    from nbv_mj.experiments.episode import robot_only_ik
+    from nbv_mj.geometry import invert
+    from nbv_mj.policies.policy import NextBestViewPolicy
+    from nbv_mj.sim import panda
+
+    ik = robot_only_ik()
+    policy = NextBestViewPolicy(PolicyConfig(), untrained_vgn, ik)
+    T_tcp_cam = invert(panda.T_HAND_TCP) @ panda.T_HAND_CAM
+    policy.activate(np.array([0.46, -0.04, 0.0]), np.array([0.54, 0.04, 0.12]), T_tcp_cam, panda.HOME)
+    assert len(policy.candidates) == 16  # two of them only with the image rolled about the axis
+    for T in policy.candidates:
+        assert ik.solve(T @ invert(T_tcp_cam), panda.HOME).reachable
+        assert np.isclose(np.linalg.norm(T[:3, 3] - policy.sphere.centre), policy.sphere.radius)
+        to_centre = (policy.sphere.centre - T[:3, 3]) / policy.sphere.radius
+        assert np.allclose(T[:3, 2], to_centre)  # still looking at the box centre
+    far = NextBestViewPolicy(PolicyConfig(), untrained_vgn, ik)
+    far.activate(np.array([1.5, -0.04, 0.0]), np.array([1.6, 0.04, 0.12]), T_tcp_cam, panda.HOME)
+    assert len(far.candidates) == 0  # out of reach: the episode aborts with "no reachable view"

@@ -24,6 +24,14 @@ from nbv_mj.robot.ik import PoseIK
 from nbv_mj.robot.interface import DepthFrame
 
 
+def _roll(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+
+
+_ROLLS = tuple(_roll(a) for a in (0.0, np.pi, np.pi / 2, -np.pi / 2))
+
+
 @dataclass
 class Decision:
     """What the policy wants next; ``goal`` is a base-frame camera position for ``move``."""
@@ -90,9 +98,19 @@ class NextBestViewPolicy(Policy):
     def activate(self, bbox_min, bbox_max, T_tcp_cam, q) -> None:
         super().activate(bbox_min, bbox_max, T_tcp_cam, q)
         self.history = QualityHistory(self.config.window)
-        # The box is fixed during an episode, so the candidates and their IK are too.
+        # The box is fixed during an episode, so the candidates and their IK are too. A view
+        # whose image roll the arm cannot reach is tried rolled about its optical axis: the
+        # camera sees the same box from the same place.
         candidates = self.sphere.candidates(self.config.view_thetas_deg, self.config.view_azimuths)
-        self.candidates = np.array([T for T in candidates if self.reachable(T, q)]).reshape(-1, 4, 4)
+        reachable = (self._reachable_roll(T, q) for T in candidates)
+        self.candidates = np.array([T for T in reachable if T is not None]).reshape(-1, 4, 4)
+
+    def _reachable_roll(self, T_base_cam: np.ndarray, q: np.ndarray) -> np.ndarray | None:
+        for roll in _ROLLS:
+            T = T_base_cam @ roll
+            if self.reachable(T, q):
+                return T
+        return None
 
     def update(self, frame: DepthFrame, q: np.ndarray) -> Decision:
         cfg = self.config
