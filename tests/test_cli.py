@@ -1,0 +1,40 @@
+"""Smoke tests of the CLI commands that other tests do not drive: sweep, clutter, objects help."""
+
+import json
+
+import torch
+from typer.testing import CliRunner
+
+from nbv_mj.cli import app
+from nbv_mj.grasping.checkpoint import save_checkpoint
+from nbv_mj.grasping.network import VGNNet
+
+
+def test_sweep_runs_each_value_and_plots(tmp_path):
+    torch.manual_seed(0)
+    ckpt = save_checkpoint(tmp_path / "untrained.pt", VGNNet())
+    out = tmp_path / "sweep"
+    res = CliRunner().invoke(app, ["sweep", "--param", "window", "--values", "2,3", "--policy", "initial-view",
+                                   "--trials", "1", "--objects", "test", "--out", str(out),
+                                   "--checkpoint", str(ckpt)])
+    assert res.exit_code == 0, res.output
+    summary = json.loads((out / "sweep.json").read_text())
+    assert summary["param"] == "window" and set(summary["results"]) == {"2", "3"}
+    assert (out / "sweep.png").stat().st_size > 0
+    assert (out / "window=2.jsonl").exists() and (out / "window=3.jsonl").exists()
+
+
+def test_clutter_writes_its_summary(tmp_path):
+    out = tmp_path / "clutter.json"
+    res = CliRunner().invoke(app, ["clutter", "--rounds", "1", "--threshold", "0.7", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    summary = json.loads(out.read_text())
+    assert {"scene", "rounds", "gsr", "dr", "attempts"} <= set(summary)
+    assert summary["rounds"] == 1 and 0.0 <= summary["gsr"] <= 1.0 and 0.0 <= summary["dr"] <= 1.0
+
+
+def test_bad_scene_and_policy_names_fail_cleanly(tmp_path):
+    res = CliRunner().invoke(app, ["scene", "--scene", "heap", "--out", str(tmp_path / "s")])
+    assert res.exit_code == 2 and "unknown scene" in res.output
+    res = CliRunner().invoke(app, ["clutter", "--scene", "heap", "--rounds", "1", "--out", str(tmp_path / "c.json")])
+    assert res.exit_code == 2 and "packed or pile" in res.output
