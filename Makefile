@@ -18,7 +18,7 @@ test: setup
 	$(PY) -m pytest -n 2 -q
 
 bench: setup
-	$(PY) bench/run_all.py
+	for b in bench/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 clean:
 	rm -rf $(VENV) out build *.egg-info
