@@ -25,6 +25,7 @@ class PolicyConfig:
     min_gain: float = 10.0  # G_min
     window: int = 12  # T
     quality_threshold: float = 0.9  # epsilon_mu, also the detection threshold
+    quality_sigma: float = 1.0  # voxels, Gaussian smoothing of VGN's quality (VGN's post-processing)
     bbox_margin: float = 0.01  # m: fingertips may lie this far outside the target box (not in the paper)
     linear_velocity: float = 0.05  # m/s
     control_rate: float = 30.0  # Hz (camera rate)

@@ -40,7 +40,7 @@ class Perception:
         self.vgn = vgn
         self.ik = ik
         self.tsdf = TSDFVolume(config.tsdf_size, config.tsdf_resolution, device=config.device)
-        self.detection = DetectionConfig(threshold=config.quality_threshold)
+        self.detection = DetectionConfig(threshold=config.quality_threshold, sigma=config.quality_sigma)
         self.T_base_task = np.eye(4)
         self.bbox_min = self.bbox_max = np.zeros(3)
 
