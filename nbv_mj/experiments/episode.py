@@ -54,8 +54,9 @@ def robot_only_ik() -> PoseIK:
     return PoseIK(model, panda.TCP_SITE, list(panda.ARM_JOINTS), panda.HOME)
 
 
-def _stage_summary(update_ms: list[dict[str, float]]) -> dict[str, dict[str, float]]:
-    update_ms = [u for u in update_ms if u]  # updates that only kept moving computed nothing
+def stage_summary(result: EpisodeResult) -> dict[str, dict[str, float]]:
+    """Median and max wall-clock ms per stage over the updates that computed something."""
+    update_ms = [u for u in result.update_ms if u]  # updates that only kept moving computed nothing
     stages = sorted({k for u in update_ms for k in u})
     return {s: {"median": float(np.median([u.get(s, 0.0) for u in update_ms])),
                 "max": float(np.max([u.get(s, 0.0) for u in update_ms]))} for s in stages}
@@ -123,9 +124,3 @@ def _grasp(sim: Simulation, robot: SimRobot, ik: PoseIK, decision: Decision, tar
     lifted = sim.object_pose(target)[0][2] - z_before
     verdict = judge_grasp(lifted, width, sim.held_by_fingers(target), config)
     return ("succeeded" if verdict.success else "failed"), verdict.reason
-
-
-def stage_summary(result: EpisodeResult) -> dict[str, dict[str, float]]:
-    return _stage_summary(result.update_ms)
-
-
