@@ -12,8 +12,9 @@ from scipy.spatial.transform import Rotation
 from nbv_mj.errors import ConfigError, InputError
 from nbv_mj.grasping.checkpoint import load_checkpoint
 from nbv_mj.grasping.dataset import ShardWriter
-from nbv_mj.grasping.detection import VGN
-from nbv_mj.grasping.train import TrainConfig, symmetric_quaternion, train, vgn_loss
+from nbv_mj.grasping.detection import VGN, smooth_quality
+from nbv_mj.grasping.network import FoldedVGN, VGNNet
+from nbv_mj.grasping.train import TrainConfig, head_outputs, symmetric_quaternion, train, vgn_loss
 
 G = 40
 VS = 0.0075
@@ -98,10 +99,28 @@ def test_vgn_loss_terms():
     assert per_bad[0] - per[0] == pytest.approx(1 - np.sqrt(0.5), abs=1e-5)
 
 
-def test_training_decreases_loss(box_data, tmp_path):
+def test_smoothed_quality_head_is_the_detectors_field():
+    torch.manual_seed(0)
+    net = VGNNet().eval()
+    x = torch.randn(2, 1, G, G, G)
+    index = torch.tensor([[0, 3, 4, 5], [1, 20, 21, 22], [1, 39, 0, 17]])
+    fast = FoldedVGN(net)
+    raw = head_outputs(fast, {"input": x, "index": index}, 0.0)
+    smoothed = head_outputs(fast, {"input": x, "index": index}, 1.0)
+    torch.testing.assert_close(smoothed[:, 1:], raw[:, 1:])  # orientation and width: unchanged
+    for row, (b, i, j, k) in enumerate(index.tolist()):
+        quality = torch.sigmoid(fast.dense(fast.coarse_features(x[b:b + 1]), ("quality",))[0, 0])
+        torch.testing.assert_close(torch.sigmoid(raw[row, 0]), quality[i, j, k], atol=1e-5, rtol=1e-4)
+        expect = smooth_quality(quality, 1.0)[i, j, k]
+        torch.testing.assert_close(torch.sigmoid(smoothed[row, 0]), expect, atol=1e-5, rtol=1e-4)
+
+
+@pytest.mark.parametrize("quality_sigma", [0.0, 1.0])
+def test_training_decreases_loss(box_data, tmp_path, quality_sigma):
     # Full-batch steps on fixed data (no augmentation, no validation): each epoch is one Adam
     # step, so the logged epoch losses trace the optimisation itself.
-    cfg = TrainConfig(epochs=6, batch_size=4, lr=1e-3, augment=False, val_fraction=0.0, device="cpu")
+    cfg = TrainConfig(epochs=6, batch_size=4, lr=1e-3, augment=False, val_fraction=0.0, device="cpu",
+                      quality_sigma=quality_sigma)
     result = train([box_data], tmp_path / "vgn.pt", cfg, log=lambda line: None)
     losses = [h["train_loss"] for h in result.history]
     assert losses[-1] < 0.8 * losses[0], losses

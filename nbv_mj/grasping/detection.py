@@ -114,14 +114,14 @@ def _gaussian_matrix(sigma: float, n: int, device: torch.device, dtype: torch.dt
 
 
 def smooth_quality(quality: Tensor, sigma: float) -> Tensor:
-    """Separable Gaussian blur of a cubic ``(n, n, n)`` volume with replicated edges (scipy's
-    ``gaussian_filter(mode="nearest")``), as three small matrix products."""
+    """Separable Gaussian blur of cubic ``(..., n, n, n)`` volumes with replicated edges (scipy's
+    ``gaussian_filter(mode="nearest")`` on each), as three small matrix products."""
     if sigma == 0:
         return quality
-    S = _gaussian_matrix(float(sigma), quality.shape[0], quality.device, quality.dtype)
-    v = torch.einsum("ai,ijk->ajk", S, quality)
-    v = torch.einsum("bj,ajk->abk", S, v)
-    return torch.einsum("ck,abk->abc", S, v)
+    S = _gaussian_matrix(float(sigma), quality.shape[-1], quality.device, quality.dtype)
+    v = torch.einsum("ai,...ijk->...ajk", S, quality)
+    v = torch.einsum("bj,...ajk->...abk", S, v)
+    return torch.einsum("ck,...abk->...abc", S, v)
 
 
 def box_max(volume: Tensor, radius: int) -> Tensor:

@@ -24,6 +24,7 @@ from torch import Tensor
 from nbv_mj.errors import ConfigError, InputError
 from nbv_mj.grasping.checkpoint import save_checkpoint
 from nbv_mj.grasping.dataset import AugmentConfig, GraspDataset, load_shards
+from nbv_mj.grasping.detection import smooth_quality
 from nbv_mj.grasping.network import FoldedVGN, VGNNet, resolve_device
 
 
@@ -40,6 +41,11 @@ class TrainConfig:
         balance: Downsample the majority label in each split.
         val_fraction: Share of scenes held out for validation.
         width_weight: Weight of the width MSE (voxel units) in the loss (VGN: 0.01).
+        quality_sigma: Gaussian smoothing (voxels) applied to the dense quality before the BCE;
+            0 trains the raw per-voxel quality as VGN does. Detection thresholds the quality
+            after VGN's sigma = 1 smoothing, so training that same smoothed field keeps it
+            calibrated there; a network trained per voxel is spiky and its smoothed peaks fall
+            under 0.9 (docs/model_card.md).
         device: ``"auto"``, ``"cpu"`` or ``"cuda"``.
         seed: Seeds the split, balancing, initialisation, shuffling and augmentation.
         time_limit_s: Stop after the epoch during which this much wall time has passed.
@@ -53,6 +59,7 @@ class TrainConfig:
     balance: bool = True
     val_fraction: float = 0.1
     width_weight: float = 0.01
+    quality_sigma: float = 1.0
     device: str = "auto"
     seed: int = 0
     time_limit_s: float | None = None
@@ -63,6 +70,8 @@ class TrainConfig:
                 raise ConfigError(f"TrainConfig.{name} must be an int >= 1, got {getattr(self, name)!r}")
         if not self.lr > 0:
             raise ConfigError(f"TrainConfig.lr must be > 0, got {self.lr}")
+        if not self.quality_sigma >= 0:
+            raise ConfigError(f"TrainConfig.quality_sigma must be >= 0 voxels, got {self.quality_sigma}")
 
 
 @dataclass
@@ -121,7 +130,20 @@ class _EpochStats:
                 f"{prefix}_recall": self.tp / max(self.tp + self.fn, 1), f"{prefix}_grasps": self.n}
 
 
-def _run_epoch(net: VGNNet, batches: Iterable[dict[str, Tensor]], width_weight: float,
+def head_outputs(fast: FoldedVGN, batch: dict[str, Tensor], quality_sigma: float) -> Tensor:
+    """Raw ``(N, 6)`` head outputs at the batch's grasps; with ``quality_sigma`` > 0 the quality
+    column is the logit of the Gaussian-smoothed dense quality there, as detection sees it."""
+    coarse = fast.coarse_features(batch["input"])
+    raw = fast.heads_at(coarse, batch["index"])
+    if quality_sigma == 0:
+        return raw
+    quality = smooth_quality(torch.sigmoid(fast.dense(coarse, ("quality",))[:, 0]), quality_sigma)
+    b, i, j, k = batch["index"].unbind(1)
+    logit = torch.logit(quality[b, i, j, k], eps=1e-6)
+    return torch.cat([logit[:, None], raw[:, 1:]], dim=1)
+
+
+def _run_epoch(net: VGNNet, batches: Iterable[dict[str, Tensor]], config: TrainConfig,
                optimiser: torch.optim.Optimizer | None) -> _EpochStats:
     stats = _EpochStats()
     net.train(optimiser is not None)
@@ -129,9 +151,8 @@ def _run_epoch(net: VGNNet, batches: Iterable[dict[str, Tensor]], width_weight: 
         for b in batches:
             if not len(b["label"]):
                 continue  # augmentation moved every grasp of these scenes out of the grid
-            fast = FoldedVGN(net)
-            raw = fast.heads_at(fast.coarse_features(b["input"]), b["index"])
-            loss, per_grasp = vgn_loss(raw, b["label"], b["quaternion"], b["width"], width_weight)
+            raw = head_outputs(FoldedVGN(net), b, config.quality_sigma)
+            loss, per_grasp = vgn_loss(raw, b["label"], b["quaternion"], b["width"], config.width_weight)
             if optimiser is not None:
                 optimiser.zero_grad(set_to_none=True)
                 loss.backward()
@@ -202,10 +223,10 @@ def train(data: Sequence[str | os.PathLike], out: str | os.PathLike, config: Tra
     for epoch in range(1, config.epochs + 1):
         t0 = time.perf_counter()
         stats = _run_epoch(net, train_set.batches(config.batch_size, device, True, generator),
-                           config.width_weight, optimiser)
+                           config, optimiser)
         row = {"epoch": epoch, **stats.summary("train")}
         if has_val:
-            val = _run_epoch(net, val_set.batches(config.batch_size, device, False), config.width_weight, None)
+            val = _run_epoch(net, val_set.batches(config.batch_size, device, False), config, None)
             row.update(val.summary("val"))
         row["epoch_s"] = time.perf_counter() - t0
         history.append(row)
