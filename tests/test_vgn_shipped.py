@@ -1,9 +1,10 @@
 """The shipped VGN weights, executed for real: first grasps on seeded one- and two-object scenes.
 
 Bar, from measurement (2026-12-13, the weights of docs/model_card.md): of 24 fixed scenes of
-the test split, 21 gave a grasp above the model's usable threshold 0.7 and 13 of those first
-grasps lifted their object (62 %). The test asks for at least 18 attempts and a success rate
-of at least 55 %: most first grasps succeed, with a little slack for another CPU's rounding.
+the test split, 20 gave a grasp above VGN's threshold 0.9 (after the sigma = 1 smoothing) and 15
+of those first grasps lifted their object (75 %; one object: 6 of 8, two objects: 9 of 12). The
+test asks for at least 17 attempts and a success rate of at least 65 %: most first grasps
+succeed, with a little slack for another CPU's rounding.
 """
 
 import numpy as np
@@ -21,7 +22,7 @@ from nbv_mj.sim.generators import SceneConfig, generate_packed
 from nbv_mj.sim.objects import load_object_set
 from nbv_mj.sim.workspace import WORKSPACE
 
-THRESHOLD = 0.7
+THRESHOLD = DetectionConfig().threshold  # 0.9, the paper's
 
 
 @pytest.mark.skipif(not asset_path("weights", "vgn.pt").exists(), reason="no shipped weights")
@@ -46,5 +47,5 @@ def test_shipped_weights_succeed_on_most_first_grasps():
             world.reset()
             attempts += 1
             successes += world.trial(grasps[0].T_base_tcp).success
-    assert attempts >= 18, f"only {attempts} of 24 scenes gave a grasp above {THRESHOLD}"
-    assert successes / attempts >= 0.55, f"{successes}/{attempts} first grasps succeeded"
+    assert attempts >= 17, f"only {attempts} of 24 scenes gave a grasp above {THRESHOLD}"
+    assert successes / attempts >= 0.65, f"{successes}/{attempts} first grasps succeeded"
