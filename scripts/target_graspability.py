@@ -1,7 +1,8 @@
 """How often can the target of a Table II scene be grasped at all? A free-hand upper bound.
 
 For each trial's scene (the same seeds as ``nbv-mj run --scene packed --seed S``), the target
-is chosen as the policies choose it (fewest visible pixels in the initial view). Eight views
+is chosen as the policies choose it (fewest visible pixels in the initial view, or the one a
+YAML scene names). Eight views
 around the workspace are fused into a TSDF, grasp candidates are drawn at its surface points
 inside the target's box (grown by 1 cm) exactly as datagen draws them, and each is executed
 with the free-floating hand (datagen's labelling: best yaw, approach, close, lift). A target
@@ -29,7 +30,7 @@ from nbv_mj.grasping.grasp_trial import GraspWorld, Outcome
 from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.scenes import make_scene
 from nbv_mj.sim.simulation import Simulation
-from nbv_mj.sim.targets import select_target
+from nbv_mj.sim.targets import TargetChoice, select_target
 from nbv_mj.sim.workspace import WORKSPACE
 from nbv_mj.robot.sim_robot import SimRobot
 
@@ -48,15 +49,17 @@ def ring_views(count: int = 8, distance: float = 0.5, polar_deg: float = 40.0) -
     return np.stack(poses)
 
 
-def target_trials(seed: int, candidates: int) -> dict:
+def target_trials(scene_kind: str, seed: int, candidates: int) -> dict:
     """Label ``candidates`` free-hand grasps on the target of one scene."""
-    scene, models = make_scene("packed", seed, None)
+    scene, models = make_scene(scene_kind, seed, None)
     sim = Simulation(scene, models)
     robot = SimRobot(sim)
     try:
         target = select_target(sim, robot.camera)
     finally:
         robot.camera.close()
+    if scene.target is not None:  # a YAML scene names its target
+        target = TargetChoice(scene.target, *sim.object_bbox(scene.target), target.visible_pixels)
     config = DatagenConfig(grasps_per_scene=candidates)
     world = GraspWorld(scene, models, config.trial, config.intrinsics,
                        extra_hooks=(camera_hook(config.intrinsics),))
@@ -93,15 +96,16 @@ def _count_target_lifts(world: GraspWorld, target: str) -> list[int]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--scene", default="packed", help="packed, pile or a scene .yaml file")
     parser.add_argument("--trials", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0, help="run seed, as nbv-mj run --seed")
     parser.add_argument("--candidates", type=int, default=60, help="labelled grasps per target")
     parser.add_argument("--out", type=Path, default=Path("out/target_graspability.json"))
     args = parser.parse_args()
-    rows = [target_trials(trial_seed(args.seed, t), args.candidates)
+    rows = [target_trials(args.scene, trial_seed(args.seed, t), args.candidates)
             for t in tqdm(range(args.trials), desc="targets", unit="scene")]
     graspable = [r["target_lifts"] > 0 for r in rows]
-    summary = {"trials": args.trials, "candidates_per_target": args.candidates,
+    summary = {"scene": args.scene, "trials": args.trials, "candidates_per_target": args.candidates,
                "graspable_fraction": float(np.mean(graspable)),
                "target_lift_fraction_of_candidates": float(np.sum([r["target_lifts"] for r in rows])
                                                            / max(np.sum([r["candidates"] for r in rows]), 1)),
