@@ -220,7 +220,9 @@ def train(data: list[Path] = typer.Option(..., "--data", help="dataset folders (
           time_limit: float = typer.Option(None, help="stop after the epoch that passes this many seconds"),
           shift_z: int = typer.Option(7, min=0, help="largest random upward shift of a training grid, voxels"),
           quality_sigma: float = typer.Option(1.0, min=0.0, help="train the quality after this Gaussian "
-                                              "smoothing (voxels), as detection thresholds it; 0 = per voxel")) -> None:
+                                              "smoothing (voxels), as detection thresholds it; 0 = per voxel"),
+          lr_schedule: str = typer.Option("constant", help="constant, or cosine decay over --epochs / "
+                                          "--time-limit")) -> None:
     """Train VGN on datagen shards (balanced, augmented, with a validation split).
 
     Datagen grids have the table at the grid floor; the policy's grid floor lies 5 cm (6.7
@@ -233,7 +235,7 @@ def train(data: list[Path] = typer.Option(..., "--data", help="dataset folders (
     try:
         config = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, device=device, seed=seed,
                              time_limit_s=time_limit, augment_config=AugmentConfig(max_shift_z=shift_z),
-                             quality_sigma=quality_sigma)
+                             quality_sigma=quality_sigma, lr_schedule=lr_schedule)
         result = train_vgn(data, out, config)
     except NbvError as err:
         _fail(err)

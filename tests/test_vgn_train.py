@@ -14,7 +14,14 @@ from nbv_mj.grasping.checkpoint import load_checkpoint
 from nbv_mj.grasping.dataset import ShardWriter
 from nbv_mj.grasping.detection import VGN, smooth_quality
 from nbv_mj.grasping.network import FoldedVGN, VGNNet
-from nbv_mj.grasping.train import TrainConfig, head_outputs, symmetric_quaternion, train, vgn_loss
+from nbv_mj.grasping.train import (
+    TrainConfig,
+    head_outputs,
+    scheduled_lr,
+    symmetric_quaternion,
+    train,
+    vgn_loss,
+)
 
 G = 40
 VS = 0.0075
@@ -143,6 +150,19 @@ def test_training_run_writes_curves_and_a_usable_checkpoint(box_data, tmp_path):
     assert meta["epoch"] == min(curves, key=lambda h: h["val_loss"])["epoch"]
     values, weights, *_ = box_scene(np.random.default_rng(5))
     VGN(result.checkpoint).detect(values, weights, np.eye(4), VS)  # loads and runs end to end
+
+
+def test_cosine_schedule_decays_with_epochs_or_time():
+    constant = TrainConfig(epochs=10)
+    assert scheduled_lr(constant, 7, 1e9) == constant.lr
+    cosine = TrainConfig(epochs=10, lr=1e-3, lr_schedule="cosine")
+    assert scheduled_lr(cosine, 1, 0.0) == pytest.approx(1e-3)
+    assert scheduled_lr(cosine, 6, 0.0) == pytest.approx(5e-4)  # halfway through the epochs
+    timed = TrainConfig(epochs=1000, lr=1e-3, lr_schedule="cosine", time_limit_s=100.0)
+    assert scheduled_lr(timed, 2, 50.0) == pytest.approx(5e-4)  # halfway through the time
+    assert scheduled_lr(timed, 3, 150.0) == 0.0
+    with pytest.raises(ConfigError, match="lr_schedule"):
+        TrainConfig(lr_schedule="step")
 
 
 def test_bad_training_inputs(tmp_path):

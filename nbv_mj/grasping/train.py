@@ -36,6 +36,8 @@ class TrainConfig:
         epochs: Passes over the (balanced) training scenes.
         batch_size: Scenes per step; every grasp of each scene is used.
         lr: Adam learning rate (paper: 3e-4).
+        lr_schedule: ``"constant"`` (VGN) or ``"cosine"``: decay to 0 over the run, whose length
+            is ``epochs`` or, when sooner, ``time_limit_s`` (progress = the larger fraction).
         augment: Random rotation about z and xy translation of each training scene.
         augment_config: The augmentation's parameters when ``augment`` is on.
         balance: Downsample the majority label in each split.
@@ -54,6 +56,7 @@ class TrainConfig:
     epochs: int = 30
     batch_size: int = 16
     lr: float = 3e-4
+    lr_schedule: str = "constant"
     augment: bool = True
     augment_config: AugmentConfig = field(default_factory=AugmentConfig)
     balance: bool = True
@@ -70,6 +73,8 @@ class TrainConfig:
                 raise ConfigError(f"TrainConfig.{name} must be an int >= 1, got {getattr(self, name)!r}")
         if not self.lr > 0:
             raise ConfigError(f"TrainConfig.lr must be > 0, got {self.lr}")
+        if self.lr_schedule not in ("constant", "cosine"):
+            raise ConfigError(f"TrainConfig.lr_schedule must be 'constant' or 'cosine', got {self.lr_schedule!r}")
         if not self.quality_sigma >= 0:
             raise ConfigError(f"TrainConfig.quality_sigma must be >= 0 voxels, got {self.quality_sigma}")
 
@@ -161,6 +166,16 @@ def _run_epoch(net: VGNNet, batches: Iterable[dict[str, Tensor]], config: TrainC
     return stats
 
 
+def scheduled_lr(config: TrainConfig, epoch: int, elapsed_s: float) -> float:
+    """Learning rate for ``epoch`` (1-based), started ``elapsed_s`` seconds into the run."""
+    if config.lr_schedule == "constant":
+        return config.lr
+    progress = (epoch - 1) / config.epochs
+    if config.time_limit_s:
+        progress = max(progress, elapsed_s / config.time_limit_s)
+    return 0.5 * config.lr * (1.0 + math.cos(math.pi * min(progress, 1.0)))
+
+
 def save_curves(history: list[dict], json_path: Path, png_path: Path) -> None:
     """Write the per-epoch history as JSON and plot loss and validation metrics to a PNG."""
     json_path.write_text(json.dumps(history, indent=1))
@@ -222,9 +237,12 @@ def train(data: Sequence[str | os.PathLike], out: str | os.PathLike, config: Tra
     start = time.perf_counter()
     for epoch in range(1, config.epochs + 1):
         t0 = time.perf_counter()
+        lr = scheduled_lr(config, epoch, t0 - start)
+        for group in optimiser.param_groups:
+            group["lr"] = lr
         stats = _run_epoch(net, train_set.batches(config.batch_size, device, True, generator),
                            config, optimiser)
-        row = {"epoch": epoch, **stats.summary("train")}
+        row = {"epoch": epoch, "lr": lr, **stats.summary("train")}
         if has_val:
             val = _run_epoch(net, val_set.batches(config.batch_size, device, False), config, None)
             row.update(val.summary("val"))

@@ -15,5 +15,6 @@ ls /root/data
 [ "${UNPACK_ONLY:-0}" = 1 ] && exit 0
 dirs=$(for d in /root/data/*/; do printf -- "--data %s " "$d"; done)
 python3 -m nbv_mj.cli train $dirs --epochs "${EPOCHS:-400}" --out "$OUT/vgn.pt" --device cuda \
-  --batch-size 32 --time-limit "${TRAIN_S:-300}" --quality-sigma "${QUALITY_SIGMA:-1}" 2>&1 \
+  --batch-size 32 --time-limit "${TRAIN_S:-300}" --quality-sigma "${QUALITY_SIGMA:-1}" \
+  --lr-schedule "${LR_SCHEDULE:-constant}" 2>&1 \
   | tee "$OUT/train.log" | tail -30
