@@ -1,10 +1,12 @@
 import json
+from dataclasses import asdict
 
 import pytest
 
 from nbv_mj.errors import ConfigError, InputError
 from nbv_mj.experiments.report import markdown_table, summarize, write_report
 from nbv_mj.experiments.results import ResultsWriter, read_results
+from nbv_mj.experiments.runner import RunSpec
 from nbv_mj.policies.config import PolicyConfig
 
 
@@ -39,6 +41,26 @@ def test_resume_with_another_config_is_refused(tmp_path):
     with pytest.raises(InputError, match="different run config"):
         ResultsWriter(out, {"policy": "nbv", "config": {"window": 8}})
     ResultsWriter(out, {"policy": "nbv", "config": {"window": 8}}, force=True)
+
+
+def test_an_edited_scene_file_or_new_weights_are_another_run(tmp_path):
+    scene = tmp_path / "s.yaml"
+    scene.write_text("objects: []\n")
+    weights = tmp_path / "w.pt"
+    weights.write_bytes(b"one")
+    spec = RunSpec("nbv", str(scene), None, 0, str(weights), {})
+    assert len(spec.scene_sha256) == len(spec.checkpoint_sha256) == 64
+    out = tmp_path / "r.jsonl"
+    ResultsWriter(out, asdict(spec))
+    ResultsWriter(out, asdict(RunSpec("nbv", str(scene), None, 0, str(weights), {})))  # same files: resume
+    scene.write_text("objects: [x]\n")
+    with pytest.raises(InputError, match="different run config"):
+        ResultsWriter(out, asdict(RunSpec("nbv", str(scene), None, 0, str(weights), {})))
+    scene.write_text("objects: []\n")
+    weights.write_bytes(b"two")
+    with pytest.raises(InputError, match="different run config"):
+        ResultsWriter(out, asdict(RunSpec("nbv", str(scene), None, 0, str(weights), {})))
+    assert RunSpec("nbv", "packed", None, 0, None, {}).checkpoint_sha256  # the shipped weights
 
 
 def test_report_reproduces_a_hand_computed_table(tmp_path):

@@ -2,20 +2,26 @@
 
 from __future__ import annotations
 
+import hashlib
 import multiprocessing as mp
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from tqdm import tqdm
 
 from nbv_mj.errors import ConfigError
+from nbv_mj.grasping.checkpoint import default_checkpoint_path
 from nbv_mj.policies.config import POLICIES, PolicyConfig
 from nbv_mj.experiments.results import ResultsWriter
 
 
 @dataclass(frozen=True)
 class RunSpec:
-    """What a run is; two files with different specs never mix."""
+    """What a run is; two files with different specs never mix.
+
+    ``scene_sha256`` and ``checkpoint_sha256`` are filled in from the files, so an edited scene
+    YAML or new weights under the same path are a different run, not a resume.
+    """
 
     policy: str
     scene: str
@@ -23,10 +29,22 @@ class RunSpec:
     seed: int
     checkpoint: str | None
     config: dict
+    scene_sha256: str = field(default="", init=False)
+    checkpoint_sha256: str = field(default="", init=False)
 
     def __post_init__(self) -> None:
         if self.policy not in POLICIES:
             raise ConfigError(f"unknown policy {self.policy!r}; choose one of {list(POLICIES)}")
+        scene_file = Path(self.scene)
+        if scene_file.suffix in (".yaml", ".yml") and scene_file.is_file():
+            object.__setattr__(self, "scene_sha256", _sha256(scene_file))
+        weights = Path(self.checkpoint) if self.checkpoint else default_checkpoint_path()
+        if weights.is_file():
+            object.__setattr__(self, "checkpoint_sha256", _sha256(weights))
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 _worker: dict = {}
