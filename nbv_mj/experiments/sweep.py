@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 from nbv_mj.experiments.report import load_records, summarize
@@ -34,8 +35,13 @@ def _plot(param: str, rows: dict[str, dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     xs = [float(v) for v in rows]
+    sr = [100 * r["sr"] for r in rows.values()]
+    # Binomial standard error: the full 0-100 axis and these bars keep trial noise from
+    # reading as a trend.
+    se = [100 * math.sqrt(r["sr"] * (1 - r["sr"]) / max(r["n"], 1)) for r in rows.values()]
     fig, ax = plt.subplots(figsize=(5, 3.5))
-    ax.plot(xs, [100 * r["sr"] for r in rows.values()], "-o", color="tab:green")
+    ax.errorbar(xs, sr, yerr=se, fmt="-o", color="tab:green", capsize=3)
+    ax.set_ylim(0, 100)
     ax.set_xlabel(param)
     ax.set_ylabel("success rate (%)", color="tab:green")
     ax2 = ax.twinx()

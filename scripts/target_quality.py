@@ -1,0 +1,70 @@
+"""How close does VGN come to a grasp on the target? The best smoothed quality in its box.
+
+Runs seeded episodes of a policy (the trials of ``nbv-mj run`` with the same scene and seed)
+and records, at the policy's last grasp detection, the highest Gaussian-smoothed VGN quality
+over the surface-mask voxels inside the target's box: the number the 0.9 threshold is compared
+with (before non-maximum suppression and the fingertip and IK filters).
+
+    MUJOCO_GL=egl .venv/bin/python scripts/target_quality.py --policy top-trajectory \
+        --scene assets/scenes/d_bowl_on_side.yaml --trials 5
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import torch
+
+from nbv_mj.experiments.episode import run_episode
+from nbv_mj.experiments.runner import trial_seed
+from nbv_mj.grasping.detection import VGN, DetectionConfig, smooth_quality, surface_mask
+from nbv_mj.policies.config import PolicyConfig
+from nbv_mj.policies.perception import Perception
+from nbv_mj.sim.scenes import make_scene
+
+
+def best_quality_in_box(perception: Perception, vgn: VGN) -> float:
+    """Highest smoothed quality over the masked voxels whose centres lie in the target box."""
+    with torch.inference_mode():
+        x, values, weights = vgn._input(perception.tsdf.values, perception.tsdf.weights)
+        _, quality = vgn.quality_volume(x)
+        smoothed = smooth_quality(quality, perception.detection.sigma).numpy()
+        mask = surface_mask(values, weights, perception.detection).numpy()
+    n = perception.config.tsdf_resolution
+    centres = (np.indices((n, n, n)).transpose(1, 2, 3, 0) + 0.5) * perception.config.voxel_size
+    lo, hi = perception.bbox_task
+    in_box = np.all((centres >= lo) & (centres <= hi), axis=-1) & mask
+    return float(smoothed[in_box].max(initial=0.0))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--policy", default="top-view")
+    parser.add_argument("--scene", default="packed", help="packed, pile or a scene .yaml file")
+    parser.add_argument("--trials", type=int, default=10)
+    parser.add_argument("--seed", type=int, default=0, help="run seed, as nbv-mj run --seed")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    vgn, config = VGN(), PolicyConfig()
+    last: dict[str, float] = {}
+    select = Perception.select
+
+    def recording_select(self, grasps, q_seed):
+        last["quality"] = best_quality_in_box(self, vgn)
+        return select(self, grasps, q_seed)
+
+    Perception.select = recording_select  # every policy's detection ends in select()
+    values = []
+    for t in range(args.trials):
+        scene, models = make_scene(args.scene, trial_seed(args.seed, t), None)
+        last.clear()
+        result = run_episode(scene, models, args.policy, config, vgn)
+        values.append(last.get("quality", float("nan")))
+        print(f"trial {t}: target {result.target}, {result.outcome}, best smoothed quality in its box "
+              f"{values[-1]:.3f} (threshold {DetectionConfig().threshold})")
+    print(f"median {np.nanmedian(values):.3f}, range {np.nanmin(values):.3f}-{np.nanmax(values):.3f}")
+
+
+if __name__ == "__main__":
+    main()
