@@ -107,6 +107,8 @@ def test_vgn_loss_terms():
 
 
 def test_smoothed_quality_head_is_the_detectors_field():
+    with torch.inference_mode():  # detection first: its cached smoothing matrix must serve autograd too
+        smooth_quality(torch.zeros(G, G, G), 1.0)
     torch.manual_seed(0)
     net = VGNNet().eval()
     x = torch.randn(2, 1, G, G, G)
@@ -115,6 +117,8 @@ def test_smoothed_quality_head_is_the_detectors_field():
     raw = head_outputs(fast, {"input": x, "index": index}, 0.0)
     smoothed = head_outputs(fast, {"input": x, "index": index}, 1.0)
     torch.testing.assert_close(smoothed[:, 1:], raw[:, 1:])  # orientation and width: unchanged
+    smoothed[:, 0].sum().backward()  # the smoothed quality trains the network
+    assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in net.parameters())
     for row, (b, i, j, k) in enumerate(index.tolist()):
         quality = torch.sigmoid(fast.dense(fast.coarse_features(x[b:b + 1]), ("quality",))[0, 0])
         torch.testing.assert_close(torch.sigmoid(raw[row, 0]), quality[i, j, k], atol=1e-5, rtol=1e-4)

@@ -110,7 +110,10 @@ def _gaussian_matrix(sigma: float, n: int, device: torch.device, dtype: torch.dt
     S = np.zeros((n, n))
     for i in range(n):
         np.add.at(S[i], np.clip(i + t, 0, n - 1), k)
-    return torch.as_tensor(S, dtype=dtype, device=device)
+    # A normal tensor even when first asked for under inference mode: the cached matrix also
+    # serves training, where autograd must save it.
+    with torch.inference_mode(False):
+        return torch.as_tensor(S, dtype=dtype, device=device)
 
 
 def smooth_quality(quality: Tensor, sigma: float) -> Tensor:
