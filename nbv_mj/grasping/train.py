@@ -139,13 +139,12 @@ def head_outputs(fast: FoldedVGN, batch: dict[str, Tensor], quality_sigma: float
     """Raw ``(N, 6)`` head outputs at the batch's grasps; with ``quality_sigma`` > 0 the quality
     column is the logit of the Gaussian-smoothed dense quality there, as detection sees it."""
     coarse = fast.coarse_features(batch["input"])
-    raw = fast.heads_at(coarse, batch["index"])
     if quality_sigma == 0:
-        return raw
+        return fast.heads_at(coarse, batch["index"])
     quality = smooth_quality(torch.sigmoid(fast.dense(coarse, ("quality",))[:, 0]), quality_sigma)
     b, i, j, k = batch["index"].unbind(1)
     logit = torch.logit(quality[b, i, j, k], eps=1e-6)
-    return torch.cat([logit[:, None], raw[:, 1:]], dim=1)
+    return torch.cat([logit[:, None], fast.heads_at(coarse, batch["index"], ("rotation", "width"))], dim=1)
 
 
 def _run_epoch(net: VGNNet, batches: Iterable[dict[str, Tensor]], config: TrainConfig,
