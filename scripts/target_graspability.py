@@ -105,8 +105,11 @@ def main() -> None:
     rows = [target_trials(args.scene, trial_seed(args.seed, t), args.candidates)
             for t in tqdm(range(args.trials), desc="targets", unit="scene")]
     graspable = [r["target_lifts"] > 0 for r in rows]
+    heights = np.array([r["size"][2] for r in rows])
     summary = {"scene": args.scene, "trials": args.trials, "candidates_per_target": args.candidates,
                "graspable_fraction": float(np.mean(graspable)),
+               "target_height_median_m": float(np.median(heights)),
+               "targets_under_6cm_fraction": float(np.mean(heights < 0.06)),
                "target_lift_fraction_of_candidates": float(np.sum([r["target_lifts"] for r in rows])
                                                            / max(np.sum([r["candidates"] for r in rows]), 1)),
                "rows": rows}

@@ -1,7 +1,8 @@
 """How close does VGN come to a grasp on the target? The best smoothed quality in its box.
 
 Runs seeded episodes of a policy (the trials of ``nbv-mj run`` with the same scene and seed)
-and records, at the policy's last grasp detection, the highest Gaussian-smoothed VGN quality
+and records, at the policy's last grasp detection, the highest Gaussian-smoothed VGN quality (the grid that
+detection itself returns)
 over the surface-mask voxels inside the target's box: the number the 0.9 threshold is compared
 with (before non-maximum suppression and the fingertip and IK filters).
 
@@ -18,19 +19,18 @@ import torch
 
 from nbv_mj.experiments.episode import run_episode
 from nbv_mj.experiments.runner import trial_seed
-from nbv_mj.grasping.detection import VGN, DetectionConfig, smooth_quality, surface_mask
+from nbv_mj.grasping.detection import VGN, DetectionConfig, surface_mask
 from nbv_mj.policies.config import PolicyConfig
 from nbv_mj.policies.perception import Perception
 from nbv_mj.sim.scenes import make_scene
 
 
-def best_quality_in_box(perception: Perception, vgn: VGN) -> float:
-    """Highest smoothed quality over the masked voxels whose centres lie in the target box."""
-    with torch.inference_mode():
-        x, values, weights = vgn._input(perception.tsdf.values, perception.tsdf.weights)
-        _, quality = vgn.quality_volume(x)
-        smoothed = smooth_quality(quality, perception.detection.sigma).numpy()
-        mask = surface_mask(values, weights, perception.detection).numpy()
+def best_quality_in_box(perception: Perception, smoothed: np.ndarray) -> float:
+    """Highest of ``smoothed`` (the update's smoothed quality grid) over the surface-mask voxels
+    whose centres lie in the target box."""
+    values, weights = (torch.from_numpy(np.array(a, dtype=np.float32))
+                       for a in (perception.tsdf.values, perception.tsdf.weights))
+    mask = surface_mask(values, weights, perception.detection).numpy()
     n = perception.config.tsdf_resolution
     centres = (np.indices((n, n, n)).transpose(1, 2, 3, 0) + 0.5) * perception.config.voxel_size
     lo, hi = perception.bbox_task
@@ -48,13 +48,14 @@ def main() -> None:
     torch.set_num_threads(1)
     vgn, config = VGN(), PolicyConfig()
     last: dict[str, float] = {}
-    select = Perception.select
+    detect = Perception.detect
 
-    def recording_select(self, grasps, q_seed):
-        last["quality"] = best_quality_in_box(self, vgn)
-        return select(self, grasps, q_seed)
+    def recording_detect(self):
+        grasps, smoothed = detect(self)
+        last["quality"] = best_quality_in_box(self, smoothed)
+        return grasps, smoothed
 
-    Perception.select = recording_select  # every policy's detection ends in select()
+    Perception.detect = recording_detect  # every policy detects through Perception.detect
     values = []
     for t in range(args.trials):
         scene, models = make_scene(args.scene, trial_seed(args.seed, t), None)

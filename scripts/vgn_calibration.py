@@ -2,31 +2,50 @@
 
 Prints, for the raw per-voxel quality and for the quality after detection's sigma = 1 Gaussian
 smoothing: the share of validation grasps scoring above 0.9 and their precision, and the
-accuracy at 0.5. The split is the one training holds out (same seed and fraction).
+accuracy at 0.5. The split is the one training holds out with TrainConfig's defaults (seed 0,
+10 % of scenes), so pass the dataset folders in the order training read them.
 
-    .venv/bin/python scripts/vgn_calibration.py assets/weights/vgn.pt runs/data/packed runs/data/pile ...
+    .venv/bin/python scripts/vgn_calibration.py assets/weights/vgn.pt \
+        runs/datagen/local_packed_train_s100 runs/data/packed runs/data/pile
 """
-import sys
+
+from __future__ import annotations
+
+import argparse
 
 import torch
+
 from nbv_mj.grasping.checkpoint import load_checkpoint
 from nbv_mj.grasping.dataset import GraspDataset, load_shards
 from nbv_mj.grasping.network import FoldedVGN
-from nbv_mj.grasping.train import head_outputs
-torch.set_num_threads(1)
-net, meta = load_checkpoint(sys.argv[1])
-shards = load_shards(sys.argv[2:])
-val = GraspDataset(shards, "val", 0.1, True, None, 0)
-fast = FoldedVGN(net.eval())
-out = {0.0: [], 1.0: []}; labels = []
-with torch.inference_mode():
-    for b in val.batches(8, torch.device("cpu"), False):
-        for s in out:
-            out[s].append(torch.sigmoid(head_outputs(fast, b, s)[:, 0]))
-        labels.append(b["label"])
-y = torch.cat(labels).numpy() > 0.5
-for s, v in out.items():
-    q = torch.cat(v).numpy()
-    hi = q > 0.9
-    print(f"sigma={s}: {hi.mean()*100:.1f} % of {len(q)} val grasps score > 0.9, precision {y[hi].mean()*100:.1f} %; "
-          f"accuracy@0.5 {((q > .5) == y).mean()*100:.1f} %")
+from nbv_mj.grasping.train import TrainConfig, head_outputs
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("checkpoint")
+    parser.add_argument("data", nargs="+", help="dataset folders, in the order training read them")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    net, _ = load_checkpoint(args.checkpoint)
+    defaults = TrainConfig()
+    val = GraspDataset(load_shards(args.data), "val", defaults.val_fraction, True, None, defaults.seed)
+    fast = FoldedVGN(net.eval())
+    quality: dict[float, list[torch.Tensor]] = {0.0: [], 1.0: []}
+    labels = []
+    with torch.inference_mode():
+        for batch in val.batches(8, torch.device("cpu"), False):
+            for sigma, rows in quality.items():
+                rows.append(torch.sigmoid(head_outputs(fast, batch, sigma)[:, 0]))
+            labels.append(batch["label"])
+    positive = torch.cat(labels).numpy() > 0.5
+    for sigma, rows in quality.items():
+        q = torch.cat(rows).numpy()
+        high = q > 0.9
+        print(f"sigma={sigma}: {high.mean() * 100:.1f} % of {len(q)} val grasps score > 0.9, "
+              f"precision {positive[high].mean() * 100:.1f} %; "
+              f"accuracy@0.5 {((q > 0.5) == positive).mean() * 100:.1f} %")
+
+
+if __name__ == "__main__":
+    main()
