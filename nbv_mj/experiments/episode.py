@@ -16,7 +16,6 @@ from nbv_mj.robot.grasp_execution import (
     GraspExecutionConfig,
     execute_grasp,
     judge_grasp,
-    plan_grasp,
 )
 from nbv_mj.robot.ik import PoseIK
 from nbv_mj.robot.interface import Robot
@@ -72,7 +71,7 @@ def run_episode(scene: Scene, models: dict[str, ObjectModel], policy_name: str, 
         target = scene.target or select_target(sim, robot.camera).name
         bbox_min, bbox_max = WORKSPACE.check_bbox(*sim.object_bbox(target), name=f"target {target} box")
         ik = robot_only_ik()
-        policy = make_policy(policy_name, config, vgn, ik)
+        policy = make_policy(policy_name, config, vgn, ik, grasp_config)
         T_tcp_cam = invert(robot.tcp_pose()) @ robot.camera_pose()
         policy.activate(bbox_min, bbox_max, T_tcp_cam, robot.joint_state().position)
         result = EpisodeResult(target, "aborted", "", 0, 0, 0.0, 0.0)
@@ -81,7 +80,7 @@ def run_episode(scene: Scene, models: dict[str, ObjectModel], policy_name: str, 
         result.search_s = robot.time() - t0
         result.views, result.updates = policy.views, policy.updates
         if decision.action == "grasp":
-            result.outcome, result.reason = _grasp(sim, robot, ik, decision, target, grasp_config)
+            result.outcome, result.reason = _grasp(sim, robot, decision, target, grasp_config)
             result.grasp_pose = decision.grasp.grasp.T_base_tcp.tolist()
         else:
             result.reason = decision.reason
@@ -113,14 +112,15 @@ def search(robot: Robot, policy, config: PolicyConfig, result: EpisodeResult, fr
             robot.command_camera_twist(twist, min(tick, next_update - robot.time()))
 
 
-def _grasp(sim: Simulation, robot: SimRobot, ik: PoseIK, decision: Decision, target: str,
+def _grasp(sim: Simulation, robot: SimRobot, decision: Decision, target: str,
            config: GraspExecutionConfig) -> tuple[str, str]:
     grasp = decision.grasp
-    plan = plan_grasp(ik, grasp.grasp.T_base_tcp, grasp.q, config, ApproachChecker(sim, target))
-    if plan is None:
-        return "no_motion_plan", "grasp approach unreachable or in collision"
+    # The policy chose a grasp with a kinematic plan; only the scene can block it now (the
+    # paper's planner excludes such trials; the policy does not see the true geometry).
+    if not ApproachChecker(sim, target)(grasp.plan.approach_q):
+        return "no_motion_plan", "grasp approach in collision"
     z_before = sim.object_pose(target)[0][2]
-    width = execute_grasp(robot, plan, grasp.grasp.width, config)
+    width = execute_grasp(robot, grasp.plan, grasp.grasp.width, config)
     lifted = sim.object_pose(target)[0][2] - z_before
     verdict = judge_grasp(lifted, width, sim.held_by_fingers(target), config)
     return ("succeeded" if verdict.success else "failed"), verdict.reason

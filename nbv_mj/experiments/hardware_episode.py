@@ -14,7 +14,7 @@ from nbv_mj.hardware import Interrupted, SafetyStop
 from nbv_mj.hardware.robot import FrankaRobot
 from nbv_mj.policies.config import PolicyConfig
 from nbv_mj.policies.policy import make_policy
-from nbv_mj.robot.grasp_execution import GraspExecutionConfig, execute_grasp, plan_grasp
+from nbv_mj.robot.grasp_execution import GraspExecutionConfig, execute_grasp
 from nbv_mj.geometry import invert
 
 
@@ -27,7 +27,7 @@ def run_hardware_episode(robot: FrankaRobot, bbox_min: np.ndarray, bbox_max: np.
     confirmation prompt), in which case no further episode should start.
     """
     ik = robot_only_ik()
-    policy = make_policy(policy_name, config, vgn, ik)
+    policy = make_policy(policy_name, config, vgn, ik, grasp_config)
     result = EpisodeResult("target", "aborted", "", 0, 0, 0.0, 0.0)
     robot.require_confirmation()
     t0 = robot.time()
@@ -42,16 +42,12 @@ def run_hardware_episode(robot: FrankaRobot, bbox_min: np.ndarray, bbox_max: np.
             if decision.action != "grasp":
                 result.reason = decision.reason
             else:
-                plan = plan_grasp(ik, decision.grasp.grasp.T_base_tcp, decision.grasp.q, grasp_config)
                 result.grasp_pose = decision.grasp.grasp.T_base_tcp.tolist()
-                if plan is None:
-                    result.outcome, result.reason = "no_motion_plan", "grasp approach unreachable"
-                else:
-                    execute_grasp(robot, plan, decision.grasp.grasp.width, grasp_config)
-                    width = robot.gripper_width()
-                    held = width > grasp_config.min_width
-                    result.outcome = "succeeded" if held else "failed"
-                    result.reason = f"width after lift {width:.4f} m"
+                execute_grasp(robot, decision.grasp.plan, decision.grasp.grasp.width, grasp_config)
+                width = robot.gripper_width()
+                held = width > grasp_config.min_width
+                result.outcome = "succeeded" if held else "failed"
+                result.reason = f"width after lift {width:.4f} m"
     except Interrupted as stop:
         result.outcome, result.reason, stop_requested = "aborted", f"interrupted: {stop}", True
     except SafetyStop as stop:

@@ -12,6 +12,7 @@ from nbv_mj.grasping.detection import VGN, DetectionConfig
 from nbv_mj.grasping.grasp import Grasp
 from nbv_mj.kernels.tsdf import TSDFVolume
 from nbv_mj.policies.config import PolicyConfig
+from nbv_mj.robot.grasp_execution import GraspExecutionConfig, GraspPlan, plan_grasp
 from nbv_mj.robot.ik import PoseIK
 from nbv_mj.robot.interface import DepthFrame
 
@@ -26,19 +27,26 @@ def task_frame(bbox_min: np.ndarray, bbox_max: np.ndarray, config: PolicyConfig)
 
 @dataclass
 class SelectedGrasp:
-    """The best grasp of an update with the joint configuration that reaches it."""
+    """The best grasp of an update with the kinematic plan that executes it."""
 
     grasp: Grasp
-    q: np.ndarray
+    plan: GraspPlan
+
+    @property
+    def q(self) -> np.ndarray:
+        """Joint configuration at the grasp pose."""
+        return self.plan.approach_q[-1]
 
 
 class Perception:
     """TSDF fusion, VGN detection and target-grasp selection for one episode."""
 
-    def __init__(self, config: PolicyConfig, vgn: VGN, ik: PoseIK) -> None:
+    def __init__(self, config: PolicyConfig, vgn: VGN, ik: PoseIK,
+                 grasp_config: GraspExecutionConfig = GraspExecutionConfig()) -> None:
         self.config = config
         self.vgn = vgn
         self.ik = ik
+        self.grasp_config = grasp_config
         self.tsdf = TSDFVolume(config.tsdf_size, config.tsdf_resolution, device=config.device)
         self.detection = DetectionConfig(threshold=config.quality_threshold, sigma=config.quality_sigma)
         self.T_base_task = np.eye(4)
@@ -72,16 +80,24 @@ class Perception:
         return bool(np.all(tips >= self.bbox_min - m) and np.all(tips <= self.bbox_max + m))
 
     def select(self, grasps: list[Grasp], q_seed: np.ndarray) -> SelectedGrasp | None:
-        """The highest-quality grasp on the target that has an IK solution."""
+        """The highest-quality grasp on the target whose whole motion has IK solutions.
+
+        Not only the grasp pose: the pre-grasp, the straight approach (in one IK branch) and the
+        lift must be reachable too (:func:`plan_grasp` without a collision check, which needs
+        the scene), else the grasp could be chosen and then never executed.
+        """
         for grasp in grasps:
             if not self.fingertips_in_box(grasp):
                 continue
             for candidate in (grasp.T_base_tcp, _flipped(grasp.T_base_tcp)):
-                result = self.ik.solve(candidate, q_seed)
-                if result.reachable:
+                at_grasp = self.ik.solve(candidate, q_seed)
+                # Seeding the motion with the grasp's own solution keeps it in that IK branch.
+                plan = plan_grasp(self.ik, candidate, at_grasp.q, self.grasp_config) \
+                    if at_grasp.reachable else None
+                if plan is not None:
                     chosen = Grasp(grasp.T_task_tcp @ invert(grasp.T_base_tcp) @ candidate, candidate,
                                    grasp.width, grasp.quality, grasp.voxel)
-                    return SelectedGrasp(chosen, result.q)
+                    return SelectedGrasp(chosen, plan)
         return None
 
 

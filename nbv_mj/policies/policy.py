@@ -20,6 +20,7 @@ from nbv_mj.policies.config import POLICIES, PolicyConfig
 from nbv_mj.policies.perception import Perception, SelectedGrasp, StageTimer
 from nbv_mj.policies.stopping import QualityHistory, budget_spent, gain_exhausted, grasp_is_stable
 from nbv_mj.errors import ConfigError
+from nbv_mj.robot.grasp_execution import GraspExecutionConfig
 from nbv_mj.robot.ik import PoseIK
 from nbv_mj.robot.interface import DepthFrame
 
@@ -48,9 +49,10 @@ class Policy:
 
     name = "policy"
 
-    def __init__(self, config: PolicyConfig, vgn: VGN, ik: PoseIK) -> None:
+    def __init__(self, config: PolicyConfig, vgn: VGN, ik: PoseIK,
+                 grasp_config: GraspExecutionConfig = GraspExecutionConfig()) -> None:
         self.config = config
-        self.perception = Perception(config, vgn, ik)
+        self.perception = Perception(config, vgn, ik, grasp_config)
         self.ik = ik
         self.views = 0  # integrated frames, the paper's "views"
         self.updates = 0
@@ -176,8 +178,9 @@ class TopViewPolicy(Policy):
     policy update on the way up as well.
     """
 
-    def __init__(self, config: PolicyConfig, vgn: VGN, ik: PoseIK, integrate_on_the_way: bool) -> None:
-        super().__init__(config, vgn, ik)
+    def __init__(self, config: PolicyConfig, vgn: VGN, ik: PoseIK, integrate_on_the_way: bool,
+                 grasp_config: GraspExecutionConfig = GraspExecutionConfig()) -> None:
+        super().__init__(config, vgn, ik, grasp_config)
         self.integrate_on_the_way = integrate_on_the_way
         self.name = "top-trajectory" if integrate_on_the_way else "top-view"
 
@@ -203,12 +206,13 @@ class TopViewPolicy(Policy):
         return self.conclude(best, "top view reached", timer.finish())
 
 
-def make_policy(name: str, config: PolicyConfig, vgn: VGN, ik: PoseIK) -> Policy:
-    """Build a policy by its CLI name."""
+def make_policy(name: str, config: PolicyConfig, vgn: VGN, ik: PoseIK,
+                grasp_config: GraspExecutionConfig = GraspExecutionConfig()) -> Policy:
+    """Build a policy by its CLI name; ``grasp_config`` is the motion its grasps must allow."""
     if name == "nbv":
-        return NextBestViewPolicy(config, vgn, ik)
+        return NextBestViewPolicy(config, vgn, ik, grasp_config)
     if name == "initial-view":
-        return InitialViewPolicy(config, vgn, ik)
+        return InitialViewPolicy(config, vgn, ik, grasp_config)
     if name in ("top-view", "top-trajectory"):
-        return TopViewPolicy(config, vgn, ik, integrate_on_the_way=name == "top-trajectory")
+        return TopViewPolicy(config, vgn, ik, name == "top-trajectory", grasp_config)
     raise ConfigError(f"unknown policy {name!r}; choose one of {list(POLICIES)}")
