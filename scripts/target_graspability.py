@@ -74,20 +74,22 @@ def target_trials(scene_kind: str, seed: int, candidates: int) -> dict:
     _, _, outcomes, _ = label_candidates(world, points[on_target], normals[on_target], rng, config)
     return {"seed": seed, "target": target.name, "size": (target.bbox_max - target.bbox_min).round(4).tolist(),
             "candidates": int(len(outcomes)), "successes": int((outcomes == Outcome.SUCCESS).sum()),
-            "target_lifts": len(lifted_target)}
+            "target_lifts": len(lifted_target),
+            "target_lift_tilts_deg": sorted(round(t, 1) for t in lifted_target)}
 
 
-def _count_target_lifts(world: GraspWorld, target: str) -> list[int]:
-    """Make ``world.trial`` record each success that lifted ``target`` (not a neighbour)."""
+def _count_target_lifts(world: GraspWorld, target: str) -> list[float]:
+    """Make ``world.trial`` record each success that lifted ``target`` (not a neighbour), as the
+    tilt of its approach from straight down in degrees (0 = top-down, 90 = from the side)."""
     index = world.object_names.index(target)
     body, rest_z = world.object_bodies[index], world.rest_positions[index, 2]
-    lifts: list[int] = []
+    lifts: list[float] = []
     trial = world.trial
 
     def recording_trial(T_world_tcp):
         result = trial(T_world_tcp)
         if result.success and world.data.xpos[body, 2] - rest_z > 0.5 * world.config.lift_height:
-            lifts.append(1)
+            lifts.append(float(np.degrees(np.arccos(np.clip(-T_world_tcp[2, 2], -1.0, 1.0)))))
         return result
 
     world.trial = recording_trial

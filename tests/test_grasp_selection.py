@@ -57,3 +57,19 @@ def test_rejects_grasps_with_a_fingertip_outside_the_box():
     on_target = _top_down_grasp(0.50, 0.03, 0.91)
     chosen = _perception(HeightLimitedIK(max_z=1.0)).select([off_target, on_target], np.zeros(7))
     assert chosen is not None and chosen.grasp.quality == 0.91
+
+
+def test_candidates_use_the_detection_threshold_and_stability_keeps_epsilon():
+    config = PolicyConfig(detection_threshold=0.65, quality_threshold=0.9)
+    assert Perception(config, vgn=None, ik=HeightLimitedIK(1.0)).detection.threshold == 0.65
+
+
+def test_thresholds_outside_the_unit_interval_are_refused():
+    import pytest
+
+    from nbv_mj.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="detection_threshold"):
+        PolicyConfig(detection_threshold=1.5)
+    with pytest.raises(ConfigError, match="quality_threshold"):
+        PolicyConfig().with_overrides(["quality_threshold=0"])

@@ -30,7 +30,8 @@ def test_dry_run_episode_runs_the_policy_on_the_driver(policy):
     torch.manual_seed(0)
     torch.set_num_threads(1)
     vgn = VGN.from_network(VGNNet())
-    config = PolicyConfig(max_updates=3, window=2, policy_rate=10.0, quality_threshold=0.99)
+    config = PolicyConfig(max_updates=3, window=2, policy_rate=10.0, quality_threshold=0.99,
+                          detection_threshold=0.99)
     hw = HardwareConfig(host="127.0.0.1", calibration=asset_path("calibration", "example_hand_eye.yaml"),
                         allow_example_calibration=True, realtime=False, confirm_motion=False, arm="fr3",
                         dry_run=True, ig_downsample=2, camera=CameraConfig(width=64, height=48))

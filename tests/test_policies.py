@@ -18,7 +18,7 @@ from nbv_mj.policies.config import POLICIES, PolicyConfig
 from nbv_mj.sim.scenes import make_scene
 from sim_helpers import box_model, hand_scene, resting_box
 
-FAST = PolicyConfig(quality_threshold=0.5, max_updates=6, window=3, policy_rate=8.0)
+FAST = PolicyConfig(quality_threshold=0.5, detection_threshold=0.5, max_updates=6, window=3, policy_rate=8.0)
 
 
 @pytest.fixture(scope="module")
@@ -84,7 +84,7 @@ def test_run_cli_writes_and_resumes(tmp_path):
     out = tmp_path / "r.jsonl"
     args = ["run", "--policy", "initial-view", "--scene", "packed", "--objects", "test", "--trials", "2",
             "--seed", "3", "--workers", "1", "--out", str(out), "--checkpoint", str(ckpt),
-            "--set", "quality_threshold=0.5"]
+            "--set", "quality_threshold=0.5", "--set", "detection_threshold=0.5"]
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 0, res.output
     lines = [json.loads(line) for line in out.read_text().splitlines()]

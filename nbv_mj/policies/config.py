@@ -24,7 +24,11 @@ class PolicyConfig:
     max_updates: int = 80  # T_max
     min_gain: float = 10.0  # G_min
     window: int = 12  # T
-    quality_threshold: float = 0.9  # epsilon_mu, also the detection threshold
+    quality_threshold: float = 0.9  # epsilon_mu: the stable-grasp test on the moving average
+    # VGN grasps below this smoothed quality are not candidates (not in Table I). Chosen for the
+    # shipped weights on training-object scenes: the lowest threshold whose top-view failure
+    # rate stays within the paper's (<= 4 %); docs/results/README.md, "Detection threshold".
+    detection_threshold: float = 0.7
     quality_sigma: float = 1.0  # voxels, Gaussian smoothing of VGN's quality (VGN's post-processing)
     bbox_margin: float = 0.01  # m: fingertips may lie this far outside the target box (not in the paper)
     linear_velocity: float = 0.05  # m/s
@@ -43,6 +47,9 @@ class PolicyConfig:
             raise ConfigError(f"window and max_updates must be >= 1, got {self.window}, {self.max_updates}")
         if self.cost not in ("constant", "distance"):
             raise ConfigError(f"cost must be 'constant' or 'distance', got {self.cost!r}")
+        for name in ("quality_threshold", "detection_threshold"):
+            if not 0.0 < getattr(self, name) < 1.0:
+                raise ConfigError(f"{name} must lie in (0, 1), got {getattr(self, name)}")
         if self.tsdf_resolution < 8 or self.tsdf_size <= 0:
             raise ConfigError(f"invalid TSDF size {self.tsdf_size} m / resolution {self.tsdf_resolution}")
 

@@ -48,7 +48,7 @@ class Perception:
         self.ik = ik
         self.grasp_config = grasp_config
         self.tsdf = TSDFVolume(config.tsdf_size, config.tsdf_resolution, device=config.device)
-        self.detection = DetectionConfig(threshold=config.quality_threshold, sigma=config.quality_sigma)
+        self.detection = DetectionConfig(threshold=config.detection_threshold, sigma=config.quality_sigma)
         self.T_base_task = np.eye(4)
         self.bbox_min = self.bbox_max = np.zeros(3)
 

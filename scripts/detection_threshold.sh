@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Choose the policies' VGN detection threshold on scenes of the *training* objects (the test
+# objects of Table II stay unseen): top-view, N packed scenes, seed 1000, one run per threshold,
+# then SR / FR / AR per threshold. The default (PolicyConfig.detection_threshold) is the lowest
+# threshold whose failure rate stays within the paper's Table II (<= 4 %). Resumable.
+# Usage: scripts/detection_threshold.sh [TRIALS=100] [WORKERS=2] [OUT_DIR=docs/results/detection_threshold]
+set -euo pipefail
+TRIALS=${1:-100} WORKERS=${2:-2} OUT_DIR=${3:-docs/results/detection_threshold}
+NBV=${NBV:-.venv/bin/nbv-mj}
+export MUJOCO_GL=${MUJOCO_GL:-egl}
+for q in 0.5 0.6 0.7 0.8 0.9; do
+  "$NBV" run --policy top-view --scene packed --objects train --trials "$TRIALS" --seed 1000 \
+    --workers "$WORKERS" --set detection_threshold=$q --out "$OUT_DIR/q$q/top-view.jsonl"
+  "$NBV" report "$OUT_DIR/q$q/top-view.jsonl" --out "$OUT_DIR/q$q" > /dev/null
+done
+.venv/bin/python - "$OUT_DIR" <<'PY' | tee "$OUT_DIR/table.md"
+import json, sys
+from pathlib import Path
+print("| detection threshold | n | SR (%) | FR (%) | AR (%) | no plan |")
+print("| ---: | ---: | ---: | ---: | ---: | ---: |")
+for folder in sorted(Path(sys.argv[1]).glob("q*")):
+    s = json.loads((folder / "summary.json").read_text())["top-view"]
+    print(f"| {folder.name[1:]} | {s['n']} | {100 * s['sr']:.1f} | {100 * s['fr']:.1f} | "
+          f"{100 * s['ar']:.1f} | {s['no_motion_plan']} |")
+PY
