@@ -1,10 +1,10 @@
 """How close does VGN come to a grasp on the target? The best smoothed quality in its box.
 
 Runs seeded episodes of a policy (the trials of ``nbv-mj run`` with the same scene and seed)
-and records, at the policy's last grasp detection, the highest Gaussian-smoothed VGN quality (the grid that
-detection itself returns)
-over the surface-mask voxels inside the target's box: the number the 0.9 threshold is compared
-with (before non-maximum suppression and the fingertip and IK filters).
+and records, at the policy's last grasp detection, the highest Gaussian-smoothed VGN quality
+(the grid that detection itself returns) over the surface-mask voxels inside the target's box:
+the number the policies' detection threshold (``PolicyConfig.detection_threshold``) is
+compared with, before non-maximum suppression and the fingertip and IK filters.
 
     MUJOCO_GL=egl .venv/bin/python scripts/target_quality.py --policy top-trajectory \
         --scene assets/scenes/d_bowl_on_side.yaml --trials 5
@@ -63,7 +63,7 @@ def main() -> None:
         result = run_episode(scene, models, args.policy, config, vgn)
         values.append(last.get("quality", float("nan")))
         print(f"trial {t}: target {result.target}, {result.outcome}, best smoothed quality in its box "
-              f"{values[-1]:.3f} (threshold {DetectionConfig().threshold})")
+              f"{values[-1]:.3f} (detection threshold {config.detection_threshold})")
     print(f"median {np.nanmedian(values):.3f}, range {np.nanmin(values):.3f}-{np.nanmax(values):.3f}")
 
 
