@@ -2,7 +2,8 @@
 # Choose the policies' VGN detection threshold on scenes of the *training* objects (the test
 # objects of Table II stay unseen): top-view, N packed scenes, seed 1000, one run per threshold,
 # then SR / FR / AR per threshold. The default (PolicyConfig.detection_threshold) is the lowest
-# threshold whose failure rate stays within the paper's Table II (<= 4 %). Resumable.
+# threshold whose failure rate, in whole per cent as the paper gives it, is within the paper's
+# Table II (<= 4 %). Resumable.
 # Usage: scripts/detection_threshold.sh [TRIALS=100] [WORKERS=2] [OUT_DIR=docs/results/detection_threshold]
 set -euo pipefail
 TRIALS=${1:-100} WORKERS=${2:-2} OUT_DIR=${3:-docs/results/detection_threshold}

@@ -27,7 +27,8 @@ class PolicyConfig:
     quality_threshold: float = 0.9  # epsilon_mu: the stable-grasp test on the moving average
     # VGN grasps below this smoothed quality are not candidates (not in Table I). Chosen for the
     # shipped weights on training-object scenes: the lowest threshold whose top-view failure
-    # rate stays within the paper's (<= 4 %); docs/results/README.md, "Detection threshold".
+    # rate, in whole per cent as the paper gives it, is within the paper's Table II (<= 4 %);
+    # docs/results/README.md, "Detection threshold".
     detection_threshold: float = 0.7
     quality_sigma: float = 1.0  # voxels, Gaussian smoothing of VGN's quality (VGN's post-processing)
     bbox_margin: float = 0.01  # m: fingertips may lie this far outside the target box (not in the paper)
