@@ -30,6 +30,9 @@ class PolicyConfig:
     # rate, in whole per cent as the paper gives it, is within the paper's Table II (<= 4 %);
     # docs/results/README.md, "Detection threshold".
     detection_threshold: float = 0.7
+    # m: > 0 refuses grasps whose open hand would enter an object observed in the TSDF deeper
+    # than this on the approach (not in the paper, which ignores collisions; 0 = off)
+    map_collision_depth: float = 0.0
     quality_sigma: float = 1.0  # voxels, Gaussian smoothing of VGN's quality (VGN's post-processing)
     bbox_margin: float = 0.01  # m: fingertips may lie this far outside the target box (not in the paper)
     linear_velocity: float = 0.05  # m/s
@@ -48,6 +51,8 @@ class PolicyConfig:
             raise ConfigError(f"window and max_updates must be >= 1, got {self.window}, {self.max_updates}")
         if self.cost not in ("constant", "distance"):
             raise ConfigError(f"cost must be 'constant' or 'distance', got {self.cost!r}")
+        if not 0.0 <= self.map_collision_depth < self.tsdf_size:
+            raise ConfigError(f"map_collision_depth must be >= 0 m (0 = off), got {self.map_collision_depth}")
         for name in ("quality_threshold", "detection_threshold"):
             if not 0.0 < getattr(self, name) < 1.0:
                 raise ConfigError(f"{name} must lie in (0, 1), got {getattr(self, name)}")

@@ -11,6 +11,7 @@ from nbv_mj.geometry import invert, make_pose
 from nbv_mj.grasping.detection import VGN, DetectionConfig
 from nbv_mj.grasping.grasp import Grasp
 from nbv_mj.kernels.tsdf import TSDFVolume
+from nbv_mj.policies.hand_clearance import approach_poses, hand_enters_map
 from nbv_mj.policies.config import PolicyConfig
 from nbv_mj.robot.grasp_execution import GraspExecutionConfig, GraspPlan, plan_grasp
 from nbv_mj.robot.ik import PoseIK
@@ -90,6 +91,8 @@ class Perception:
             if not self.fingertips_in_box(grasp):
                 continue
             for candidate in (grasp.T_base_tcp, _flipped(grasp.T_base_tcp)):
+                if self.hand_blocked(grasp.T_task_tcp @ invert(grasp.T_base_tcp) @ candidate):
+                    continue
                 at_grasp = self.ik.solve(candidate, q_seed)
                 # Seeding the motion with the grasp's own solution keeps it in that IK branch.
                 plan = plan_grasp(self.ik, candidate, at_grasp.q, self.grasp_config) \
@@ -99,6 +102,16 @@ class Perception:
                                    grasp.width, grasp.quality, grasp.voxel)
                     return SelectedGrasp(chosen, plan)
         return None
+
+
+    def hand_blocked(self, T_task_tcp: np.ndarray) -> bool:
+        """With ``map_collision_depth`` > 0: does the open hand enter the observed map on the approach?"""
+        depth = self.config.map_collision_depth
+        if depth <= 0:
+            return False
+        g = self.grasp_config
+        return hand_enters_map(self.tsdf.values, self.tsdf.weights, self.config.voxel_size, self.tsdf.truncation,
+                               approach_poses(T_task_tcp, g.pregrasp_offset, g.approach_steps), depth)
 
 
 def _flipped(T: np.ndarray) -> np.ndarray:

@@ -1,0 +1,85 @@
+"""The TSDF check of a grasp's approach: the open hand against the observed map."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+from nbv_mj.errors import ConfigError
+from nbv_mj.geometry import make_pose
+from nbv_mj.grasping.grasp import Grasp
+from nbv_mj.policies.config import PolicyConfig
+from nbv_mj.policies.hand_clearance import approach_poses, hand_enters_map, open_hand_points
+from nbv_mj.policies.perception import Perception
+from test_grasp_selection import HeightLimitedIK
+
+N, VOXEL = 40, 0.0075
+TRUNCATION = 4 * VOXEL
+DOWN = np.diag([1.0, -1.0, -1.0])  # TCP z (approach) pointing down, fingers closing along x
+
+
+def _grid_with_block(lo_voxel, hi_voxel, observed=True):
+    """Free observed space with one solid block whose band is observed negative."""
+    values = np.ones((N, N, N), np.float32)
+    weights = np.ones((N, N, N), np.float32)
+    sl = tuple(slice(a, b) for a, b in zip(lo_voxel, hi_voxel))
+    values[sl] = -1.0
+    if not observed:
+        weights[sl] = 0.0
+    return values, weights
+
+
+def test_open_hand_points_cover_fingers_and_palm():
+    pts = open_hand_points()
+    # The fingers reach the TCP's plane at x = +-4..5 cm; the palm sits ~6-10 cm behind it and
+    # spans about 20 cm along the closing axis.
+    assert pts[:, 2].max() == pytest.approx(0.0, abs=0.015)
+    assert pts[:, 2].min() < -0.08
+    assert pts[:, 0].min() < -0.08 and pts[:, 0].max() > 0.08
+    near_tips = pts[pts[:, 2] > -0.02]
+    assert np.all(np.abs(near_tips[:, 0]) > 0.03)  # nothing between the open fingers
+
+
+def test_a_block_beside_the_target_blocks_the_palm_only_where_observed():
+    # Grasp 5 cm above the floor at the grid centre; a block 6-9 cm beside it along the
+    # closing axis and up to 12 cm high: the fingers clear it, the 20 cm palm does not.
+    T = make_pose(DOWN, [0.15, 0.15, 0.05])
+    poses = approach_poses(T, 0.06, 4)
+    lo, hi = (int(0.21 / VOXEL), 14, 0), (int(0.24 / VOXEL), 26, int(0.12 / VOXEL))
+    assert hand_enters_map(*_grid_with_block(lo, hi), VOXEL, TRUNCATION, poses, 0.015)
+    assert not hand_enters_map(*_grid_with_block(lo, hi, observed=False), VOXEL, TRUNCATION, poses, 0.015)
+    far = approach_poses(make_pose(DOWN, [0.05, 0.05, 0.05]), 0.06, 4)
+    assert not hand_enters_map(*_grid_with_block((30, 30, 0), (40, 40, 10)), VOXEL, TRUNCATION, far, 0.015)
+
+
+def test_approach_poses_run_from_the_pregrasp_to_the_grasp():
+    poses = approach_poses(make_pose(DOWN, [0.1, 0.1, 0.05]), 0.06, 4)
+    assert poses.shape == (5, 4, 4)
+    assert poses[0, 2, 3] == pytest.approx(0.11) and poses[-1, 2, 3] == pytest.approx(0.05)
+
+
+def test_depth_must_lie_inside_the_truncation_band():
+    values, weights = _grid_with_block((0, 0, 0), (1, 1, 1))
+    with pytest.raises(ConfigError, match="truncation"):
+        hand_enters_map(values, weights, VOXEL, TRUNCATION, np.eye(4)[None], 0.05)
+
+
+def test_selection_skips_a_grasp_whose_hand_enters_the_map():
+    config = PolicyConfig(map_collision_depth=0.015)
+    perception = Perception(config, vgn=None, ik=HeightLimitedIK(1.0))
+    bbox_min, bbox_max = np.array([0.47, -0.03, 0.0]), np.array([0.53, 0.03, 0.06])
+    perception.reset(bbox_min, bbox_max)
+    T_base_task = perception.T_base_task
+    # Observed solid block on the +x side of the box, tall enough for the palm to hit.
+    values, weights = _grid_with_block((int(0.21 / VOXEL), 14, 0), (int(0.24 / VOXEL), 26, 20))
+    wp.copy(perception.tsdf.values_wp, wp.array(values, dtype=wp.float32, device="cpu"))
+    wp.copy(perception.tsdf.weights_wp, wp.array(weights, dtype=wp.float32, device="cpu"))
+
+    def grasp(R, quality):
+        T_task = make_pose(R, [0.15, 0.15, 0.03 + 0.05])
+        return Grasp(T_task, T_base_task @ T_task, 0.04, quality, (20, 20, 10))
+
+    along_x = grasp(DOWN, 0.97)  # palm reaches across the block
+    along_y = grasp(np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]), 0.91)  # palm along y
+    chosen = perception.select([along_x, along_y], np.zeros(7))
+    assert chosen is not None and chosen.grasp.quality == 0.91
+    assert Perception(PolicyConfig(), None, HeightLimitedIK(1.0)).hand_blocked(along_x.T_task_tcp) is False
