@@ -91,18 +91,17 @@ class Perception:
             if not self.fingertips_in_box(grasp):
                 continue
             for candidate in (grasp.T_base_tcp, _flipped(grasp.T_base_tcp)):
-                if self.hand_blocked(grasp.T_task_tcp @ invert(grasp.T_base_tcp) @ candidate):
+                T_task_candidate = grasp.T_task_tcp @ invert(grasp.T_base_tcp) @ candidate
+                if self.hand_blocked(T_task_candidate):
                     continue
                 at_grasp = self.ik.solve(candidate, q_seed)
                 # Seeding the motion with the grasp's own solution keeps it in that IK branch.
                 plan = plan_grasp(self.ik, candidate, at_grasp.q, self.grasp_config) \
                     if at_grasp.reachable else None
                 if plan is not None:
-                    chosen = Grasp(grasp.T_task_tcp @ invert(grasp.T_base_tcp) @ candidate, candidate,
-                                   grasp.width, grasp.quality, grasp.voxel)
+                    chosen = Grasp(T_task_candidate, candidate, grasp.width, grasp.quality, grasp.voxel)
                     return SelectedGrasp(chosen, plan)
         return None
-
 
     def hand_blocked(self, T_task_tcp: np.ndarray) -> bool:
         """With ``map_collision_depth`` > 0: does the open hand enter the observed map on the approach?"""
@@ -115,7 +114,8 @@ class Perception:
 
 
 def _flipped(T: np.ndarray) -> np.ndarray:
-    """The same parallel-jaw grasp rotated by pi about its approach axis (the hand is symmetric)."""
+    """The same parallel-jaw grasp rotated by pi about its approach axis (the fingers are
+    symmetric; the camera mount is not, so the hand check looks at each rotation)."""
     return T @ make_pose(np.diag([-1.0, -1.0, 1.0]), np.zeros(3))
 
 
