@@ -10,17 +10,10 @@ the robot body and the scene body in contact and the deepest penetration at each
 
 from __future__ import annotations
 
-import argparse
-
 import mujoco
 import numpy as np
-import torch
+from seeded_episodes import episode_parser, seeded_episodes
 
-from nbv_mj.experiments.episode import run_episode
-from nbv_mj.experiments.runner import trial_seed
-from nbv_mj.grasping.detection import VGN
-from nbv_mj.policies.config import PolicyConfig
-from nbv_mj.sim.scenes import make_scene
 from nbv_mj.sim.simulation import ApproachChecker
 
 
@@ -42,13 +35,7 @@ def penetrations(checker: ApproachChecker, approach_q: np.ndarray) -> dict[tuple
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--policy", default="top-view")
-    parser.add_argument("--scene", default="packed", help="packed, pile or a scene .yaml file")
-    parser.add_argument("--trials", type=int, default=3)
-    parser.add_argument("--seed", type=int, default=0, help="run seed, as nbv-mj run --seed")
-    args = parser.parse_args()
-    torch.set_num_threads(1)
+    args = episode_parser(__doc__.split("\n")[0], trials=3).parse_args()
     check = ApproachChecker.__call__
 
     def reporting_check(self, approach_q):
@@ -59,10 +46,7 @@ def main() -> None:
         return free
 
     ApproachChecker.__call__ = reporting_check  # the episode checks every grasp through it
-    vgn, config = VGN(), PolicyConfig()
-    for t in range(args.trials):
-        scene, models = make_scene(args.scene, trial_seed(args.seed, t), None)
-        result = run_episode(scene, models, args.policy, config, vgn)
+    for t, _, result in seeded_episodes(args):
         print(f"trial {t}: target {result.target}, {result.outcome} ({result.reason})")
 
 

@@ -12,17 +12,12 @@ compared with, before non-maximum suppression and the fingertip and IK filters.
 
 from __future__ import annotations
 
-import argparse
-
 import numpy as np
 import torch
+from seeded_episodes import episode_parser, seeded_episodes
 
-from nbv_mj.experiments.episode import run_episode
-from nbv_mj.experiments.runner import trial_seed
-from nbv_mj.grasping.detection import VGN, DetectionConfig, surface_mask
-from nbv_mj.policies.config import PolicyConfig
+from nbv_mj.grasping.detection import surface_mask
 from nbv_mj.policies.perception import Perception
-from nbv_mj.sim.scenes import make_scene
 
 
 def best_quality_in_box(perception: Perception, smoothed: np.ndarray) -> float:
@@ -39,14 +34,7 @@ def best_quality_in_box(perception: Perception, smoothed: np.ndarray) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--policy", default="top-view")
-    parser.add_argument("--scene", default="packed", help="packed, pile or a scene .yaml file")
-    parser.add_argument("--trials", type=int, default=10)
-    parser.add_argument("--seed", type=int, default=0, help="run seed, as nbv-mj run --seed")
-    args = parser.parse_args()
-    torch.set_num_threads(1)
-    vgn, config = VGN(), PolicyConfig()
+    args = episode_parser(__doc__.split("\n")[0], trials=10).parse_args()
     last: dict[str, float] = {}
     detect = Perception.detect
 
@@ -57,11 +45,8 @@ def main() -> None:
 
     Perception.detect = recording_detect  # every policy detects through Perception.detect
     values = []
-    for t in range(args.trials):
-        scene, models = make_scene(args.scene, trial_seed(args.seed, t), None)
-        last.clear()
-        result = run_episode(scene, models, args.policy, config, vgn)
-        values.append(last.get("quality", float("nan")))
+    for t, config, result in seeded_episodes(args):
+        values.append(last.pop("quality", float("nan")))
         print(f"trial {t}: target {result.target}, {result.outcome}, best smoothed quality in its box "
               f"{values[-1]:.3f} (detection threshold {config.detection_threshold})")
     print(f"median {np.nanmedian(values):.3f}, range {np.nanmin(values):.3f}-{np.nanmax(values):.3f}")

@@ -3,14 +3,15 @@
 import numpy as np
 import pytest
 import warp as wp
+from test_grasp_selection import HeightLimitedIK
 
 from nbv_mj.errors import ConfigError
 from nbv_mj.geometry import make_pose
 from nbv_mj.grasping.grasp import Grasp
 from nbv_mj.policies.config import PolicyConfig
-from nbv_mj.policies.hand_clearance import approach_poses, hand_enters_map, open_hand_points
+from nbv_mj.policies.hand_clearance import hand_enters_map, open_hand_points
 from nbv_mj.policies.perception import Perception
-from test_grasp_selection import HeightLimitedIK
+from nbv_mj.robot.grasp_execution import approach_poses
 
 N, VOXEL = 40, 0.0075
 TRUNCATION = 4 * VOXEL
@@ -83,3 +84,10 @@ def test_selection_skips_a_grasp_whose_hand_enters_the_map():
     chosen = perception.select([along_x, along_y], np.zeros(7))
     assert chosen is not None and chosen.grasp.quality == 0.91
     assert Perception(PolicyConfig(), None, HeightLimitedIK(1.0)).hand_blocked(along_x.T_task_tcp) is False
+
+
+def test_a_collision_depth_the_tsdf_cannot_see_is_refused_up_front():
+    with pytest.raises(ConfigError, match="map_collision_depth"):
+        PolicyConfig(map_collision_depth=-0.01)
+    with pytest.raises(ConfigError, match="truncation"):  # 4 voxels = 3 cm
+        Perception(PolicyConfig(map_collision_depth=0.05), vgn=None, ik=HeightLimitedIK(1.0))

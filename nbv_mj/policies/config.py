@@ -51,7 +51,7 @@ class PolicyConfig:
             raise ConfigError(f"window and max_updates must be >= 1, got {self.window}, {self.max_updates}")
         if self.cost not in ("constant", "distance"):
             raise ConfigError(f"cost must be 'constant' or 'distance', got {self.cost!r}")
-        if not 0.0 <= self.map_collision_depth < self.tsdf_size:
+        if not self.map_collision_depth >= 0.0:
             raise ConfigError(f"map_collision_depth must be >= 0 m (0 = off), got {self.map_collision_depth}")
         for name in ("quality_threshold", "detection_threshold"):
             if not 0.0 < getattr(self, name) < 1.0:

@@ -48,14 +48,6 @@ def _pose(xmat: np.ndarray, xpos: np.ndarray) -> np.ndarray:
     return T
 
 
-def approach_poses(T_task_tcp: np.ndarray, pregrasp_offset: float, steps: int) -> np.ndarray:
-    """(steps + 1, 4, 4) TCP poses from the pre-grasp (``pregrasp_offset`` back) to the grasp."""
-    poses = np.repeat(np.asarray(T_task_tcp, dtype=np.float64)[None], steps + 1, axis=0)
-    back = np.linspace(1.0, 0.0, steps + 1)[:, None] * pregrasp_offset
-    poses[:, :3, 3] -= back * poses[:, :3, 2]
-    return poses
-
-
 def hand_enters_map(values: np.ndarray, weights: np.ndarray, voxel_size: float, truncation: float,
                     T_task_tcps: np.ndarray, depth: float, points: np.ndarray | None = None) -> bool:
     """True if the open hand at any of ``T_task_tcps`` reaches ``depth`` m into an observed object.

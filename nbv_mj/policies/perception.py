@@ -7,13 +7,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nbv_mj.errors import ConfigError
 from nbv_mj.geometry import invert, make_pose
 from nbv_mj.grasping.detection import VGN, DetectionConfig
 from nbv_mj.grasping.grasp import Grasp
 from nbv_mj.kernels.tsdf import TSDFVolume
-from nbv_mj.policies.hand_clearance import approach_poses, hand_enters_map
 from nbv_mj.policies.config import PolicyConfig
-from nbv_mj.robot.grasp_execution import GraspExecutionConfig, GraspPlan, plan_grasp
+from nbv_mj.policies.hand_clearance import hand_enters_map
+from nbv_mj.robot.grasp_execution import GraspExecutionConfig, GraspPlan, approach_poses, plan_grasp
 from nbv_mj.robot.ik import PoseIK
 from nbv_mj.robot.interface import DepthFrame
 
@@ -49,6 +50,9 @@ class Perception:
         self.ik = ik
         self.grasp_config = grasp_config
         self.tsdf = TSDFVolume(config.tsdf_size, config.tsdf_resolution, device=config.device)
+        if config.map_collision_depth >= self.tsdf.truncation:  # the TSDF knows nothing deeper
+            raise ConfigError(f"map_collision_depth {config.map_collision_depth} m must be below the TSDF's "
+                              f"truncation distance {self.tsdf.truncation:.4f} m; try 0.015 (or 0 = off)")
         self.detection = DetectionConfig(threshold=config.detection_threshold, sigma=config.quality_sigma)
         self.T_base_task = np.eye(4)
         self.bbox_min = self.bbox_max = np.zeros(3)

@@ -12,6 +12,7 @@ from typing import Literal
 
 import numpy as np
 
+from nbv_mj.errors import ConfigError
 from nbv_mj.geometry import invert
 from nbv_mj.grasping.detection import VGN
 from nbv_mj.kernels.information_gain import rear_side_gain
@@ -19,7 +20,6 @@ from nbv_mj.planning.views import ViewSphere
 from nbv_mj.policies.config import POLICIES, PolicyConfig
 from nbv_mj.policies.perception import Perception, SelectedGrasp, StageTimer
 from nbv_mj.policies.stopping import QualityHistory, budget_spent, gain_exhausted, grasp_is_stable
-from nbv_mj.errors import ConfigError
 from nbv_mj.robot.grasp_execution import GraspExecutionConfig
 from nbv_mj.robot.ik import PoseIK
 from nbv_mj.robot.interface import DepthFrame

@@ -43,15 +43,21 @@ class GraspPlan:
 PathCheck = Callable[[np.ndarray], bool]
 
 
+def approach_poses(T_grasp: np.ndarray, pregrasp_offset: float, steps: int) -> np.ndarray:
+    """(steps + 1, 4, 4) TCP poses of the straight approach, from the pre-grasp
+    (``pregrasp_offset`` back along the approach axis z) to the grasp, in ``T_grasp``'s frame."""
+    poses = np.repeat(np.asarray(T_grasp, dtype=np.float64)[None], steps + 1, axis=0)
+    back = np.linspace(1.0, 0.0, steps + 1)[:, None] * pregrasp_offset
+    poses[:, :3, 3] -= back * poses[:, :3, 2]
+    return poses
+
+
 def plan_grasp(ik: PoseIK, T_base_grasp: np.ndarray, seed_q: np.ndarray,
                config: GraspExecutionConfig = GraspExecutionConfig(),
                path_is_free: PathCheck | None = None) -> GraspPlan | None:
     """IK for every pose of the grasp motion; ``None`` means there is no motion plan."""
     T = check_rigid(T_base_grasp, "grasp pose")
-    approach = T[:3, 2]
-    fractions = np.linspace(1.0, 0.0, config.approach_steps + 1)
-    poses = [make_pose(T[:3, :3], T[:3, 3] - f * config.pregrasp_offset * approach)
-             for f in fractions]
+    poses = approach_poses(T, config.pregrasp_offset, config.approach_steps)
     qs = []
     seed = np.asarray(seed_q, dtype=np.float64)
     for pose in poses:

@@ -1,0 +1,33 @@
+"""Shared by the diagnostic scripts: the seeded episodes of ``nbv-mj run``, one at a time."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Iterator
+
+import torch
+
+from nbv_mj.experiments.episode import EpisodeResult, run_episode
+from nbv_mj.experiments.runner import trial_seed
+from nbv_mj.grasping.detection import VGN
+from nbv_mj.policies.config import PolicyConfig
+from nbv_mj.sim.scenes import make_scene
+
+
+def episode_parser(description: str, trials: int) -> argparse.ArgumentParser:
+    """``--policy``, ``--scene``, ``--trials`` and ``--seed``, as ``nbv-mj run`` reads them."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--policy", default="top-view")
+    parser.add_argument("--scene", default="packed", help="packed, pile or a scene .yaml file")
+    parser.add_argument("--trials", type=int, default=trials)
+    parser.add_argument("--seed", type=int, default=0, help="run seed, as nbv-mj run --seed")
+    return parser
+
+
+def seeded_episodes(args: argparse.Namespace) -> Iterator[tuple[int, PolicyConfig, EpisodeResult]]:
+    """Trial ``t`` of ``nbv-mj run`` with these arguments and the default config, for each ``t``."""
+    torch.set_num_threads(1)
+    vgn, config = VGN(), PolicyConfig()
+    for t in range(args.trials):
+        scene, models = make_scene(args.scene, trial_seed(args.seed, t), None)
+        yield t, config, run_episode(scene, models, args.policy, config, vgn)
