@@ -73,3 +73,15 @@ def test_thresholds_outside_the_unit_interval_are_refused():
         PolicyConfig(detection_threshold=1.5)
     with pytest.raises(ConfigError, match="quality_threshold"):
         PolicyConfig().with_overrides(["quality_threshold=0"])
+
+
+def test_every_voxel_above_the_threshold_is_a_candidate_by_default():
+    # Without NMS a local maximum that has no motion plan gives way to its neighbours.
+    import pytest
+
+    from nbv_mj.errors import ConfigError
+
+    assert Perception(PolicyConfig(), vgn=None, ik=HeightLimitedIK(1.0)).detection.nms_window == 1
+    assert Perception(PolicyConfig(nms_window=5), vgn=None, ik=HeightLimitedIK(1.0)).detection.nms_window == 5
+    with pytest.raises(ConfigError, match="nms_window"):
+        PolicyConfig().with_overrides(["nms_window=4"])

@@ -53,7 +53,8 @@ class Perception:
         if config.map_collision_depth >= self.tsdf.truncation:  # the TSDF knows nothing deeper
             raise ConfigError(f"map_collision_depth {config.map_collision_depth} m must be below the TSDF's "
                               f"truncation distance {self.tsdf.truncation:.4f} m; try 0.015 (or 0 = off)")
-        self.detection = DetectionConfig(threshold=config.detection_threshold, sigma=config.quality_sigma)
+        self.detection = DetectionConfig(threshold=config.detection_threshold, sigma=config.quality_sigma,
+                                         nms_window=config.nms_window)
         self.T_base_task = np.eye(4)
         self.bbox_min = self.bbox_max = np.zeros(3)
 
