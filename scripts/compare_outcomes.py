@@ -5,7 +5,8 @@ and ``--seed``) and prints: successes per policy, their union and intersection o
 the successes only one policy has, per policy the most common update counts and stop
 reasons (numbers in the reasons folded to N), and for each pair of policies the paired aborts:
 on the scenes both decided (neither "no plan"), how often each aborted where the other did not,
-with the two-sided sign-test p-value of that difference.
+with the two-sided sign-test p-value of that difference, and the trials where one lifted the
+target and the other aborted (to rerun them with ``--only`` in the diagnostic scripts).
 
     .venv/bin/python scripts/compare_outcomes.py docs/results/table2/*.jsonl
 """
@@ -49,6 +50,10 @@ def main() -> None:
         b_only = sum(outcomes[b][t] == "aborted" != outcomes[a][t] for t in decided)
         print(f"paired aborts over {len(decided)} scenes both decided: {a} only {a_only}, "
               f"{b} only {b_only}, sign test p = {sign_test(a_only, b_only):.2f}")
+        for winner, loser in ((a, b), (b, a)):
+            trials = sorted(t for t in decided
+                            if (outcomes[winner][t], outcomes[loser][t]) == ("succeeded", "aborted"))
+            print(f"  {winner} lifted, {loser} aborted: {','.join(map(str, trials)) or '-'}")
 
 
 def sign_test(k: int, m: int) -> float:

@@ -20,6 +20,8 @@ def episode_parser(description: str, trials: int) -> argparse.ArgumentParser:
     parser.add_argument("--policy", default="top-view")
     parser.add_argument("--scene", default="packed", help="packed, pile or a scene .yaml file")
     parser.add_argument("--trials", type=int, default=trials)
+    parser.add_argument("--only", type=lambda s: [int(t) for t in s.split(",")], default=None,
+                        help="comma-separated trial indices to run instead of 0..trials-1")
     parser.add_argument("--seed", type=int, default=0, help="run seed, as nbv-mj run --seed")
     return parser
 
@@ -28,6 +30,6 @@ def seeded_episodes(args: argparse.Namespace) -> Iterator[tuple[int, PolicyConfi
     """Trial ``t`` of ``nbv-mj run`` with these arguments and the default config, for each ``t``."""
     torch.set_num_threads(1)
     vgn, config = VGN(), PolicyConfig()
-    for t in range(args.trials):
+    for t in args.only if args.only is not None else range(args.trials):
         scene, models = make_scene(args.scene, trial_seed(args.seed, t), None)
         yield t, config, run_episode(scene, models, args.policy, config, vgn)

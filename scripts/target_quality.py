@@ -4,7 +4,10 @@ Runs seeded episodes of a policy (the trials of ``nbv-mj run`` with the same sce
 and records, at the policy's last grasp detection, the highest Gaussian-smoothed VGN quality
 (the grid that detection itself returns) over the surface-mask voxels inside the target's box:
 the number the policies' detection threshold (``PolicyConfig.detection_threshold``) is
-compared with, before non-maximum suppression and the fingertip and IK filters.
+compared with, before non-maximum suppression and the fingertip and IK filters. It also
+describes the best detected grasp whose fingertips lie in the box, at that last selection: its
+quality, its approach's tilt from straight down, and which part of its motion has no IK
+solution (``grasp``, ``pre-grasp``, ``approach`` or ``lift``; ``-`` when it has a plan).
 
     MUJOCO_GL=egl .venv/bin/python scripts/target_quality.py --policy top-trajectory \
         --scene assets/scenes/d_bowl_on_side.yaml --trials 5
@@ -16,8 +19,11 @@ import numpy as np
 import torch
 from seeded_episodes import episode_parser, seeded_episodes
 
+from nbv_mj.geometry import make_pose
 from nbv_mj.grasping.detection import surface_mask
-from nbv_mj.policies.perception import Perception
+from nbv_mj.grasping.grasp import Grasp
+from nbv_mj.policies.perception import Perception, _flipped
+from nbv_mj.robot.grasp_execution import approach_poses
 
 
 def best_quality_in_box(perception: Perception, smoothed: np.ndarray) -> float:
@@ -33,9 +39,37 @@ def best_quality_in_box(perception: Perception, smoothed: np.ndarray) -> float:
     return float(smoothed[in_box].max(initial=0.0))
 
 
+def unreachable_part(perception: Perception, grasp: Grasp, q_seed: np.ndarray) -> str:
+    """The first pose of ``grasp``'s motion without an IK solution, as :meth:`Perception.select`
+    plans it, for the detected pose and its finger-swapped twin (``grasp/pre-grasp``: one per
+    order), or ``-`` when one has a whole plan; the steeper turns select also tries are not
+    looked at."""
+    g, ik, parts = perception.grasp_config, perception.ik, []
+    for T in (grasp.T_base_tcp, _flipped(grasp.T_base_tcp)):
+        at_grasp = ik.solve(T, q_seed)
+        if not at_grasp.reachable:
+            parts.append("grasp")
+            continue
+        seed, part = at_grasp.q, "-"
+        poses = approach_poses(T, g.pregrasp_offset, g.approach_steps)
+        for i, pose in enumerate(poses):
+            result = ik.solve(pose, seed)
+            if not result.reachable:
+                part = "pre-grasp" if i == 0 else "approach"
+                break
+            seed = result.q
+        lifted = make_pose(T[:3, :3], T[:3, 3] + [0.0, 0.0, g.lift_height])
+        if part == "-" and not ik.solve(lifted, seed).reachable:
+            part = "lift"
+        if part == "-":
+            return part
+        parts.append(part)
+    return "/".join(parts)
+
+
 def main() -> None:
     args = episode_parser(__doc__.split("\n")[0], trials=10).parse_args()
-    last: dict[str, float] = {}
+    last: dict[str, float | str] = {}
     detect = Perception.detect
 
     def recording_detect(self):
@@ -43,12 +77,27 @@ def main() -> None:
         last["quality"] = best_quality_in_box(self, smoothed)
         return grasps, smoothed
 
+    select = Perception.select
+
+    def recording_select(self, grasps, q_seed):
+        on_target = [g for g in grasps if self.fingertips_in_box(g)]
+        if on_target:
+            g = on_target[0]
+            tilt = np.degrees(np.arccos(np.clip(-g.T_base_tcp[2, 2], -1.0, 1.0)))
+            last["grasp"] = (f"best grasp on the target {g.quality:.2f}, tilted {tilt:.0f} deg, "
+                             f"unreachable: {unreachable_part(self, g, q_seed)}")
+        else:
+            last["grasp"] = "no grasp on the target above the threshold"
+        return select(self, grasps, q_seed)
+
     Perception.detect = recording_detect  # every policy detects through Perception.detect
+    Perception.select = recording_select
     values = []
     for t, config, result in seeded_episodes(args):
         values.append(last.pop("quality", float("nan")))
         print(f"trial {t}: target {result.target}, {result.outcome}, best smoothed quality in its box "
-              f"{values[-1]:.3f} (detection threshold {config.detection_threshold})")
+              f"{values[-1]:.3f} (detection threshold {config.detection_threshold}); "
+              f"{last.pop('grasp', '')}")
     print(f"median {np.nanmedian(values):.3f}, range {np.nanmin(values):.3f}-{np.nanmax(values):.3f}")
 
 

@@ -75,13 +75,65 @@ def test_thresholds_outside_the_unit_interval_are_refused():
         PolicyConfig().with_overrides(["quality_threshold=0"])
 
 
-def test_every_voxel_above_the_threshold_is_a_candidate_by_default():
-    # Without NMS a local maximum that has no motion plan gives way to its neighbours.
+def test_candidates_use_the_configured_nms_window():
     import pytest
 
     from nbv_mj.errors import ConfigError
 
-    assert Perception(PolicyConfig(), vgn=None, ik=HeightLimitedIK(1.0)).detection.nms_window == 1
-    assert Perception(PolicyConfig(nms_window=5), vgn=None, ik=HeightLimitedIK(1.0)).detection.nms_window == 5
+    assert Perception(PolicyConfig(), vgn=None, ik=HeightLimitedIK(1.0)).detection.nms_window == 5
+    assert Perception(PolicyConfig(nms_window=1), vgn=None, ik=HeightLimitedIK(1.0)).detection.nms_window == 1
     with pytest.raises(ConfigError, match="nms_window"):
         PolicyConfig().with_overrides(["nms_window=4"])
+
+
+class TiltLimitedIK:
+    """A stand-in IK that reaches every pose whose approach is within ``max_deg`` of straight down."""
+
+    def __init__(self, max_deg: float) -> None:
+        self.max_deg = max_deg
+
+    def solve(self, T: np.ndarray, seed: np.ndarray) -> IKResult:
+        tilt = np.degrees(np.arccos(np.clip(-T[2, 2], -1.0, 1.0)))
+        return IKResult(np.full(7, T[2, 3]), bool(tilt < self.max_deg), 0.0, 0.0, 1)
+
+
+def _tilted_grasp(deg: float, quality: float = 0.95) -> Grasp:
+    """A grasp at the box centre, closing along y, its approach tilted ``deg`` from straight down."""
+    a = np.radians(deg)
+    x = np.array([0.0, 1.0, 0.0])
+    z = np.array([np.sin(a), 0.0, -np.cos(a)])
+    T = make_pose(np.column_stack([x, np.cross(z, x), z]), [0.50, 0.0, 0.03])
+    return Grasp(T, T, 0.04, quality, (0, 0, 0))
+
+
+def test_steeper_keeps_the_contacts_and_stops_at_straight_down():
+    from nbv_mj.policies.perception import steeper
+
+    T = _tilted_grasp(50.0).T_base_tcp
+    for deg, expected_tilt in ((15.0, 35.0), (30.0, 20.0), (90.0, 0.0)):
+        S = steeper(T, deg)
+        assert np.allclose(S[:3, 3], T[:3, 3]) and np.allclose(S[:3, 0], T[:3, 0])  # same fingertips
+        assert np.isclose(np.degrees(np.arccos(-S[2, 2])), expected_tilt, atol=1e-6)
+        assert np.allclose(S[:3, :3].T @ S[:3, :3], np.eye(3))
+
+
+def test_an_unreachable_approach_is_replaced_by_a_steeper_one():
+    grasp = _tilted_grasp(50.0)
+    perception = _perception(TiltLimitedIK(max_deg=25.0))
+    chosen = perception.select([grasp], np.zeros(7))
+    assert chosen is not None and np.isclose(np.degrees(np.arccos(-chosen.grasp.T_base_tcp[2, 2])), 20.0)
+    assert np.allclose(chosen.grasp.T_base_tcp[:3, 3], grasp.T_base_tcp[:3, 3])
+    # Off, the grasp has no plan.
+    off = Perception(PolicyConfig(steeper_approaches_deg=()), vgn=None, ik=TiltLimitedIK(max_deg=25.0))
+    off.reset(BOX_MIN, BOX_MAX)
+    assert off.select([grasp], np.zeros(7)) is None
+
+
+def test_steeper_approach_angles_outside_0_to_90_degrees_are_refused():
+    import pytest
+
+    from nbv_mj.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="steeper_approaches_deg"):
+        PolicyConfig().with_overrides(["steeper_approaches_deg=15,120"])
+    assert PolicyConfig().with_overrides(["steeper_approaches_deg="]).steeper_approaches_deg == ()

@@ -30,12 +30,14 @@ class PolicyConfig:
     # rate, in whole per cent as the paper gives it, is within the paper's Table II (<= 4 %);
     # docs/results/README.md, "Detection threshold".
     detection_threshold: float = 0.7
-    # VGN's non-maximum suppression window for the candidates (voxels, odd; not in Table I).
-    # 1 = off: every voxel above the threshold is a candidate, so where the target's local
-    # maximum has no motion plan (its predicted approach too steep to reach), its neighbours,
-    # with their own orientations, are tried next. VGN's 5 suits clearing a whole scene, where
-    # one grasp per object suffices; docs/results/README.md, "Candidate grasps".
-    nms_window: int = 1
+    # VGN's non-maximum suppression window for the candidates (voxels, odd; VGN's 5). 1 = off:
+    # every voxel above the threshold is a candidate, so a target maximum without a motion plan
+    # gives way to its neighbours. Measured: off doubles top-view's failure rate at 0.7 on the
+    # threshold scenes, with no more successes (docs/results/README.md, "Detection threshold").
+    nms_window: int = 5
+    # deg: where a candidate's motion has no plan, the same contacts are tried with the approach
+    # turned this much towards straight down, about the closing axis (not in the paper)
+    steeper_approaches_deg: tuple[float, ...] = (15.0, 30.0)
     # m: > 0 refuses grasps whose open hand would enter an object observed in the TSDF deeper
     # than this on the approach (not in the paper, which ignores collisions; 0 = off)
     map_collision_depth: float = 0.0
@@ -61,6 +63,9 @@ class PolicyConfig:
             raise ConfigError(f"map_collision_depth must be >= 0 m (0 = off), got {self.map_collision_depth}")
         if self.nms_window < 1 or self.nms_window % 2 == 0:
             raise ConfigError(f"nms_window must be an odd number of voxels >= 1 (1 = off), got {self.nms_window}")
+        if not all(0.0 < a <= 90.0 for a in self.steeper_approaches_deg):
+            raise ConfigError(f"steeper_approaches_deg must lie in (0, 90] degrees (empty = off), "
+                              f"got {self.steeper_approaches_deg}")
         for name in ("quality_threshold", "detection_threshold"):
             if not 0.0 < getattr(self, name) < 1.0:
                 raise ConfigError(f"{name} must lie in (0, 1), got {getattr(self, name)}")

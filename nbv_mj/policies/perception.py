@@ -95,7 +95,7 @@ class Perception:
         for grasp in grasps:
             if not self.fingertips_in_box(grasp):
                 continue
-            for candidate in (grasp.T_base_tcp, _flipped(grasp.T_base_tcp)):
+            for candidate in self._poses(grasp.T_base_tcp):
                 T_task_candidate = grasp.T_task_tcp @ invert(grasp.T_base_tcp) @ candidate
                 if self.hand_blocked(T_task_candidate):
                     continue
@@ -116,6 +116,39 @@ class Perception:
         g = self.grasp_config
         return hand_enters_map(self.tsdf.values, self.tsdf.weights, self.config.voxel_size, self.tsdf.truncation,
                                approach_poses(T_task_tcp, g.pregrasp_offset, g.approach_steps), depth)
+
+    def _poses(self, T_base_tcp: np.ndarray) -> list[np.ndarray]:
+        """The detected pose and its finger-swapped twin, then each turned steeper.
+
+        Turning about the closing axis keeps the fingertips, i.e. the contacts VGN scored, and
+        only tilts the approach: where the arm cannot reach the predicted approach (or its
+        pre-grasp), a steeper one is often within reach.
+        """
+        detected = [T_base_tcp, _flipped(T_base_tcp)]
+        poses, previous = list(detected), list(detected)
+        for degrees in self.config.steeper_approaches_deg:  # the smallest change first
+            for i, T in enumerate(detected):
+                turned = steeper(T, degrees)
+                if _tilt(turned) < _tilt(previous[i]) - 1e-6:  # not when already at the steepest
+                    poses.append(turned)
+                    previous[i] = turned
+        return poses
+
+
+def steeper(T: np.ndarray, degrees: float) -> np.ndarray:
+    """``T`` turned about its closing (x) axis by up to ``degrees``, the way that points its
+    approach (z) further down, stopping at the steepest approach that axis allows."""
+    # After a turn by a, the approach's world z is cos(a) T[2, 2] - sin(a) T[2, 1], which is
+    # lowest at a = atan2(T[2, 1], -T[2, 2]).
+    limit = np.radians(degrees)
+    a = float(np.clip(np.arctan2(T[2, 1], -T[2, 2]), -limit, limit))
+    c, s = np.cos(a), np.sin(a)
+    return T @ make_pose(np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]), np.zeros(3))
+
+
+def _tilt(T: np.ndarray) -> float:
+    """Angle (rad) between the approach axis and straight down."""
+    return float(np.arccos(np.clip(-T[2, 2], -1.0, 1.0)))
 
 
 def _flipped(T: np.ndarray) -> np.ndarray:
