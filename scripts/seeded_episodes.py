@@ -15,7 +15,8 @@ from nbv_mj.sim.scenes import make_scene
 
 
 def episode_parser(description: str, trials: int) -> argparse.ArgumentParser:
-    """``--policy``, ``--scene``, ``--trials`` and ``--seed``, as ``nbv-mj run`` reads them."""
+    """``--policy``, ``--scene``, ``--trials``, ``--seed`` and ``--set``, as ``nbv-mj run`` reads
+    them, and ``--only``."""
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--policy", default="top-view")
     parser.add_argument("--scene", default="packed", help="packed, pile or a scene .yaml file")
@@ -23,13 +24,15 @@ def episode_parser(description: str, trials: int) -> argparse.ArgumentParser:
     parser.add_argument("--only", type=lambda s: [int(t) for t in s.split(",")], default=None,
                         help="comma-separated trial indices to run instead of 0..trials-1")
     parser.add_argument("--seed", type=int, default=0, help="run seed, as nbv-mj run --seed")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                        help="override a PolicyConfig parameter, as nbv-mj run --set (repeatable)")
     return parser
 
 
 def seeded_episodes(args: argparse.Namespace) -> Iterator[tuple[int, PolicyConfig, EpisodeResult]]:
-    """Trial ``t`` of ``nbv-mj run`` with these arguments and the default config, for each ``t``."""
+    """Trial ``t`` of ``nbv-mj run`` with these arguments, for each ``t``."""
     torch.set_num_threads(1)
-    vgn, config = VGN(), PolicyConfig()
+    vgn, config = VGN(), PolicyConfig().with_overrides(args.set)
     for t in args.only if args.only is not None else range(args.trials):
         scene, models = make_scene(args.scene, trial_seed(args.seed, t), None)
         yield t, config, run_episode(scene, models, args.policy, config, vgn)

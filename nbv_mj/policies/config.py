@@ -35,8 +35,10 @@ class PolicyConfig:
     # gives way to its neighbours. Measured: off doubles top-view's failure rate at 0.7 on the
     # threshold scenes, with no more successes (docs/results/README.md, "Detection threshold").
     nms_window: int = 5
-    # deg: where a candidate's motion has no plan, the same contacts are tried with the approach
-    # turned this much towards straight down, about the closing axis (not in the paper)
+    # deg: where neither finger order of a candidate can be executed (no motion plan or, with
+    # the hand check on, a hand in the map), the same contacts are tried with the approach
+    # turned this much towards straight down, about the closing axis (not in the paper;
+    # docs/results/README.md, "When the best grasp on the target cannot be reached"; empty = off)
     steeper_approaches_deg: tuple[float, ...] = (15.0, 30.0)
     # m: > 0 refuses grasps whose open hand would enter an object observed in the TSDF deeper
     # than this on the approach (not in the paper, which ignores collisions; 0 = off)

@@ -122,7 +122,8 @@ class Perception:
 
         Turning about the closing axis keeps the fingertips, i.e. the contacts VGN scored, and
         only tilts the approach: where the arm cannot reach the predicted approach (or its
-        pre-grasp), a steeper one is often within reach.
+        pre-grasp), a steeper one is often within reach, and where the hand check refuses it,
+        a steeper one may clear the map. :meth:`select` tries them in this order.
         """
         detected = [T_base_tcp, _flipped(T_base_tcp)]
         poses, previous = list(detected), list(detected)
