@@ -7,7 +7,8 @@ the number the policies' detection threshold (``PolicyConfig.detection_threshold
 compared with, before non-maximum suppression and the fingertip and IK filters. It also
 describes the best detected grasp whose fingertips lie in the box, at that last selection: its
 quality, its approach's tilt from straight down, and which part of its motion has no IK
-solution (``grasp``, ``pre-grasp``, ``approach`` or ``lift``; ``-`` when it has a plan).
+solution (``grasp``, ``pre-grasp``, ``approach`` or ``lift``; ``-`` when it has a plan), and
+how far the camera of the last fused frame was from the box centre.
 
     MUJOCO_GL=egl .venv/bin/python scripts/target_quality.py --policy top-trajectory \
         --scene assets/scenes/d_bowl_on_side.yaml --trials 5
@@ -70,12 +71,16 @@ def unreachable_part(perception: Perception, grasp: Grasp, q_seed: np.ndarray) -
 def main() -> None:
     args = episode_parser(__doc__.split("\n")[0], trials=10).parse_args()
     last: dict[str, float | str] = {}
-    detect = Perception.detect
+    detect, integrate = Perception.detect, Perception.integrate
 
     def recording_detect(self):
         grasps, smoothed = detect(self)
         last["quality"] = best_quality_in_box(self, smoothed)
         return grasps, smoothed
+
+    def recording_integrate(self, frame):
+        last["camera_m"] = float(np.linalg.norm(frame.T_base_cam[:3, 3] - (self.bbox_min + self.bbox_max) / 2))
+        integrate(self, frame)
 
     select = Perception.select
 
@@ -92,12 +97,13 @@ def main() -> None:
 
     Perception.detect = recording_detect  # every policy detects through Perception.detect
     Perception.select = recording_select
+    Perception.integrate = recording_integrate
     values = []
     for t, config, result in seeded_episodes(args):
         values.append(last.pop("quality", float("nan")))
         print(f"trial {t}: target {result.target}, {result.outcome}, best smoothed quality in its box "
               f"{values[-1]:.3f} (detection threshold {config.detection_threshold}); "
-              f"{last.pop('grasp', '')}")
+              f"{last.pop('grasp', '')}; camera {last.pop('camera_m', float('nan')):.2f} m from the box centre")
     print(f"median {np.nanmedian(values):.3f}, range {np.nanmin(values):.3f}-{np.nanmax(values):.3f}")
 
 
