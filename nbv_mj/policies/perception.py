@@ -90,7 +90,8 @@ class Perception:
 
         Not only the grasp pose: the pre-grasp, the straight approach (in one IK branch) and the
         lift must be reachable too (:func:`plan_grasp` without a collision check, which needs
-        the scene), else the grasp could be chosen and then never executed.
+        the scene), else the grasp could be chosen and then never executed. Each grasp is tried
+        as detected, with its fingers swapped, then with steeper approaches (:meth:`_poses`).
         """
         for grasp in grasps:
             if not self.fingertips_in_box(grasp):
