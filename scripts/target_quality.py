@@ -7,7 +7,8 @@ the number the policies' detection threshold (``PolicyConfig.detection_threshold
 compared with, before non-maximum suppression and the fingertip and IK filters. It also
 describes the best detected grasp whose fingertips lie in the box, at that last selection: its
 quality, its approach's tilt from straight down, and which part of its motion has no IK
-solution (``grasp``, ``pre-grasp``, ``approach`` or ``lift``; ``-`` when it has a plan), and
+solution (``grasp``, ``pre-grasp``, ``approach``, ``branch`` or ``lift``; ``-`` when it has a
+plan), and
 how far the camera of the last fused frame was from the box centre.
 
     MUJOCO_GL=egl .venv/bin/python scripts/target_quality.py --policy top-trajectory \
@@ -20,11 +21,10 @@ import numpy as np
 import torch
 from seeded_episodes import episode_parser, seeded_episodes
 
-from nbv_mj.geometry import make_pose
 from nbv_mj.grasping.detection import surface_mask
 from nbv_mj.grasping.grasp import Grasp
 from nbv_mj.policies.perception import Perception, _flipped
-from nbv_mj.robot.grasp_execution import approach_poses
+from nbv_mj.robot.grasp_execution import grasp_plan_failure
 
 
 def best_quality_in_box(perception: Perception, smoothed: np.ndarray) -> float:
@@ -41,29 +41,17 @@ def best_quality_in_box(perception: Perception, smoothed: np.ndarray) -> float:
 
 
 def unreachable_part(perception: Perception, grasp: Grasp, q_seed: np.ndarray) -> str:
-    """The first pose of ``grasp``'s motion without an IK solution, as :meth:`Perception.select`
-    plans it, for the detected pose and its finger-swapped twin (``grasp/pre-grasp``: one per
-    order), or ``-`` when one has a whole plan; the steeper turns select also tries are not
-    looked at."""
-    g, ik, parts = perception.grasp_config, perception.ik, []
+    """Why ``grasp`` has no motion plan, as :meth:`Perception.select` plans it, for the detected
+    pose and its finger-swapped twin (``grasp/pre-grasp``: one per order; ``grasp`` = the pose
+    itself has no IK solution, else :func:`grasp_plan_failure`), or ``-`` when one has a whole
+    plan; the steeper turns select also tries are not looked at."""
+    parts = []
     for T in (grasp.T_base_tcp, _flipped(grasp.T_base_tcp)):
-        at_grasp = ik.solve(T, q_seed)
-        if not at_grasp.reachable:
-            parts.append("grasp")
-            continue
-        seed, part = at_grasp.q, "-"
-        poses = approach_poses(T, g.pregrasp_offset, g.approach_steps)
-        for i, pose in enumerate(poses):
-            result = ik.solve(pose, seed)
-            if not result.reachable:
-                part = "pre-grasp" if i == 0 else "approach"
-                break
-            seed = result.q
-        lifted = make_pose(T[:3, :3], T[:3, 3] + [0.0, 0.0, g.lift_height])
-        if part == "-" and not ik.solve(lifted, seed).reachable:
-            part = "lift"
-        if part == "-":
-            return part
+        at_grasp = perception.ik.solve(T, q_seed)
+        part = grasp_plan_failure(perception.ik, T, at_grasp.q, perception.grasp_config) \
+            if at_grasp.reachable else "grasp"
+        if part is None:
+            return "-"
         parts.append(part)
     return "/".join(parts)
 

@@ -10,6 +10,7 @@ from nbv_mj.geometry import make_pose
 from nbv_mj.robot.grasp_execution import (
     GraspExecutionConfig,
     execute_grasp,
+    grasp_plan_failure,
     judge_grasp,
     plan_grasp,
 )
@@ -77,6 +78,9 @@ def test_grasp_in_empty_space_fails(box):
 def test_unreachable_grasp_has_no_motion_plan():
     ik = robot_only_ik()
     assert plan_grasp(ik, _top_down([1.2, 0.0, 0.05]), ik.home_q, CONFIG) is None
+    # Out of reach already at the pre-grasp, the first pose of the motion.
+    assert grasp_plan_failure(ik, _top_down([1.2, 0.0, 0.05]), ik.home_q, CONFIG) == "pre-grasp"
+    assert grasp_plan_failure(ik, _top_down([0.5, 0.0, 0.05]), ik.home_q, CONFIG) is None
 
 
 def test_grasp_through_a_neighbour_has_no_motion_plan(box):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -118,7 +119,7 @@ class Perception:
         return hand_enters_map(self.tsdf.values, self.tsdf.weights, self.config.voxel_size, self.tsdf.truncation,
                                approach_poses(T_task_tcp, g.pregrasp_offset, g.approach_steps), depth)
 
-    def _poses(self, T_base_tcp: np.ndarray) -> list[np.ndarray]:
+    def _poses(self, T_base_tcp: np.ndarray) -> Iterator[np.ndarray]:
         """The detected pose and its finger-swapped twin, then each turned steeper.
 
         Turning about the closing axis keeps the fingertips, i.e. the contacts VGN scored, and
@@ -127,14 +128,14 @@ class Perception:
         a steeper one may clear the map. :meth:`select` tries them in this order.
         """
         detected = [T_base_tcp, _flipped(T_base_tcp)]
-        poses, previous = list(detected), list(detected)
+        yield from detected  # lazily: the turns are computed only when these fail
+        previous = list(detected)
         for degrees in self.config.steeper_approaches_deg:  # the smallest change first
             for i, T in enumerate(detected):
                 turned = steeper(T, degrees)
                 if _tilt(turned) < _tilt(previous[i]) - 1e-6:  # not when already at the steepest
-                    poses.append(turned)
+                    yield turned
                     previous[i] = turned
-        return poses
 
 
 def steeper(T: np.ndarray, degrees: float) -> np.ndarray:

@@ -56,25 +56,42 @@ def plan_grasp(ik: PoseIK, T_base_grasp: np.ndarray, seed_q: np.ndarray,
                config: GraspExecutionConfig = GraspExecutionConfig(),
                path_is_free: PathCheck | None = None) -> GraspPlan | None:
     """IK for every pose of the grasp motion; ``None`` means there is no motion plan."""
+    plan = _plan_or_failure(ik, T_base_grasp, seed_q, config)
+    if isinstance(plan, str):
+        return None
+    if path_is_free is not None and not path_is_free(plan.approach_q):
+        return None
+    return plan
+
+
+def grasp_plan_failure(ik: PoseIK, T_base_grasp: np.ndarray, seed_q: np.ndarray,
+                       config: GraspExecutionConfig = GraspExecutionConfig()) -> str | None:
+    """Why :func:`plan_grasp` (without a collision check) finds no plan: ``"pre-grasp"`` or
+    ``"approach"`` (a pose without an IK solution), ``"branch"`` (the approach leaves its IK
+    branch) or ``"lift"``; ``None`` when it finds one."""
+    plan = _plan_or_failure(ik, T_base_grasp, seed_q, config)
+    return plan if isinstance(plan, str) else None
+
+
+def _plan_or_failure(ik: PoseIK, T_base_grasp: np.ndarray, seed_q: np.ndarray,
+                     config: GraspExecutionConfig) -> GraspPlan | str:
     T = check_rigid(T_base_grasp, "grasp pose")
     poses = approach_poses(T, config.pregrasp_offset, config.approach_steps)
     qs = []
     seed = np.asarray(seed_q, dtype=np.float64)
-    for pose in poses:
+    for i, pose in enumerate(poses):
         result = ik.solve(pose, seed)
         if not result.reachable:
-            return None
+            return "pre-grasp" if i == 0 else "approach"
         qs.append(result.q)
         seed = result.q
     approach_q = np.array(qs)
     # A straight Cartesian approach needs neighbouring IK solutions in the same branch.
     if np.max(np.abs(np.diff(approach_q, axis=0))) > 0.35:
-        return None
+        return "branch"
     lift = ik.solve(make_pose(T[:3, :3], T[:3, 3] + [0.0, 0.0, config.lift_height]), approach_q[-1])
     if not lift.reachable:
-        return None
-    if path_is_free is not None and not path_is_free(approach_q):
-        return None
+        return "lift"
     return GraspPlan(approach_q[0], approach_q, lift.q)
 
 
