@@ -126,3 +126,25 @@ def test_nbv_keeps_only_reachable_views_rolling_those_it_must(untrained_vgn):
     far = NextBestViewPolicy(PolicyConfig(), untrained_vgn, ik)
     far.activate(np.array([1.5, -0.04, 0.0]), np.array([1.6, 0.04, 0.12]), T_tcp_cam, panda.HOME)
     assert len(far.candidates) == 0  # out of reach: the episode aborts with "no reachable view"
+
+
+def test_nbv_gain_follows_ig_count(untrained_vgn):
+    """ig_count=rays sums eq. 2 over the rays, so a fully hidden box scores more than its voxel count."""
+    from nbv_mj.experiments.episode import robot_only_ik
+    from nbv_mj.geometry import Intrinsics, invert
+    from nbv_mj.policies.policy import NextBestViewPolicy
+    from nbv_mj.sim import panda
+
+    ik = robot_only_ik()
+    T_tcp_cam = invert(panda.T_HAND_TCP) @ panda.T_HAND_CAM
+    gains = {}
+    for count in ("voxels", "rays"):
+        policy = NextBestViewPolicy(PolicyConfig(ig_count=count), untrained_vgn, ik)
+        policy.activate(np.array([0.46, -0.04, 0.0]), np.array([0.54, 0.04, 0.12]), T_tcp_cam, panda.HOME)
+        tsdf = policy.perception.tsdf
+        tsdf.values_wp.numpy()[:] = -0.5  # every voxel observed behind a surface, none in front
+        tsdf.weights_wp.numpy()[:] = 1.0
+        policy.frame_intrinsics = Intrinsics()
+        gains[count] = policy._gains(policy.candidates)
+    assert gains["voxels"].min() > 0
+    assert (gains["rays"] > gains["voxels"]).all()

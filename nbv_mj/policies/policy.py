@@ -144,7 +144,8 @@ class NextBestViewPolicy(Policy):
         lo, hi = p.bbox_task
         intr = self.frame_intrinsics
         return rear_side_gain(p.tsdf.values_wp, p.tsdf.weights_wp, self.config.voxel_size, T_task_cams, intr,
-                              self.config.ig_downsample, lo, hi, (intr.near, self.config.ig_max_range))
+                              self.config.ig_downsample, lo, hi, (intr.near, self.config.ig_max_range),
+                              per_ray=self.config.ig_count == "rays")
 
     def _costs(self, views: np.ndarray, T_base_cam: np.ndarray) -> np.ndarray:
         if self.config.cost == "constant":
