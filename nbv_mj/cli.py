@@ -199,14 +199,19 @@ def datagen(scene: str = typer.Option("packed", help="packed or pile"),
             out: Path = typer.Option(Path("runs/datagen"), help="dataset folder (resumed if it exists)"),
             seed: int = typer.Option(0),
             grasps_per_scene: int = typer.Option(120, min=1),
-            tsdf: str = typer.Option("warp", help="TSDF backend: warp or numpy")) -> None:
+            tsdf: str = typer.Option("warp", help="TSDF backend: warp or numpy"),
+            hollow_scale_range: tuple[float, float] = typer.Option(
+                None, help="draw cups, mugs and bowls at scales MIN MAX instead of the objects' "
+                "0.8-1.0 (e.g. 1.4 2.0: large hollow objects)")) -> None:
     """Self-supervised VGN grasp data in MuJoCo: scenes, fused TSDFs, labelled grasp trials."""
     from nbv_mj.grasping.datagen import DatagenConfig, run_datagen
+    from nbv_mj.sim.generators import SceneConfig
 
     try:
+        scene_config = SceneConfig(hollow_scale_range=hollow_scale_range)
         summary = run_datagen(DatagenConfig(scene=scene, objects=objects, grasps=grasps, out=str(out),
                                             workers=workers, seed=seed, grasps_per_scene=grasps_per_scene,
-                                            tsdf_backend=tsdf))
+                                            tsdf_backend=tsdf, scene_config=scene_config))
     except NbvError as err:
         _fail(err)
     typer.echo(summary)
@@ -222,7 +227,9 @@ def train(data: list[Path] = typer.Option(..., "--data", help="dataset folders (
           quality_sigma: float = typer.Option(1.0, min=0.0, help="train the quality after this Gaussian "
                                               "smoothing (voxels), as detection thresholds it; 0 = per voxel"),
           lr_schedule: str = typer.Option("constant", help="constant, or cosine decay over --epochs / "
-                                          "--time-limit")) -> None:
+                                          "--time-limit"),
+          init: str = typer.Option(None, help="fine-tune: start from this checkpoint's weights "
+                                   "(e.g. assets/weights/vgn.pt) instead of a random initialisation")) -> None:
     """Train VGN on datagen shards (balanced, augmented, with a validation split).
 
     Datagen grids have the table at the grid floor; the policy's grid floor lies 5 cm (6.7
@@ -235,7 +242,8 @@ def train(data: list[Path] = typer.Option(..., "--data", help="dataset folders (
     try:
         config = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, device=device, seed=seed,
                              time_limit_s=time_limit, augment_config=AugmentConfig(max_shift_z=shift_z),
-                             quality_sigma=quality_sigma, lr_schedule=lr_schedule)
+                             quality_sigma=quality_sigma, lr_schedule=lr_schedule,
+                             init_checkpoint=init)
         result = train_vgn(data, out, config)
     except NbvError as err:
         _fail(err)

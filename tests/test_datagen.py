@@ -15,7 +15,6 @@ import trimesh
 
 from nbv_mj.errors import ConfigError, InputError
 from nbv_mj.geometry import make_pose
-from nbv_mj.grasping.dataset import GraspDataset, read_shard, shard_paths
 from nbv_mj.grasping.datagen import (
     CAMERA,
     DatagenConfig,
@@ -26,8 +25,10 @@ from nbv_mj.grasping.datagen import (
     run_datagen,
     sample_views,
 )
+from nbv_mj.grasping.dataset import GraspDataset, read_shard, shard_paths
 from nbv_mj.grasping.grasp_trial import GraspWorld, Outcome
 from nbv_mj.sim.camera import DepthCamera
+from nbv_mj.sim.generators import SceneConfig
 from nbv_mj.sim.objects import (
     MANIFEST_FORMAT,
     MANIFEST_NAME,
@@ -192,3 +193,17 @@ def test_numpy_tsdf_matches_the_kernel(box_world):
     # The box (5 x 3 x 8 cm at x = 0.5, y = 0) is where the surface is: its top face is at 8 cm.
     top = pk[(np.abs(nk[:, 2] - 1) < 0.1)]
     assert np.median(top[:, 2]) == pytest.approx(0.08, abs=0.004)
+
+
+def test_manifest_params_keep_old_runs_resumable_unless_hollow_scales_are_set(box_set, tmp_path):
+    models = load_object_set(box_set)
+    params = DatagenConfig().params(models)
+    assert "hollow_scale_range" not in params["scene_config"]  # as in the manifests of old runs
+    out = tmp_path / "data"
+    config = _config(box_set, out, grasps=6)
+    run_datagen(config)
+    hollow = replace(config, scene_config=SceneConfig(hollow_scale_range=(1.4, 2.0)))
+    assert tuple(hollow.params(models)["scene_config"]["hollow_scale_range"]) == (1.4, 2.0)
+    with pytest.raises(InputError, match="hollow_scale_range"):
+        run_datagen(hollow)  # refused: another data parameter set in the same folder
+    assert run_datagen(config)["scenes_done_before"] == 1

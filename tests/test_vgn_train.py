@@ -17,6 +17,7 @@ from nbv_mj.grasping.network import FoldedVGN, VGNNet
 from nbv_mj.grasping.train import (
     TrainConfig,
     head_outputs,
+    initial_network,
     scheduled_lr,
     symmetric_quaternion,
     train,
@@ -186,3 +187,25 @@ def test_training_on_cuda(box_data, tmp_path):
     assert len(result.history) == 2 and np.isfinite(result.history[-1]["train_loss"])
     _, meta = load_checkpoint(result.checkpoint)
     assert meta["device"].startswith("cuda")
+
+
+def test_fine_tuning_starts_from_the_init_checkpoint(box_data, tmp_path):
+    cfg = TrainConfig(epochs=1, batch_size=4, val_fraction=0.0, device="cpu", seed=0)
+    first = train([box_data], tmp_path / "first.pt", cfg, log=lambda line: None).checkpoint
+    saved, _ = load_checkpoint(first)
+    tuned = TrainConfig(epochs=1, batch_size=4, val_fraction=0.0, device="cpu", seed=1,
+                        init_checkpoint=str(first))
+    start = initial_network(tuned, torch.device("cpu"))
+    for name, value in saved.state_dict().items():
+        torch.testing.assert_close(start.state_dict()[name], value, msg=name)
+    torch.manual_seed(1)
+    fresh = initial_network(TrainConfig(seed=1), torch.device("cpu"))
+    assert any(not torch.equal(fresh.state_dict()[k], v) for k, v in saved.state_dict().items())
+    result = train([box_data], tmp_path / "tuned.pt", tuned, log=lambda line: None)
+    _, meta = load_checkpoint(result.checkpoint)
+    assert meta["config"]["init_checkpoint"] == str(first)
+
+
+def test_missing_init_checkpoint_is_a_config_error(tmp_path):
+    with pytest.raises(ConfigError, match="init_checkpoint .*missing.pt is not a file"):
+        TrainConfig(init_checkpoint=str(tmp_path / "missing.pt"))

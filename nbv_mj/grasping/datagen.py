@@ -92,7 +92,8 @@ class DatagenConfig:
             candidates approaching from further below are skipped.
         intrinsics: Depth camera intrinsics.
         trial: Grasp trial parameters.
-        scene_config: Scene generator parameters.
+        scene_config: Scene generator parameters (``hollow_scale_range`` draws larger cups,
+            mugs and bowls; manifests record it only when set).
         tsdf_backend: ``"warp"`` (the kernels) or ``"numpy"`` (:class:`NumpyTSDF`, for machines
             without Warp); both give the same grid, so it is not a data parameter.
         scenes_per_shard: Scenes per shard file (storage only; not a data parameter).
@@ -165,7 +166,7 @@ class DatagenConfig:
             "max_approach_up": self.max_approach_up,
             "intrinsics": asdict(self.intrinsics),
             "trial": asdict(self.trial),
-            "scene_config": asdict(self.scene_config),
+            "scene_config": self.scene_config.params(),
             "workspace_lower": list(WORKSPACE.lower),
             "size": WORKSPACE.size,
             "resolution": GRID_RESOLUTION,

@@ -22,7 +22,7 @@ import torch.nn.functional as F
 from torch import Tensor
 
 from nbv_mj.errors import ConfigError, InputError
-from nbv_mj.grasping.checkpoint import save_checkpoint
+from nbv_mj.grasping.checkpoint import load_checkpoint, save_checkpoint
 from nbv_mj.grasping.dataset import AugmentConfig, GraspDataset, load_shards
 from nbv_mj.grasping.detection import smooth_quality
 from nbv_mj.grasping.network import FoldedVGN, VGNNet, resolve_device
@@ -51,6 +51,8 @@ class TrainConfig:
         device: ``"auto"``, ``"cpu"`` or ``"cuda"``.
         seed: Seeds the split, balancing, initialisation, shuffling and augmentation.
         time_limit_s: Stop after the epoch during which this much wall time has passed.
+        init_checkpoint: Start from this checkpoint's weights (fine-tuning) instead of a random
+            initialisation; None = random.
     """
 
     epochs: int = 30
@@ -66,6 +68,7 @@ class TrainConfig:
     device: str = "auto"
     seed: int = 0
     time_limit_s: float | None = None
+    init_checkpoint: str | None = None
 
     def __post_init__(self) -> None:
         for name in ("epochs", "batch_size"):
@@ -77,6 +80,9 @@ class TrainConfig:
             raise ConfigError(f"TrainConfig.lr_schedule must be 'constant' or 'cosine', got {self.lr_schedule!r}")
         if not self.quality_sigma >= 0:
             raise ConfigError(f"TrainConfig.quality_sigma must be >= 0 voxels, got {self.quality_sigma}")
+        if self.init_checkpoint is not None and not Path(self.init_checkpoint).is_file():
+            raise ConfigError(f"TrainConfig.init_checkpoint {self.init_checkpoint} is not a file; pass "
+                              "an existing .pt checkpoint (e.g. assets/weights/vgn.pt) or none")
 
 
 @dataclass
@@ -145,6 +151,15 @@ def head_outputs(fast: FoldedVGN, batch: dict[str, Tensor], quality_sigma: float
     b, i, j, k = batch["index"].unbind(1)
     logit = torch.logit(quality[b, i, j, k], eps=1e-6)
     return torch.cat([logit[:, None], fast.heads_at(coarse, batch["index"], ("rotation", "width"))], dim=1)
+
+
+def initial_network(config: TrainConfig, device: torch.device) -> VGNNet:
+    """The network training starts from: ``config.init_checkpoint``'s weights, or a fresh
+    initialisation (seeded by the caller's ``torch.manual_seed``)."""
+    if config.init_checkpoint is None:
+        return VGNNet().to(device)
+    net, _ = load_checkpoint(config.init_checkpoint, device=device)
+    return net
 
 
 def _run_epoch(net: VGNNet, batches: Iterable[dict[str, Tensor]], config: TrainConfig,
@@ -228,7 +243,7 @@ def train(data: Sequence[str | os.PathLike], out: str | os.PathLike, config: Tra
 
     has_val = val_set is not None and len(val_set) > 0
     generator = torch.Generator().manual_seed(config.seed)  # batch order and augmentation
-    net = VGNNet().to(device)
+    net = initial_network(config, device)
     optimiser = torch.optim.Adam(net.parameters(), lr=config.lr)
     curves_json, curves_png = out.with_suffix(".curves.json"), out.with_suffix(".curves.png")
     history: list[dict] = []
