@@ -4,7 +4,7 @@ Per checkpoint: loss, accuracy, precision and recall of the smoothed quality at 
 ``nbv-mj train`` logs them), the share above 0.9 and its precision, and the recall of the
 positives whose approach is tilted more than 40 deg from straight down (rim pinches).
 
-    python scripts/heldout_vgn.py assets/weights/vgn.pt runs/vgn_hollow.pt -- DATA_DIR...
+    python scripts/heldout_vgn.py CHECKPOINT... --data DATA_DIR...
 """
 
 from __future__ import annotations
