@@ -8,8 +8,7 @@ compared with, before non-maximum suppression and the fingertip and IK filters. 
 describes the best detected grasp whose fingertips lie in the box, at that last selection: its
 quality, its approach's tilt from straight down, and which part of its motion has no IK
 solution (``grasp``, ``pre-grasp``, ``approach``, ``branch`` or ``lift``; ``-`` when it has a
-plan), and
-how far the camera of the last fused frame was from the box centre.
+plan), and how far the camera of the last fused frame was from the box centre.
 
     MUJOCO_GL=egl .venv/bin/python scripts/target_quality.py --policy top-trajectory \
         --scene assets/scenes/d_bowl_on_side.yaml --trials 5
@@ -23,7 +22,7 @@ from seeded_episodes import episode_parser, seeded_episodes
 
 from nbv_mj.grasping.detection import surface_mask
 from nbv_mj.grasping.grasp import Grasp
-from nbv_mj.policies.perception import Perception, _flipped
+from nbv_mj.policies.perception import Perception, approach_tilt, flipped
 from nbv_mj.robot.grasp_execution import grasp_plan_failure
 
 
@@ -46,7 +45,7 @@ def unreachable_part(perception: Perception, grasp: Grasp, q_seed: np.ndarray) -
     itself has no IK solution, else :func:`grasp_plan_failure`), or ``-`` when one has a whole
     plan; the steeper turns select also tries are not looked at."""
     parts = []
-    for T in (grasp.T_base_tcp, _flipped(grasp.T_base_tcp)):
+    for T in (grasp.T_base_tcp, flipped(grasp.T_base_tcp)):
         at_grasp = perception.ik.solve(T, q_seed)
         part = grasp_plan_failure(perception.ik, T, at_grasp.q, perception.grasp_config) \
             if at_grasp.reachable else "grasp"
@@ -76,7 +75,7 @@ def main() -> None:
         on_target = [g for g in grasps if self.fingertips_in_box(g)]
         if on_target:
             g = on_target[0]
-            tilt = np.degrees(np.arccos(np.clip(-g.T_base_tcp[2, 2], -1.0, 1.0)))
+            tilt = np.degrees(approach_tilt(g.T_base_tcp))
             last["grasp"] = (f"best grasp on the target {g.quality:.2f}, tilted {tilt:.0f} deg, "
                              f"unreachable: {unreachable_part(self, g, q_seed)}")
         else:

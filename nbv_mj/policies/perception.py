@@ -94,12 +94,14 @@ class Perception:
         the scene), else the grasp could be chosen and then never executed. Each grasp is tried
         as detected, with its fingers swapped, then with steeper approaches (:meth:`_poses`).
         """
+        # the hand check reads this update's grids once (a copy on GPU), not once per candidate
+        grids = (self.tsdf.values, self.tsdf.weights) if self.config.map_collision_depth > 0 else None
         for grasp in grasps:
             if not self.fingertips_in_box(grasp):
                 continue
             for candidate in self._poses(grasp.T_base_tcp):
                 T_task_candidate = grasp.T_task_tcp @ invert(grasp.T_base_tcp) @ candidate
-                if self.hand_blocked(T_task_candidate):
+                if self.hand_blocked(T_task_candidate, grids):
                     continue
                 at_grasp = self.ik.solve(candidate, q_seed)
                 # Seeding the motion with the grasp's own solution keeps it in that IK branch.
@@ -110,13 +112,17 @@ class Perception:
                     return SelectedGrasp(chosen, plan)
         return None
 
-    def hand_blocked(self, T_task_tcp: np.ndarray) -> bool:
-        """With ``map_collision_depth`` > 0: does the open hand enter the observed map on the approach?"""
+    def hand_blocked(self, T_task_tcp: np.ndarray, grids: tuple[np.ndarray, np.ndarray] | None = None) -> bool:
+        """With ``map_collision_depth`` > 0: does the open hand enter the observed map on the approach?
+
+        ``grids``: the TSDF's ``(values, weights)`` if already read; default read them now.
+        """
         depth = self.config.map_collision_depth
         if depth <= 0:
             return False
+        values, weights = grids if grids is not None else (self.tsdf.values, self.tsdf.weights)
         g = self.grasp_config
-        return hand_enters_map(self.tsdf.values, self.tsdf.weights, self.config.voxel_size, self.tsdf.truncation,
+        return hand_enters_map(values, weights, self.config.voxel_size, self.tsdf.truncation,
                                approach_poses(T_task_tcp, g.pregrasp_offset, g.approach_steps), depth)
 
     def _poses(self, T_base_tcp: np.ndarray) -> Iterator[np.ndarray]:
@@ -127,13 +133,13 @@ class Perception:
         pre-grasp), a steeper one is often within reach, and where the hand check refuses it,
         a steeper one may clear the map. :meth:`select` tries them in this order.
         """
-        detected = [T_base_tcp, _flipped(T_base_tcp)]
+        detected = [T_base_tcp, flipped(T_base_tcp)]
         yield from detected  # lazily: the turns are computed only when these fail
         previous = list(detected)
         for degrees in self.config.steeper_approaches_deg:  # the smallest change first
             for i, T in enumerate(detected):
                 turned = steeper(T, degrees)
-                if _tilt(turned) < _tilt(previous[i]) - 1e-6:  # not when already at the steepest
+                if approach_tilt(turned) < approach_tilt(previous[i]) - 1e-6:  # not when already at the steepest
                     yield turned
                     previous[i] = turned
 
@@ -149,12 +155,12 @@ def steeper(T: np.ndarray, degrees: float) -> np.ndarray:
     return T @ make_pose(np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]), np.zeros(3))
 
 
-def _tilt(T: np.ndarray) -> float:
+def approach_tilt(T: np.ndarray) -> float:
     """Angle (rad) between the approach axis and straight down."""
     return float(np.arccos(np.clip(-T[2, 2], -1.0, 1.0)))
 
 
-def _flipped(T: np.ndarray) -> np.ndarray:
+def flipped(T: np.ndarray) -> np.ndarray:
     """The same parallel-jaw grasp rotated by pi about its approach axis (the fingers are
     symmetric; the camera mount is not, so the hand check looks at each rotation)."""
     return T @ make_pose(np.diag([-1.0, -1.0, 1.0]), np.zeros(3))
