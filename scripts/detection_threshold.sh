@@ -16,13 +16,4 @@ for q in 0.5 0.6 0.7 0.8 0.9; do
     --workers "$WORKERS" --set detection_threshold=$q "$@" --out "$OUT_DIR/q$q/top-view.jsonl"
   "$NBV" report "$OUT_DIR/q$q/top-view.jsonl" --out "$OUT_DIR/q$q" > /dev/null
 done
-.venv/bin/python - "$OUT_DIR" <<'PY' | tee "$OUT_DIR/table.md"
-import json, sys
-from pathlib import Path
-print("| detection threshold | n | SR (%) | FR (%) | AR (%) | no plan |")
-print("| ---: | ---: | ---: | ---: | ---: | ---: |")
-for folder in sorted(Path(sys.argv[1]).glob("q*")):
-    s = json.loads((folder / "summary.json").read_text())["top-view"]
-    print(f"| {folder.name[1:]} | {s['n']} | {100 * s['sr']:.1f} | {100 * s['fr']:.1f} | "
-          f"{100 * s['ar']:.1f} | {s['no_motion_plan']} |")
-PY
+.venv/bin/python scripts/threshold_table.py "$OUT_DIR"/q* | tee "$OUT_DIR/table.md"

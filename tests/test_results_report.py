@@ -35,6 +35,29 @@ def test_resume_after_a_kill_duplicates_nothing_and_loses_nothing(tmp_path):
         json.loads(line)  # every line whole
 
 
+def test_the_header_records_software_versions_and_a_resume_under_others_warns(tmp_path, monkeypatch):
+    import warnings
+
+    from nbv_mj.experiments import results
+
+    out = tmp_path / "r.jsonl"
+    ResultsWriter(out, {"policy": "nbv"})
+    header, _ = read_results(out)
+    assert header["software"] == results.software_versions()
+    assert set(header["software"]) == {"python", *results.RECORDED_DISTRIBUTIONS}
+    assert header["software"]["mujoco"] not in ("", "not installed")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ResultsWriter(out, {"policy": "nbv"})  # same versions: a silent resume
+    newer = {**results.software_versions(), "mujoco": "99.0"}
+    monkeypatch.setattr(results, "software_versions", lambda: newer)
+    with pytest.warns(UserWarning, match=r"mujoco .* -> 99\.0"):
+        w = ResultsWriter(out, {"policy": "nbv"})
+    w.write(_rec(0, "nbv", "succeeded", 1, 1.0, 2.0))
+    header, records = read_results(out)
+    assert header["software"]["mujoco"] != "99.0" and len(records) == 1  # the first header stays
+
+
 def test_resume_with_another_config_is_refused(tmp_path):
     out = tmp_path / "r.jsonl"
     ResultsWriter(out, {"policy": "nbv", "config": {"window": 12}})

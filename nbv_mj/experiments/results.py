@@ -3,19 +3,36 @@
 Each line is written with a single ``write`` of the whole line followed by ``flush`` and
 ``fsync``, so a kill leaves at most a torn last line, which :func:`read_results` drops and
 the next run overwrites. The first line of every file is a header with the run's config, so
-a resume with a different config is refused.
+a resume with a different config is refused, and with the versions of the software that
+decides the outcomes (physics, kernels, network), so a resume under other versions warns.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import platform
+import warnings
+from importlib import metadata
 from pathlib import Path
 
 from nbv_mj.errors import InputError
 
 HEADER_KEY = "nbv_mj_results"
 FORMAT_VERSION = 1
+# The distributions whose version can change a trial's outcome or timing.
+RECORDED_DISTRIBUTIONS = ("nbv_mj", "mujoco", "warp-lang", "torch", "numpy", "mink", "ruckig")
+
+
+def software_versions() -> dict[str, str]:
+    """Python's and the recorded distributions' versions (``"not installed"`` where absent)."""
+    versions = {"python": platform.python_version()}
+    for name in RECORDED_DISTRIBUTIONS:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "not installed"
+    return versions
 
 
 def read_results(path: Path) -> tuple[dict | None, list[dict]]:
@@ -49,10 +66,17 @@ class ResultsWriter:
         header, records = read_results(self.path)
         self.done = {int(r["trial"]) for r in records}
         run_config = json.loads(json.dumps(run_config))  # compare as stored (tuples become lists)
-        wanted = {HEADER_KEY: FORMAT_VERSION, "run": run_config}
+        software = software_versions()
+        wanted = {HEADER_KEY: FORMAT_VERSION, "run": run_config, "software": software}
         if header is not None and header.get("run") != run_config and not force:
             raise InputError(f"{self.path} holds results of a different run config; "
                              "use another --out file, or --force to append anyway")
+        if header is not None and "software" in header and header["software"] != software:
+            changed = ", ".join(f"{k} {header['software'].get(k, '?')} -> {v}" for k, v in software.items()
+                                if header["software"].get(k) != v)
+            warnings.warn(f"{self.path} was started under other software versions ({changed}); the "
+                          "trials added now may not match the earlier ones. Use another --out file "
+                          "to keep one set of versions per file", stacklevel=2)
         self._truncate_torn_tail()
         if header is None:
             self._append(wanted)
