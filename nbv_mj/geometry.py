@@ -14,6 +14,8 @@ import numpy.typing as npt
 from nbv_mj.errors import InputError
 
 RIGID_TOLERANCE = 1e-5
+_IDENTITY3 = np.eye(3)
+_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 # A depth image whose median valid value exceeds this many "metres" is taken to be millimetres.
 MILLIMETRE_MEDIAN = 20.0
 
@@ -26,11 +28,13 @@ def check_rigid(pose: npt.ArrayLike, name: str = "pose") -> np.ndarray:
     if not np.all(np.isfinite(T)):
         raise InputError(f"{name} contains NaN or inf; pass a finite 4x4 rigid transform")
     R = T[:3, :3]
-    if not np.allclose(R.T @ R, np.eye(3), atol=RIGID_TOLERANCE):
+    # Max-abs tests, not np.allclose: this runs on every IK solve and control tick, and allclose
+    # alone cost about a quarter of a pose IK solve.
+    if np.abs(R.T @ R - _IDENTITY3).max() > RIGID_TOLERANCE:
         raise InputError(f"{name} rotation is not orthonormal (R^T R != I); re-orthonormalize it")
     if abs(np.linalg.det(R) - 1.0) > RIGID_TOLERANCE:
         raise InputError(f"{name} rotation has det {np.linalg.det(R):.6f} != 1 (a reflection?)")
-    if not np.allclose(T[3], [0.0, 0.0, 0.0, 1.0], atol=RIGID_TOLERANCE):
+    if np.abs(T[3] - _LAST_ROW).max() > RIGID_TOLERANCE:
         raise InputError(f"{name} last row must be [0, 0, 0, 1], got {T[3].tolist()}")
     return T
 
