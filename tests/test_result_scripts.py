@@ -13,7 +13,7 @@ SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
 
 
 def _run(script: str, *args: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(SCRIPTS / script), *map(str, args)], capture_output=True,
+    return subprocess.run([sys.executable, str(SCRIPTS / script), *map(str, args)], check=False, capture_output=True,
                           text=True)
 
 
