@@ -42,13 +42,16 @@ def main() -> None:
     parser.add_argument("new", type=Path, help="the same kind as OLD")
     args = parser.parse_args()
     if args.old.is_dir() != args.new.is_dir():
-        raise InputError("pass two results files or two directories")
+        parser.error("pass two results files or two directories")
     pairs = [(args.old, args.new)] if not args.new.is_dir() else \
         [(args.old / p.relative_to(args.new), p) for p in sorted(args.new.rglob("*.jsonl"))]
     missing = [str(old) for old, _ in pairs if not old.exists()]
     if missing:
-        raise InputError(f"no results file to compare with at {', '.join(missing)}")
-    differ = sum(compare(old, new) for old, new in pairs)
+        parser.error(f"no results file to compare with at {', '.join(missing)}")
+    try:
+        differ = sum(compare(old, new) for old, new in pairs)
+    except InputError as err:  # a corrupt results file
+        parser.error(str(err))
     print(f"{differ} trial(s) differ in all")
 
 

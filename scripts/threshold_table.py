@@ -33,7 +33,10 @@ def row(folder: Path) -> tuple[float, float, str]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("folders", nargs="+", type=Path)
-    rows = sorted(row(folder) for folder in parser.parse_args().folders)
+    try:
+        rows = sorted(row(folder) for folder in parser.parse_args().folders)
+    except InputError as err:
+        parser.error(str(err))
     print("| quality σ (voxels) | detection threshold | n | SR (%) | FR (%) | AR (%) | no plan |")
     print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for *_, line in rows:

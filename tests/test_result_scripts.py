@@ -41,7 +41,8 @@ def test_same_trials_refuses_a_file_without_a_counterpart(tmp_path):
     _results(tmp_path / "new" / "b.jsonl", [("succeeded", 1, 7.0)])
     (tmp_path / "old").mkdir()
     out = _run("same_trials.py", tmp_path / "old", tmp_path / "new")
-    assert out.returncode != 0 and "no results file to compare with" in out.stderr
+    assert out.returncode == 2 and "no results file to compare with" in out.stderr
+    assert "Traceback" not in out.stderr
 
 
 def test_threshold_table_reads_the_settings_from_each_header_and_sorts_by_them(tmp_path):
@@ -64,4 +65,5 @@ def test_threshold_table_names_an_incomplete_folder(tmp_path, missing):
     (folder / "summary.json").write_text("{}")
     (folder / missing).unlink()
     out = _run("threshold_table.py", folder)
-    assert out.returncode != 0 and f"{folder} needs top-view.jsonl" in out.stderr
+    assert out.returncode == 2 and f"{folder} needs top-view.jsonl" in out.stderr
+    assert "Traceback" not in out.stderr
