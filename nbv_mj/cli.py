@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering unless the user chose otherwise
@@ -20,9 +21,16 @@ def _fail(err: Exception) -> None:
     raise typer.Exit(code=2)
 
 
+def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file: object = None, line: str | None = None) -> None:
+    # One readable line, as errors get, instead of Python's file:line report.
+    typer.secho(f"warning: {message}", fg=typer.colors.YELLOW, err=True)
+
+
 @app.callback()
 def main() -> None:
     """Closed-loop next-best-view grasping in MuJoCo."""
+    warnings.showwarning = _show_warning
 
 
 @app.command()

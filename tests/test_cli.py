@@ -38,3 +38,21 @@ def test_bad_scene_and_policy_names_fail_cleanly(tmp_path):
     assert res.exit_code == 2 and "unknown scene" in res.output
     res = CliRunner().invoke(app, ["clutter", "--scene", "heap", "--rounds", "1", "--out", str(tmp_path / "c.json")])
     assert res.exit_code == 2 and "packed or pile" in res.output
+
+
+def test_a_resume_under_other_library_versions_warns_in_one_line(tmp_path, monkeypatch):
+    from nbv_mj.experiments import results
+
+    torch.manual_seed(0)
+    ckpt = save_checkpoint(tmp_path / "untrained.pt", VGNNet())
+    args = ["run", "--policy", "initial-view", "--trials", "1", "--objects", "test", "--checkpoint", str(ckpt),
+            "--out", str(tmp_path / "r.jsonl")]
+    first = CliRunner().invoke(app, args)
+    assert first.exit_code == 0, first.output
+    assert "warning" not in first.output
+    newer = {**results.software_versions(), "warp-lang": "99.0"}
+    monkeypatch.setattr(results, "software_versions", lambda: newer)
+    again = CliRunner().invoke(app, args)  # every trial is done: a resume that runs nothing
+    assert again.exit_code == 0, again.output
+    assert "warning: " in again.output and "-> 99.0" in again.output
+    assert "UserWarning" not in again.output  # the CLI's one-line form, not Python's report
