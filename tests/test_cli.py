@@ -1,4 +1,5 @@
-"""Smoke tests of the CLI commands that other tests do not drive: sweep, clutter, objects help."""
+"""Smoke tests of the CLI commands that other tests do not drive (sweep, clutter, objects help),
+and of how the CLI reports errors and warnings."""
 
 import json
 

@@ -71,9 +71,10 @@ class ResultsWriter:
         if header is not None and header.get("run") != run_config and not force:
             raise InputError(f"{self.path} holds results of a different run config; "
                              "use another --out file, or --force to append anyway")
-        if header is not None and "software" in header and header["software"] != software:
-            changed = ", ".join(f"{k} {header['software'].get(k, '?')} -> {v}" for k, v in software.items()
-                                if header["software"].get(k) != v)
+        recorded = header.get("software") if header is not None else None  # None: written before versions were kept
+        if recorded is not None and recorded != software:
+            changed = ", ".join(f"{k} {recorded.get(k, '?')} -> {v}" for k, v in software.items()
+                                if recorded.get(k) != v)
             warnings.warn(f"{self.path} was started under other software versions ({changed}); the "
                           "trials added now may not match the earlier ones. Use another --out file "
                           "to keep one set of versions per file", stacklevel=2)
