@@ -10,6 +10,12 @@ counts as graspable when at least one candidate lifts it (a success that lifts a
 does not count). The arm, its reach and the
 policies' view of the scene play no part, so this bounds what any policy can reach.
 
+With ``--checkpoint`` (a path, or ``shipped``), it also asks how well VGN ranks those
+candidates: VGN runs on the same eight-view TSDF, and each candidate gets the smoothed quality
+(sigma = 1, what detection thresholds) at its TCP voxel. The summary then gives the ROC AUC of
+that quality for "lifts the target" over the targets' candidates, and, for reference, for "lifts
+an object" over as many candidates drawn on the whole scene (datagen's own sampling).
+
     MUJOCO_GL=egl .venv/bin/python scripts/target_graspability.py --trials 100 \
         --out docs/results/target_graspability.json
 """
@@ -26,6 +32,7 @@ from tqdm import tqdm
 from nbv_mj.experiments.runner import trial_seed
 from nbv_mj.geometry import look_at
 from nbv_mj.grasping.datagen import CAMERA, DatagenConfig, camera_hook, fuse_views, label_candidates
+from nbv_mj.grasping.detection import VGN, DetectionConfig
 from nbv_mj.grasping.grasp_trial import GraspWorld, Outcome
 from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.scenes import make_scene
@@ -49,8 +56,27 @@ def ring_views(count: int = 8, distance: float = 0.5, polar_deg: float = 40.0) -
     return np.stack(poses)
 
 
-def target_trials(scene_kind: str, seed: int, candidates: int) -> dict:
-    """Label ``candidates`` free-hand grasps on the target of one scene."""
+def roc_auc(scores: np.ndarray, labels: np.ndarray) -> float:
+    """Probability that a random positive outscores a random negative (ties count half); NaN
+    without both classes."""
+    scores, labels = np.asarray(scores, dtype=float), np.asarray(labels, dtype=bool)
+    pos, neg = scores[labels], scores[~labels]
+    if not len(pos) or not len(neg):
+        return float("nan")
+    return float((pos[:, None] > neg[None, :]).mean() + 0.5 * (pos[:, None] == neg[None, :]).mean())
+
+
+def quality_at(vgn: VGN, tsdf, positions: np.ndarray) -> list[float]:
+    """VGN's smoothed quality (detection's sigma = 1) at the voxels of task-frame ``positions``."""
+    _, smoothed = vgn.detect_with_quality(tsdf.values, tsdf.weights, np.eye(4), tsdf.voxel_size,
+                                          DetectionConfig())
+    idx = np.clip((positions / tsdf.voxel_size).astype(int), 0, smoothed.shape[0] - 1)
+    return [round(float(q), 4) for q in smoothed[idx[:, 0], idx[:, 1], idx[:, 2]]]
+
+
+def target_trials(scene_kind: str, seed: int, candidates: int, vgn: VGN | None = None) -> dict:
+    """Label ``candidates`` free-hand grasps on the target of one scene (with ``vgn``: also as
+    many over the whole scene, and VGN's quality at every candidate)."""
     scene, models = make_scene(scene_kind, seed, None)
     sim = Simulation(scene, models)
     robot = SimRobot(sim)
@@ -71,25 +97,38 @@ def target_trials(scene_kind: str, seed: int, candidates: int) -> dict:
     on_target = np.all((points >= lo) & (points <= hi), axis=1)
     lifted_target = _count_target_lifts(world, target.name)
     rng = np.random.default_rng(seed)
-    _, _, outcomes, _ = label_candidates(world, points[on_target], normals[on_target], rng, config)
-    return {"seed": seed, "target": target.name, "size": (target.bbox_max - target.bbox_min).round(4).tolist(),
-            "candidates": int(len(outcomes)), "successes": int((outcomes == Outcome.SUCCESS).sum()),
-            "target_lifts": len(lifted_target),
-            "target_lift_tilts_deg": sorted(round(t, 1) for t in lifted_target)}
+    positions, _, outcomes, _ = label_candidates(world, points[on_target], normals[on_target], rng, config)
+    successes = outcomes == Outcome.SUCCESS
+    row = {"seed": seed, "target": target.name, "size": (target.bbox_max - target.bbox_min).round(4).tolist(),
+           "candidates": int(len(outcomes)), "successes": int(successes.sum()),
+           "target_lifts": sum(t is not None for t in lifted_target),
+           "target_lift_tilts_deg": sorted(round(t, 1) for t in lifted_target if t is not None)}
+    if vgn is not None:
+        lifts = np.zeros(len(outcomes), dtype=bool)  # the recorder has one entry per success, in order
+        lifts[successes] = [t is not None for t in lifted_target]
+        row["target_quality"] = quality_at(vgn, tsdf, positions)
+        row["target_lifted"] = lifts.tolist()
+        scene_positions, _, scene_outcomes, _ = label_candidates(world, points, normals, rng, config)
+        row["scene_quality"] = quality_at(vgn, tsdf, scene_positions)
+        row["scene_lifted"] = (scene_outcomes == Outcome.SUCCESS).tolist()
+    return row
 
 
-def _count_target_lifts(world: GraspWorld, target: str) -> list[float]:
-    """Make ``world.trial`` record each success that lifted ``target`` (not a neighbour), as the
-    tilt of its approach from straight down in degrees (0 = top-down, 90 = from the side)."""
+def _count_target_lifts(world: GraspWorld, target: str) -> list[float | None]:
+    """Make ``world.trial`` record each success: the tilt of its approach from straight down in
+    degrees (0 = top-down, 90 = from the side) where it lifted ``target``, None where it lifted
+    a neighbour instead."""
     index = world.object_names.index(target)
     body, rest_z = world.object_bodies[index], world.rest_positions[index, 2]
-    lifts: list[float] = []
+    lifts: list[float | None] = []
     trial = world.trial
 
     def recording_trial(T_world_tcp):
         result = trial(T_world_tcp)
-        if result.success and world.data.xpos[body, 2] - rest_z > 0.5 * world.config.lift_height:
-            lifts.append(float(np.degrees(np.arccos(np.clip(-T_world_tcp[2, 2], -1.0, 1.0)))))
+        if result.success:
+            lifted = world.data.xpos[body, 2] - rest_z > 0.5 * world.config.lift_height
+            lifts.append(float(np.degrees(np.arccos(np.clip(-T_world_tcp[2, 2], -1.0, 1.0))))
+                         if lifted else None)
         return result
 
     world.trial = recording_trial
@@ -103,8 +142,10 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="run seed, as nbv-mj run --seed")
     parser.add_argument("--candidates", type=int, default=60, help="labelled grasps per target")
     parser.add_argument("--out", type=Path, default=Path("out/target_graspability.json"))
+    parser.add_argument("--checkpoint", help="also measure VGN's ranking: a checkpoint, or 'shipped'")
     args = parser.parse_args()
-    rows = [target_trials(args.scene, trial_seed(args.seed, t), args.candidates)
+    vgn = None if args.checkpoint is None else VGN(None if args.checkpoint == "shipped" else args.checkpoint)
+    rows = [target_trials(args.scene, trial_seed(args.seed, t), args.candidates, vgn)
             for t in tqdm(range(args.trials), desc="targets", unit="scene")]
     graspable = [r["target_lifts"] > 0 for r in rows]
     heights = np.array([r["size"][2] for r in rows])
@@ -115,10 +156,30 @@ def main() -> None:
                "target_lift_fraction_of_candidates": float(np.sum([r["target_lifts"] for r in rows])
                                                            / max(np.sum([r["candidates"] for r in rows]), 1)),
                "rows": rows}
+    if vgn is not None:
+        summary["vgn_checkpoint"] = args.checkpoint
+        for part, label in (("target", "target_lifted"), ("scene", "scene_lifted")):
+            q = np.concatenate([r[f"{part}_quality"] for r in rows])
+            y = np.concatenate([r[label] for r in rows]).astype(bool)
+            summary[f"vgn_auc_{part}"] = roc_auc(q, y)
+            summary[f"{part}_positive_fraction"] = float(y.mean())
+            for threshold in (0.7, 0.9):
+                above = q >= threshold
+                summary[f"{part}_precision_at_{threshold}"] = float(y[above].mean()) if above.any() else None
+                summary[f"{part}_share_at_{threshold}"] = float(above.mean())
+        # What a detector with this ranking gets from a nearly complete view: the best-scored
+        # candidate of each target, where it passes the policies' 0.7.
+        best = [(max(r["target_quality"]), r["target_lifted"][int(np.argmax(r["target_quality"]))])
+                for r in rows if r["target_quality"]]
+        summary["targets_best_candidate_at_0.7"] = sum(q >= 0.7 for q, _ in best)
+        summary["targets_best_candidate_at_0.7_lifts"] = sum(q >= 0.7 and lifted for q, lifted in best)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(summary, indent=1) + "\n")
     print(f"{np.sum(graspable)} of {args.trials} targets graspable by at least one of "
           f"{args.candidates} free-hand candidates -> {args.out}")
+    if vgn is not None:
+        print(f"VGN's ROC AUC: {summary['vgn_auc_target']:.3f} on the targets' candidates, "
+              f"{summary['vgn_auc_scene']:.3f} on candidates over the whole scene")
 
 
 if __name__ == "__main__":

@@ -1,10 +1,12 @@
-"""The result-comparison scripts: scripts/same_trials.py and scripts/threshold_table.py."""
+"""The result scripts: same_trials.py, threshold_table.py and target_graspability.py."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from nbv_mj.experiments.results import ResultsWriter
@@ -67,3 +69,29 @@ def test_threshold_table_names_an_incomplete_folder(tmp_path, missing):
     out = _run("threshold_table.py", folder)
     assert out.returncode == 2 and f"{folder} needs top-view.jsonl" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+def test_roc_auc_counts_ranked_pairs_and_half_of_the_ties():
+    sys.path.insert(0, str(SCRIPTS))
+    from target_graspability import roc_auc
+
+    assert roc_auc([0.9, 0.8, 0.1], [True, True, False]) == 1.0
+    assert roc_auc([0.1, 0.8, 0.9], [True, False, False]) == 0.0
+    assert roc_auc([0.5, 0.5, 0.7, 0.2], [True, False, True, False]) == pytest.approx((2 + 0.5 + 1) / 4)
+    assert np.isnan(roc_auc([0.3, 0.4], [True, True]))
+
+
+def test_target_graspability_scores_each_candidate_with_vgn(tmp_path):
+    out = tmp_path / "g.json"
+    run = subprocess.run([sys.executable, str(SCRIPTS / "target_graspability.py"), "--trials", "1", "--candidates", "12",
+                          "--checkpoint", "shipped", "--out", str(out)], capture_output=True, text=True, check=False,
+                         env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
+    assert run.returncode == 0, run.stderr
+    summary = json.loads(out.read_text())
+    row = summary["rows"][0]
+    assert len(row["target_quality"]) == len(row["target_lifted"]) == row["candidates"] == 12
+    assert sum(row["target_lifted"]) == row["target_lifts"] <= row["successes"]
+    assert len(row["scene_quality"]) == len(row["scene_lifted"]) == 12
+    assert all(0.0 <= q <= 1.0 for q in row["target_quality"] + row["scene_quality"])
+    assert "VGN's ROC AUC" in run.stdout and 0.0 <= summary["target_share_at_0.7"] <= 1.0
+    assert summary["targets_best_candidate_at_0.7_lifts"] <= summary["targets_best_candidate_at_0.7"] <= 1

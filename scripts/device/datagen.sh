@@ -13,12 +13,17 @@ export PYTHONPATH=/tmp/site:$PWD MUJOCO_GL=egl PYTHONUNBUFFERED=1
 [ -e nbv_mj/assets ] || ln -s ../assets nbv_mj/assets
 mkdir -p /root/data
 seconds=${DATAGEN_S:-520} seed=${SEED:-300}
-for spec in "packed ${PACKED_WORKERS:-10}" "pile ${PILE_WORKERS:-6}"; do
-  set -- $spec
-  timeout -s INT "$seconds" python3 -m nbv_mj.cli datagen --scene "$1" --grasps 5000000 \
-    --workers "$2" --tsdf numpy --seed "$seed" --out "/root/data/dev_$1_s$seed" \
-    > "$OUT/datagen_$1.log" 2>&1 &
-done
+# One datagen run per line of SPECS: NAME SCENE WORKERS SEED [DATAGEN ARGS...], e.g. a line
+# "hollow_pile pile 4 301 --hollow-scale-range 1.4 2.0". The default is one packed and one
+# pile run on all 16 cores.
+SPECS=${SPECS:-"dev_packed_s$seed packed ${PACKED_WORKERS:-10} $seed
+dev_pile_s$seed pile ${PILE_WORKERS:-6} $seed"}
+while read -r name scene workers run_seed extra; do
+  [ -n "$name" ] || continue
+  timeout -s INT "$seconds" python3 -m nbv_mj.cli datagen --scene "$scene" --grasps 5000000 \
+    --workers "$workers" --tsdf numpy --seed "$run_seed" $extra --out "/root/data/$name" \
+    > "$OUT/datagen_$name.log" 2>&1 &
+done <<< "$SPECS"
 wait
 for f in "$OUT"/datagen_*.log; do echo "== $f"; tail -c 700 "$f"; echo; done
 du -sh /root/data/*
