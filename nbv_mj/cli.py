@@ -210,7 +210,11 @@ def datagen(scene: str = typer.Option("packed", help="packed or pile"),
             tsdf: str = typer.Option("warp", help="TSDF backend: warp or numpy"),
             hollow_scale_range: tuple[float, float] = typer.Option(
                 None, help="draw cups, mugs and bowls at scales MIN MAX instead of the objects' "
-                "0.8-1.0 (e.g. 1.4 2.0: large hollow objects)")) -> None:
+                "0.8-1.0 (e.g. 1.4 2.0: large hollow objects)"),
+            proposals: str = typer.Option(None, help="label this VGN checkpoint's own detections "
+                                          "('shipped' = assets/weights/vgn.pt) instead of surface samples"),
+            proposal_threshold: float = typer.Option(0.3, min=0.0, max=1.0,
+                                                     help="detection threshold of --proposals")) -> None:
     """Self-supervised VGN grasp data in MuJoCo: scenes, fused TSDFs, labelled grasp trials."""
     from nbv_mj.grasping.datagen import DatagenConfig, run_datagen
     from nbv_mj.sim.generators import SceneConfig
@@ -219,7 +223,8 @@ def datagen(scene: str = typer.Option("packed", help="packed or pile"),
         scene_config = SceneConfig(hollow_scale_range=hollow_scale_range)
         summary = run_datagen(DatagenConfig(scene=scene, objects=objects, grasps=grasps, out=str(out),
                                             workers=workers, seed=seed, grasps_per_scene=grasps_per_scene,
-                                            tsdf_backend=tsdf, scene_config=scene_config))
+                                            tsdf_backend=tsdf, scene_config=scene_config,
+                                            proposals=proposals, proposal_threshold=proposal_threshold))
     except NbvError as err:
         _fail(err)
     typer.echo(summary)

@@ -25,7 +25,9 @@ from nbv_mj.grasping.datagen import (
     run_datagen,
     sample_views,
 )
-from nbv_mj.grasping.dataset import GraspDataset, read_shard, shard_paths
+from nbv_mj.grasping.dataset import GraspDataset, read_manifest, read_shard, shard_paths
+from nbv_mj.grasping.detection import VGN, DetectionConfig
+from nbv_mj.grasping.proposals import SHIPPED, checkpoint_digest, label_proposals
 from nbv_mj.grasping.grasp_trial import GraspWorld, Outcome
 from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.generators import SceneConfig
@@ -37,6 +39,7 @@ from nbv_mj.sim.objects import (
     write_obj,
 )
 from nbv_mj.sim.scene import PlacedObject, Scene
+from nbv_mj.sim.workspace import WORKSPACE
 
 BOXES = {"box_a": (0.05, 0.03, 0.08), "box_b": (0.04, 0.045, 0.06)}  # extents x, y, z (m)
 
@@ -207,3 +210,35 @@ def test_manifest_params_keep_old_runs_resumable_unless_hollow_scales_are_set(bo
     with pytest.raises(InputError, match="hollow_scale_range"):
         run_datagen(hollow)  # refused: another data parameter set in the same folder
     assert run_datagen(config)["scenes_done_before"] == 1
+
+
+def test_proposals_are_the_detections_labelled_by_trials(box_world):
+    world = box_world
+    config = DatagenConfig(views=(4, 4))
+    with DepthCamera(world.model, CAMERA, config.intrinsics) as camera:
+        tsdf = fuse_views(world, camera, sample_views(np.random.default_rng(1), config), config.intrinsics)
+    values, weights = tsdf.values.copy(), tsdf.weights.copy()
+    positions, rotations, outcomes, widths = label_proposals(world, values, weights, SHIPPED, 0.3, 5)
+    detected = VGN().detect(values, weights, np.eye(4), WORKSPACE.size / 40, DetectionConfig(threshold=0.3))
+    assert 0 < len(outcomes) == min(5, len(detected))  # the best five, in detection order
+    for g, p, R, outcome, width in zip(detected, positions, rotations, outcomes, widths):
+        assert np.allclose(g.T_task_tcp[:3, 3], p) and np.allclose(g.T_task_tcp[:3, :3], R)
+        again = world.trial(make_pose(np.eye(3), WORKSPACE.lower) @ g.T_task_tcp)
+        assert again.outcome == outcome and again.width == pytest.approx(width, abs=1e-6)
+    assert (outcomes == Outcome.SUCCESS).any()  # a lone box: VGN's best grasps on it lift it
+
+
+def test_a_proposal_run_records_the_detector_and_refuses_another(box_set, tmp_path):
+    out = tmp_path / "data"
+    config = _config(box_set, out, proposals=SHIPPED)
+    summary = run_datagen(config)
+    assert summary["scenes"] == 2 and 0 < summary["grasps"] <= 12
+    params = read_manifest(out)["params"]
+    assert params["proposals"] == {"checkpoint_sha256": checkpoint_digest(SHIPPED), "threshold": 0.3}
+    assert "proposals" not in DatagenConfig().params(load_object_set(box_set))  # old manifests unchanged
+    with pytest.raises(InputError, match="different parameters"):
+        run_datagen(replace(config, proposal_threshold=0.5))
+    with pytest.raises(InputError, match="not a file"):
+        DatagenConfig(proposals=str(tmp_path / "missing.pt"))
+    with pytest.raises(ConfigError, match="proposal_threshold"):
+        DatagenConfig(proposal_threshold=1.5)

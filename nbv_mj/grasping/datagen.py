@@ -12,7 +12,9 @@ Per scene (one task for a worker process):
    for machines without Warp (its ~150 MB wheel cannot travel to the device machine).
 3. **Candidates**: TSDF surface points above the table, approach = inward normal, a uniform
    random rotation about the approach axis and a uniform random depth of the TCP into the
-   surface; candidates approaching from below (normal pointing down) are never drawn.
+   surface; candidates approaching from below (normal pointing down) are never drawn. With
+   ``proposals`` set, the candidates are instead a VGN checkpoint's own detections on the
+   fused TSDF (:mod:`nbv_mj.grasping.proposals`).
 4. **Labels**: each candidate is one trial from the scene's rest state
    (:meth:`GraspWorld.trial`): collision-free approach, close with force, lift.
 
@@ -71,7 +73,8 @@ class DatagenConfig:
         objects: Object set name (``train``, ``vgn-packed``, ``vgn-pile``, ...) or a folder.
         grasps: Labelled grasps wanted in ``out`` in total; the run covers scenes
             ``0 .. ceil(grasps / grasps_per_scene) - 1`` and skips those already stored, so a
-            larger value extends an earlier run.
+            larger value extends an earlier run (with ``proposals``, an upper bound: a scene
+            holds only as many grasps as VGN detects there).
         out: Dataset directory (created; resumed when it exists).
         workers: Worker processes; 0 = one per CPU core.
         seed: Run seed; scene ``i`` uses seeds derived from ``(seed, i)``.
@@ -96,6 +99,10 @@ class DatagenConfig:
             mugs and bowls; manifests record it only when set).
         tsdf_backend: ``"warp"`` (the kernels) or ``"numpy"`` (:class:`NumpyTSDF`, for machines
             without Warp); both give the same grid, so it is not a data parameter.
+        proposals: Label a VGN checkpoint's detections instead of surface samples: a checkpoint
+            path, or ``"shipped"`` (None = surface samples, VGN's own procedure).
+        proposal_threshold: Detection threshold of the proposals (smoothed quality); low, so
+            that the doubtful grasps are labelled too. At most ``grasps_per_scene`` per scene.
         scenes_per_shard: Scenes per shard file (storage only; not a data parameter).
         progress: Show a progress bar.
     """
@@ -119,6 +126,8 @@ class DatagenConfig:
     trial: TrialConfig = field(default_factory=TrialConfig)
     scene_config: SceneConfig = field(default_factory=SceneConfig)
     tsdf_backend: str = "warp"
+    proposals: str | None = None
+    proposal_threshold: float = 0.3
     scenes_per_shard: int = 32
     progress: bool = True
 
@@ -140,6 +149,12 @@ class DatagenConfig:
         _check_range("depth_range", self.depth_range, -0.04, 0.045)
         if not 0.0 < self.keep_blocked <= 1.0:
             raise ConfigError(f"keep_blocked must be in (0, 1], got {self.keep_blocked}")
+        if not 0.0 <= self.proposal_threshold <= 1.0:
+            raise ConfigError(f"proposal_threshold must be in [0, 1], got {self.proposal_threshold}")
+        if self.proposals is not None:
+            from nbv_mj.grasping.proposals import checkpoint_file  # torch only when proposing
+
+            checkpoint_file(self.proposals)
 
     @property
     def n_scenes(self) -> int:
@@ -173,7 +188,15 @@ class DatagenConfig:
             "voxel_size": WORKSPACE.size / GRID_RESOLUTION,
             "truncation_voxels": TRUNCATION_VOXELS,
             "mujoco": mujoco.__version__,
+            # Only when set, so that the manifests of surface-sampled runs stay as they were.
+            **({} if self.proposals is None else {"proposals": self._proposal_params()}),
         }
+
+    def _proposal_params(self) -> dict:
+        from nbv_mj.grasping.proposals import checkpoint_digest
+
+        return {"checkpoint_sha256": checkpoint_digest(self.proposals),
+                "threshold": self.proposal_threshold}
 
 
 def _check_range(name: str, value: Sequence[float], lo: float, hi: float) -> None:
@@ -457,9 +480,15 @@ def generate_scene(scene_id: int, config: DatagenConfig,
         views = sample_views(rng, config)
         tsdf = fuse_views(world, camera, views, config.intrinsics, config.tsdf_backend)
     values, weights = tsdf.values.copy(), tsdf.weights.copy()
-    points, normals = tsdf.surface_points()
     t3 = time.process_time()
-    positions, rotations, outcomes, widths = label_candidates(world, points, normals, rng, config)
+    if config.proposals is None:
+        points, normals = tsdf.surface_points()
+        positions, rotations, outcomes, widths = label_candidates(world, points, normals, rng, config)
+    else:
+        from nbv_mj.grasping.proposals import label_proposals
+
+        positions, rotations, outcomes, widths = label_proposals(
+            world, values, weights, config.proposals, config.proposal_threshold, config.grasps_per_scene)
     t4 = time.process_time()
     labels = (outcomes == Outcome.SUCCESS).astype(np.uint8)
     quats = Rotation.from_matrix(rotations).as_quat() if len(rotations) else np.zeros((0, 4))
@@ -512,7 +541,9 @@ def run_datagen(config: DatagenConfig) -> dict:
         counts: Counter = Counter()
         timing: Counter = Counter()
         scenes = grasps = positives = 0
-        bar = tqdm(total=len(todo) * config.grasps_per_scene, unit="grasp",
+        # A proposal scene holds as many grasps as VGN detects there, so its bar counts scenes.
+        per_scene, unit = (1, "scene") if config.proposals else (config.grasps_per_scene, "grasp")
+        bar = tqdm(total=len(todo) * per_scene, unit=unit,
                    disable=not config.progress, desc=f"datagen {config.scene}", smoothing=0.05)
         interrupted = False
         with bar:
@@ -527,7 +558,7 @@ def run_datagen(config: DatagenConfig) -> dict:
                     grasps += len(result.labels)
                     positives += int(result.labels.sum())
                     bar.set_postfix(pos=f"{positives / max(grasps, 1):.0%}", refresh=False)
-                    bar.update(config.grasps_per_scene)
+                    bar.update(per_scene)
             except KeyboardInterrupt:  # the finished scenes are kept: resume with the same config
                 interrupted = True
     wall = time.perf_counter() - start
