@@ -67,4 +67,3 @@ def label_proposals(world: GraspWorld, values: np.ndarray, weights: np.ndarray, 
             np.array([g.T_task_tcp[:3, :3] for g in grasps]).reshape(n, 3, 3),
             np.array([r.outcome for r in results], dtype=np.uint8).reshape(n),
             np.array([r.width for r in results], dtype=np.float32).reshape(n))
-
