@@ -31,6 +31,7 @@ from tqdm import tqdm
 
 from nbv_mj.experiments.runner import trial_seed
 from nbv_mj.geometry import look_at
+from nbv_mj.grasping.checkpoint import checkpoint_file
 from nbv_mj.grasping.datagen import CAMERA, DatagenConfig, camera_hook, fuse_views, label_candidates
 from nbv_mj.grasping.detection import VGN, DetectionConfig
 from nbv_mj.grasping.grasp_trial import GraspWorld, Outcome
@@ -66,11 +67,15 @@ def roc_auc(scores: np.ndarray, labels: np.ndarray) -> float:
     return float((pos[:, None] > neg[None, :]).mean() + 0.5 * (pos[:, None] == neg[None, :]).mean())
 
 
-def quality_at(vgn: VGN, tsdf, positions: np.ndarray) -> list[float]:
-    """VGN's smoothed quality (detection's sigma = 1) at the voxels of task-frame ``positions``."""
-    _, smoothed = vgn.detect_with_quality(tsdf.values, tsdf.weights, np.eye(4), tsdf.voxel_size,
-                                          DetectionConfig())
-    idx = np.clip((positions / tsdf.voxel_size).astype(int), 0, smoothed.shape[0] - 1)
+def smoothed_quality(vgn: VGN, tsdf) -> np.ndarray:
+    """VGN's smoothed quality grid (detection's sigma = 1) on a workspace TSDF."""
+    return vgn.detect_with_quality(tsdf.values, tsdf.weights, np.eye(4), tsdf.voxel_size,
+                                   DetectionConfig())[1]
+
+
+def quality_at(smoothed: np.ndarray, voxel_size: float, positions: np.ndarray) -> list[float]:
+    """``smoothed`` at the voxels of task-frame ``positions``."""
+    idx = np.clip((positions / voxel_size).astype(int), 0, smoothed.shape[0] - 1)
     return [round(float(q), 4) for q in smoothed[idx[:, 0], idx[:, 1], idx[:, 2]]]
 
 
@@ -106,10 +111,11 @@ def target_trials(scene_kind: str, seed: int, candidates: int, vgn: VGN | None =
     if vgn is not None:
         lifts = np.zeros(len(outcomes), dtype=bool)  # the recorder has one entry per success, in order
         lifts[successes] = [t is not None for t in lifted_target]
-        row["target_quality"] = quality_at(vgn, tsdf, positions)
+        smoothed = smoothed_quality(vgn, tsdf)
+        row["target_quality"] = quality_at(smoothed, tsdf.voxel_size, positions)
         row["target_lifted"] = lifts.tolist()
         scene_positions, _, scene_outcomes, _ = label_candidates(world, points, normals, rng, config)
-        row["scene_quality"] = quality_at(vgn, tsdf, scene_positions)
+        row["scene_quality"] = quality_at(smoothed, tsdf.voxel_size, scene_positions)
         row["scene_lifted"] = (scene_outcomes == Outcome.SUCCESS).tolist()
     return row
 
@@ -144,7 +150,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("out/target_graspability.json"))
     parser.add_argument("--checkpoint", help="also measure VGN's ranking: a checkpoint, or 'shipped'")
     args = parser.parse_args()
-    vgn = None if args.checkpoint is None else VGN(None if args.checkpoint == "shipped" else args.checkpoint)
+    vgn = None if args.checkpoint is None else VGN(checkpoint_file(args.checkpoint))
     rows = [target_trials(args.scene, trial_seed(args.seed, t), args.candidates, vgn)
             for t in tqdm(range(args.trials), desc="targets", unit="scene")]
     graspable = [r["target_lifts"] > 0 for r in rows]

@@ -27,7 +27,8 @@ from nbv_mj.grasping.datagen import (
 )
 from nbv_mj.grasping.dataset import GraspDataset, read_manifest, read_shard, shard_paths
 from nbv_mj.grasping.detection import VGN, DetectionConfig
-from nbv_mj.grasping.proposals import SHIPPED, checkpoint_digest, label_proposals
+from nbv_mj.grasping.checkpoint import SHIPPED
+from nbv_mj.grasping.proposals import checkpoint_digest, label_proposals
 from nbv_mj.grasping.grasp_trial import GraspWorld, Outcome
 from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.generators import SceneConfig

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import multiprocessing as mp
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -11,6 +10,7 @@ from tqdm import tqdm
 
 from nbv_mj.errors import ConfigError
 from nbv_mj.grasping.checkpoint import default_checkpoint_path
+from nbv_mj.paths import file_sha256
 from nbv_mj.policies.config import POLICIES, PolicyConfig
 from nbv_mj.experiments.results import ResultsWriter
 
@@ -37,14 +37,10 @@ class RunSpec:
             raise ConfigError(f"unknown policy {self.policy!r}; choose one of {list(POLICIES)}")
         scene_file = Path(self.scene)
         if scene_file.suffix in (".yaml", ".yml") and scene_file.is_file():
-            object.__setattr__(self, "scene_sha256", _sha256(scene_file))
+            object.__setattr__(self, "scene_sha256", file_sha256(scene_file))
         weights = Path(self.checkpoint) if self.checkpoint else default_checkpoint_path()
         if weights.is_file():
-            object.__setattr__(self, "checkpoint_sha256", _sha256(weights))
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+            object.__setattr__(self, "checkpoint_sha256", file_sha256(weights))
 
 
 _worker: dict = {}

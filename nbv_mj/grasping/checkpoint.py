@@ -26,9 +26,21 @@ FORMAT = "nbv_mj-vgn-checkpoint"
 VERSION = 1
 
 
+SHIPPED = "shipped"  # names the shipped weights where a checkpoint path is asked for
+
+
 def default_checkpoint_path() -> Path:
     """The shipped weights, ``assets/weights/vgn.pt``."""
     return asset_path("weights", "vgn.pt")
+
+
+def checkpoint_file(checkpoint: str) -> Path:
+    """The weights file that ``checkpoint`` (a path, or ``"shipped"``) names; it must exist."""
+    path = default_checkpoint_path() if checkpoint == SHIPPED else Path(checkpoint)
+    if not path.is_file():
+        raise InputError(f"VGN checkpoint {checkpoint!r} is not a file; pass a checkpoint (.pt) "
+                         f"or {SHIPPED!r}")
+    return path
 
 
 def save_checkpoint(path: str | os.PathLike, net: VGNNet, metadata: dict | None = None) -> Path:

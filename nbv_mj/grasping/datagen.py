@@ -152,7 +152,7 @@ class DatagenConfig:
         if not 0.0 <= self.proposal_threshold <= 1.0:
             raise ConfigError(f"proposal_threshold must be in [0, 1], got {self.proposal_threshold}")
         if self.proposals is not None:
-            from nbv_mj.grasping.proposals import checkpoint_file  # torch only when proposing
+            from nbv_mj.grasping.checkpoint import checkpoint_file  # torch only when proposing
 
             checkpoint_file(self.proposals)
 

@@ -11,34 +11,21 @@ the weights that proposed them.
 from __future__ import annotations
 
 import functools
-import hashlib
-from pathlib import Path
 
 import numpy as np
 import torch
 
-from nbv_mj.errors import InputError
 from nbv_mj.geometry import make_pose
-from nbv_mj.grasping.checkpoint import default_checkpoint_path
+from nbv_mj.grasping.checkpoint import checkpoint_file
 from nbv_mj.grasping.detection import VGN, DetectionConfig
 from nbv_mj.grasping.grasp_trial import GraspWorld
+from nbv_mj.paths import file_sha256
 from nbv_mj.sim.workspace import WORKSPACE
-
-SHIPPED = "shipped"  # names the shipped weights, assets/weights/vgn.pt
-
-
-def checkpoint_file(checkpoint: str) -> Path:
-    """The weights file that ``checkpoint`` (a path, or ``"shipped"``) names; it must exist."""
-    path = default_checkpoint_path() if checkpoint == SHIPPED else Path(checkpoint)
-    if not path.is_file():
-        raise InputError(f"proposal checkpoint {checkpoint!r} is not a file; pass a VGN checkpoint "
-                         f"(.pt) or {SHIPPED!r}")
-    return path
 
 
 def checkpoint_digest(checkpoint: str) -> str:
     """SHA-256 of the weights, so a dataset records which detector proposed its grasps."""
-    return hashlib.sha256(checkpoint_file(checkpoint).read_bytes()).hexdigest()
+    return file_sha256(checkpoint_file(checkpoint))
 
 
 @functools.lru_cache(maxsize=2)
