@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from nbv_mj.errors import InputError
 from nbv_mj.experiments.runner import trial_seed
 from nbv_mj.geometry import look_at
 from nbv_mj.grasping.checkpoint import checkpoint_file
@@ -150,7 +151,10 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("out/target_graspability.json"))
     parser.add_argument("--checkpoint", help="also measure VGN's ranking: a checkpoint, or 'shipped'")
     args = parser.parse_args()
-    vgn = None if args.checkpoint is None else VGN(checkpoint_file(args.checkpoint))
+    try:
+        vgn = None if args.checkpoint is None else VGN(checkpoint_file(args.checkpoint))
+    except InputError as err:  # a missing or corrupt checkpoint: a usage error, not a traceback
+        parser.error(str(err))
     rows = [target_trials(args.scene, trial_seed(args.seed, t), args.candidates, vgn)
             for t in tqdm(range(args.trials), desc="targets", unit="scene")]
     graspable = [r["target_lifts"] > 0 for r in rows]

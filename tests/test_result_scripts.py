@@ -95,3 +95,10 @@ def test_target_graspability_scores_each_candidate_with_vgn(tmp_path):
     assert all(0.0 <= q <= 1.0 for q in row["target_quality"] + row["scene_quality"])
     assert "VGN's ROC AUC" in run.stdout and 0.0 <= summary["target_share_at_0.7"] <= 1.0
     assert summary["targets_best_candidate_at_0.7_lifts"] <= summary["targets_best_candidate_at_0.7"] <= 1
+
+
+def test_target_graspability_names_a_missing_checkpoint(tmp_path):
+    out = _run("target_graspability.py", "--trials", "1", "--checkpoint", tmp_path / "missing.pt",
+               "--out", tmp_path / "g.json")
+    assert out.returncode == 2 and "missing.pt" in out.stderr and "is not a file" in out.stderr
+    assert "Traceback" not in out.stderr and not (tmp_path / "g.json").exists()
