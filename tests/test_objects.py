@@ -247,6 +247,15 @@ def test_vgn_packed_loads_fast_and_compiles():
 
 
 @needs_vgn
+def test_vgn_sets_by_name():
+    # the paper's Table II set, and the new names of the train sets (the old ones are aliases)
+    test_set = load_object_set("vgn:packed/test")
+    assert [o.name for o in test_set] == [o.name for o in load_object_set(str(VGN / "packed" / "test"))]
+    assert len(test_set) == 16
+    assert load_object_set("vgn:packed/train") == load_object_set("vgn-packed")
+
+
+@needs_vgn
 def test_vgn_pile_multipart_objects():
     folder = VGN / "pile" / "train"
     multipart = [p for p in sorted(folder.glob("*.urdf"))
@@ -283,6 +292,11 @@ def test_importer_decomposes_concave_part_once(tmp_path, monkeypatch):
 def test_unknown_set_name_lists_valid_names():
     with pytest.raises(InputError, match="unknown object set 'kitchen'.*train.*vgn-packed"):
         load_object_set("kitchen")
+
+
+def test_unknown_vgn_set_name_lists_the_vgn_sets():
+    with pytest.raises(InputError, match="unknown object set 'vgn:packed/val'.*vgn:packed/test"):
+        load_object_set("vgn:packed/val")
 
 
 def test_missing_shared_set_names_env_var(tmp_path, monkeypatch):

@@ -37,7 +37,12 @@ from nbv_mj.paths import asset_path
 MANIFEST_NAME = "manifest.json"
 MANIFEST_FORMAT = "nbv_mj-objects/1"
 GENERATED_SETS = ("train", "test")
-SHARED_SETS = {"vgn-packed": ("vgn", "packed", "train"), "vgn-pile": ("vgn", "pile", "train")}
+# VGN's object sets by name, under ``shared_objects_root()`` (never copied into the repository):
+# ``vgn:packed/test`` is the paper's Table II set. The older names stay as aliases.
+SHARED_SETS = {"vgn:packed/test": ("vgn", "packed", "test"), "vgn:packed/train": ("vgn", "packed", "train"),
+               "vgn:pile/train": ("vgn", "pile", "train"),
+               "vgn-packed": ("vgn", "packed", "train"), "vgn-pile": ("vgn", "pile", "train")}
+SHARED_PREFIX = "vgn:"
 SHARED_ENV = "NBV_MJ_SHARED_OBJECTS"
 # A part counts as convex when its volume fills this fraction of its hull (hull = what MuJoCo
 # collides anyway, so a 3 % overfill costs less than a decomposition).
@@ -234,9 +239,11 @@ def load_object_set(name_or_dir: str | os.PathLike = "train") -> list[ObjectMode
     """Objects of a named set or of a folder.
 
     Args:
-        name_or_dir: "train" / "test" (the committed generated set), "vgn-packed" / "vgn-pile"
-            (VGN's train objects under ``shared_objects_root()``), or a folder holding either a
-            generated set (``manifest.json``) or VGN-layout URDFs.
+        name_or_dir: "train" / "test" (the committed generated set), "vgn:packed/test",
+            "vgn:packed/train" or "vgn:pile/train" (VGN's objects under
+            ``shared_objects_root()/vgn``; "vgn-packed" / "vgn-pile" are aliases of the train
+            sets), or a folder holding either a generated set (``manifest.json``) or VGN-layout
+            URDFs.
 
     Returns:
         The objects sorted by name.
@@ -255,6 +262,9 @@ def load_object_set(name_or_dir: str | os.PathLike = "train") -> list[ObjectMode
                 f"object set {key!r} expects the folder {folder}, which does not exist; set "
                 f"{SHARED_ENV} to the folder holding vgn/packed and vgn/pile, or pass a folder")
         return load_folder(folder)
+    if key.startswith(SHARED_PREFIX):  # a name, not a folder: never looked up on disk
+        raise InputError(f"unknown object set {key!r}: the VGN sets are "
+                         f"{', '.join(n for n in SHARED_SETS if n.startswith(SHARED_PREFIX))}")
     folder = Path(key).expanduser()
     if folder.is_dir():
         return load_folder(folder)
