@@ -22,6 +22,9 @@ class HeightLimitedIK:
         self.solved.append(T[:3, 3].copy())
         return IKResult(np.full(7, T[2, 3]), bool(T[2, 3] < self.max_z), 0.0, 0.0, 1)
 
+    def forward(self, q: np.ndarray) -> np.ndarray:
+        return make_pose(np.eye(3), [10.0, 10.0, 10.0])  # far outside every map: paths stay free
+
 
 def _top_down_grasp(x: float, z: float, quality: float) -> Grasp:
     T = make_pose(np.diag([1.0, -1.0, -1.0]), [x, 0.0, z])  # approach (z) points down

@@ -91,3 +91,32 @@ def test_a_collision_depth_the_tsdf_cannot_see_is_refused_up_front():
         PolicyConfig(map_collision_depth=-0.01)
     with pytest.raises(ConfigError, match="truncation"):  # 4 voxels = 3 cm
         Perception(PolicyConfig(map_collision_depth=0.05), vgn=None, ik=HeightLimitedIK(1.0))
+
+
+def test_the_hand_sweep_is_refused_by_a_wall_beside_the_target_seen_or_unseen():
+    # A thin wall 3 cm beside the grasp, along the closing axis, 10 cm high: the open fingers
+    # (4 cm out) sweep through it from the pre-grasp down; turned by 90 deg they clear it.
+    T = make_pose(DOWN, [0.15, 0.15, 0.05])
+    wall = (int(0.18 / VOXEL), 0, 0), (int(0.19 / VOXEL) + 1, N, int(0.10 / VOXEL))
+    turned = make_pose(np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]), [0.15, 0.15, 0.05])
+    seen, unseen = _grid_with_block(*wall), _grid_with_block(*wall, observed=False)
+    for grid, unknown_blocks in ((seen, False), (unseen, True)):
+        assert hand_enters_map(*grid, VOXEL, TRUNCATION, approach_poses(T, 0.06, 4), 0.005,
+                               unknown_blocks=unknown_blocks)
+    assert not hand_enters_map(*seen, VOXEL, TRUNCATION, approach_poses(turned, 0.06, 4), 0.005)
+    assert not hand_enters_map(*unseen, VOXEL, TRUNCATION, approach_poses(T, 0.06, 4), 0.005)
+
+
+def test_the_joint_path_to_the_pregrasp_is_checked_against_the_map():
+    # A stand-in forward kinematics moving the hand along x through an observed wall, far above
+    # the target: the approach itself is free, the way to its pre-grasp is not.
+    config = PolicyConfig(map_collision_depth=0.005)
+    perception = Perception(config, vgn=None, ik=HeightLimitedIK(1.0))
+    perception.reset(np.array([0.47, -0.03, 0.0]), np.array([0.53, 0.03, 0.06]))
+    values, weights = _grid_with_block((10, 0, 25), (12, N, N))  # a wall across x at 7.5-9 cm, z > 19 cm
+    origin = perception.T_base_task[:3, 3]
+    perception.ik.forward = lambda q: make_pose(DOWN, origin + [q[0], 0.15, 0.25])
+    grids = (values, weights)
+    assert perception.path_blocked(np.array([0.02] * 7), np.array([0.25] * 7), grids)
+    assert not perception.path_blocked(np.array([0.2] * 7), np.array([0.28] * 7), grids)  # the palm spans +-10 cm
+    assert not Perception(PolicyConfig(), None, HeightLimitedIK(1.0)).path_blocked(np.zeros(7), np.ones(7))

@@ -35,14 +35,29 @@ class PolicyConfig:
     # gives way to its neighbours. Measured: off doubles top-view's failure rate at 0.7 on the
     # threshold scenes, with no more successes (docs/results/README.md, "Detection threshold").
     nms_window: int = 5
+    # drop candidates whose predicted width is outside the hand's 1-8 cm (ours; the authors'
+    # code keeps every width and opens the hand fully)
+    width_filter: bool = True
+    # which grasps are on the target: "fingertips" (ours: both fingertips within the box +-
+    # bbox_margin) or "tcp" (the authors' code: the point between the fingertips strictly
+    # inside the box)
+    grasp_on_target: str = "fingertips"
+    # the stop tests: "paper" (Sec. III-C as written: after each integration, the smoothed
+    # quality's moving average, the gain test once T updates have run) or "reference" (the
+    # authors' code: before each integration, the masked quality non-zero in all T updates with
+    # mean > quality_threshold; the gain test once more than T views were taken)
+    stopping: str = "paper"
     # deg: where neither finger order of a candidate can be executed (no motion plan or, with
     # the hand check on, a hand in the map), the same contacts are tried with the approach
     # turned this much towards straight down, about the closing axis (not in the paper;
     # docs/results/README.md, "When the best grasp on the target cannot be reached"; empty = off)
     steeper_approaches_deg: tuple[float, ...] = (15.0, 30.0)
     # m: > 0 refuses grasps whose open hand would enter an object observed in the TSDF deeper
-    # than this on the approach (not in the paper, which ignores collisions; 0 = off)
+    # than this on the approach or on the joint path to the pre-grasp (not in the paper, whose
+    # grasp selection ignores collisions; 0 = off)
     map_collision_depth: float = 0.0
+    # with the hand check on, space the TSDF has not observed blocks the hand as well
+    map_unknown_blocks: bool = False
     quality_sigma: float = 1.0  # voxels, Gaussian smoothing of VGN's quality (VGN's post-processing)
     bbox_margin: float = 0.01  # m: fingertips may lie this far outside the target box (not in the paper)
     linear_velocity: float = 0.05  # m/s
@@ -66,6 +81,10 @@ class PolicyConfig:
             raise ConfigError(f"ig_count must be 'rays' (eq. 2) or 'voxels' (unique), got {self.ig_count!r}")
         if self.cost not in ("constant", "distance"):
             raise ConfigError(f"cost must be 'constant' or 'distance', got {self.cost!r}")
+        if self.grasp_on_target not in ("fingertips", "tcp"):
+            raise ConfigError(f"grasp_on_target must be 'fingertips' or 'tcp', got {self.grasp_on_target!r}")
+        if self.stopping not in ("paper", "reference"):
+            raise ConfigError(f"stopping must be 'paper' or 'reference', got {self.stopping!r}")
         if not self.map_collision_depth >= 0.0:
             raise ConfigError(f"map_collision_depth must be >= 0 m (0 = off), got {self.map_collision_depth}")
         if self.nms_window < 1 or self.nms_window % 2 == 0:

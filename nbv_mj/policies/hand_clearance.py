@@ -4,8 +4,10 @@ The paper's policy ignores collisions when it picks a grasp (its Sec. V). This c
 what the policy already has: the fused TSDF. Points filling the boxes of the open Franka
 hand's collision geoms (palm, fingers, camera mount) are placed at each pose of the straight
 approach, and the grasp is refused if any point lands in an observed voxel more than
-``depth`` metres behind a surface. The TSDF only knows the truncation band behind a surface,
-so ``depth`` must stay below the truncation distance; unobserved space never blocks.
+``depth`` metres behind a surface, or (``unknown_blocks``) in a voxel the camera has not
+observed yet, which may hold an object's hidden side. The TSDF only knows the truncation band
+behind a surface, so ``depth`` must stay below the truncation distance. The same test runs
+along the joint path to the pre-grasp (:func:`site_path`), where the arm moves in joint space.
 """
 
 from __future__ import annotations
@@ -48,9 +50,19 @@ def _pose(xmat: np.ndarray, xpos: np.ndarray) -> np.ndarray:
     return T
 
 
+def site_path(forward, q_start: np.ndarray, q_end: np.ndarray, spacing: float = 0.1) -> np.ndarray:
+    """(K, 4, 4) poses of ``forward(q)`` along the straight joint path from ``q_start`` to
+    ``q_end`` (both ends included), at most ``spacing`` rad apart in every joint."""
+    q0, q1 = np.asarray(q_start, dtype=np.float64), np.asarray(q_end, dtype=np.float64)
+    steps = max(1, int(np.ceil(np.max(np.abs(q1 - q0)) / spacing)))
+    return np.stack([forward(q0 + t * (q1 - q0)) for t in np.linspace(0.0, 1.0, steps + 1)])
+
+
 def hand_enters_map(values: np.ndarray, weights: np.ndarray, voxel_size: float, truncation: float,
-                    T_task_tcps: np.ndarray, depth: float, points: np.ndarray | None = None) -> bool:
-    """True if the open hand at any of ``T_task_tcps`` reaches ``depth`` m into an observed object.
+                    T_task_tcps: np.ndarray, depth: float, points: np.ndarray | None = None,
+                    unknown_blocks: bool = False) -> bool:
+    """True if the open hand at any of ``T_task_tcps`` reaches ``depth`` m into an observed object
+    (or, with ``unknown_blocks``, into space the map has not observed).
 
     Args:
         values, weights: the TSDF grid (N, N, N), values in [-1, 1] of ``truncation``.
@@ -59,6 +71,7 @@ def hand_enters_map(values: np.ndarray, weights: np.ndarray, voxel_size: float, 
         T_task_tcps: (K, 4, 4) TCP poses in the task frame.
         depth: how far behind a surface (m) a hand point may go; in (0, truncation).
         points: hand points in the TCP frame (default :func:`open_hand_points`).
+        unknown_blocks: an unobserved voxel blocks as well (outside the grid never does).
     """
     if not 0.0 < depth < truncation:
         raise ConfigError(f"map collision depth must lie in (0, truncation = {truncation:.4f}) m, got {depth}")
@@ -69,4 +82,6 @@ def hand_enters_map(values: np.ndarray, weights: np.ndarray, voxel_size: float, 
     n = values.shape[0]
     idx = idx[np.all((idx >= 0) & (idx < n), axis=1)]
     i, j, k = idx.T
-    return bool(np.any((weights[i, j, k] > 0) & (values[i, j, k] * truncation < -depth)))
+    observed = weights[i, j, k] > 0
+    inside = observed & (values[i, j, k] * truncation < -depth)
+    return bool(np.any(inside | ~observed if unknown_blocks else inside))

@@ -10,12 +10,14 @@ import numpy as np
 
 from nbv_mj.errors import ConfigError
 from nbv_mj.geometry import invert, make_pose
-from nbv_mj.grasping.detection import VGN, DetectionConfig
+import torch
+
+from nbv_mj.grasping.detection import VGN, DetectionConfig, surface_mask
 from nbv_mj.grasping.grasp import Grasp
 from nbv_mj.kernels.tsdf import TSDFVolume
 from nbv_mj.policies.config import PolicyConfig
-from nbv_mj.policies.hand_clearance import hand_enters_map
-from nbv_mj.robot.grasp_execution import GraspExecutionConfig, GraspPlan, approach_poses, plan_grasp
+from nbv_mj.policies.hand_clearance import hand_enters_map, site_path
+from nbv_mj.robot.grasp_execution import MAX_WIDTH, GraspExecutionConfig, GraspPlan, approach_poses, plan_grasp
 from nbv_mj.robot.ik import PoseIK
 from nbv_mj.robot.interface import DepthFrame
 
@@ -54,8 +56,9 @@ class Perception:
         if config.map_collision_depth >= self.tsdf.truncation:  # the TSDF knows nothing deeper
             raise ConfigError(f"map_collision_depth {config.map_collision_depth} m must be below the TSDF's "
                               f"truncation distance {self.tsdf.truncation:.4f} m; try 0.015 (or 0 = off)")
+        widths = {} if config.width_filter else {"min_width": 0.0, "max_width": float("inf")}
         self.detection = DetectionConfig(threshold=config.detection_threshold, sigma=config.quality_sigma,
-                                         nms_window=config.nms_window)
+                                         nms_window=config.nms_window, **widths)
         self.T_base_task = np.eye(4)
         self.bbox_min = self.bbox_max = np.zeros(3)
 
@@ -77,6 +80,20 @@ class Perception:
         return self.vgn.detect_with_quality(self.tsdf.values, self.tsdf.weights, self.T_base_task,
                                             self.config.voxel_size, self.detection)
 
+    def masked_quality(self, quality: np.ndarray) -> np.ndarray:
+        """``quality`` with 0 outside VGN's surface mask of this update's TSDF (the quality the
+        authors' stable-grasp test averages)."""
+        mask = surface_mask(torch.from_numpy(np.array(self.tsdf.values)),
+                            torch.from_numpy(np.array(self.tsdf.weights)), self.detection)
+        return np.where(mask.numpy(), quality, 0.0)
+
+    def on_target(self, grasp: Grasp) -> bool:
+        """Whether ``grasp`` grasps the target, by ``grasp_on_target``'s rule."""
+        if self.config.grasp_on_target == "tcp":  # the authors' code: strictly inside the box
+            p = grasp.T_base_tcp[:3, 3]
+            return bool(np.all(p > self.bbox_min) and np.all(p < self.bbox_max))
+        return self.fingertips_in_box(grasp)
+
     def fingertips_in_box(self, grasp: Grasp) -> bool:
         """Both fingertips (TCP +- width/2 along the closing axis) lie inside the target box."""
         T = grasp.T_base_tcp
@@ -93,11 +110,13 @@ class Perception:
         lift must be reachable too (:func:`plan_grasp` without a collision check, which needs
         the scene), else the grasp could be chosen and then never executed. Each grasp is tried
         as detected, with its fingers swapped, then with steeper approaches (:meth:`_poses`).
+        With the hand check on, neither the approach nor the joint path from ``q_seed`` to the
+        pre-grasp may take the open hand into the map (:meth:`hand_blocked`, :meth:`path_blocked`).
         """
         # the hand check reads this update's grids once (a copy on GPU), not once per candidate
         grids = (self.tsdf.values, self.tsdf.weights) if self.config.map_collision_depth > 0 else None
         for grasp in grasps:
-            if not self.fingertips_in_box(grasp):
+            if not self.on_target(grasp):
                 continue
             for candidate in self._poses(grasp.T_base_tcp):
                 T_task_candidate = grasp.T_task_tcp @ invert(grasp.T_base_tcp) @ candidate
@@ -107,8 +126,10 @@ class Perception:
                 # Seeding the motion with the grasp's own solution keeps it in that IK branch.
                 plan = plan_grasp(self.ik, candidate, at_grasp.q, self.grasp_config) \
                     if at_grasp.reachable else None
-                if plan is not None:
-                    chosen = Grasp(T_task_candidate, candidate, grasp.width, grasp.quality, grasp.voxel)
+                if plan is not None and not self.path_blocked(q_seed, plan.pregrasp_q, grids):
+                    # without the width filter a grasp may be predicted wider than the hand opens
+                    width = min(grasp.width, MAX_WIDTH)
+                    chosen = Grasp(T_task_candidate, candidate, width, grasp.quality, grasp.voxel)
                     return SelectedGrasp(chosen, plan)
         return None
 
@@ -120,10 +141,22 @@ class Perception:
         depth = self.config.map_collision_depth
         if depth <= 0:
             return False
-        values, weights = grids if grids is not None else (self.tsdf.values, self.tsdf.weights)
         g = self.grasp_config
-        return hand_enters_map(values, weights, self.config.voxel_size, self.tsdf.truncation,
-                               approach_poses(T_task_tcp, g.pregrasp_offset, g.approach_steps), depth)
+        return self._enters_map(approach_poses(T_task_tcp, g.pregrasp_offset, g.approach_steps), grids)
+
+    def path_blocked(self, q_start: np.ndarray, q_pregrasp: np.ndarray,
+                     grids: tuple[np.ndarray, np.ndarray] | None = None) -> bool:
+        """With the hand check on: does the open hand enter the map on the straight joint path
+        from ``q_start`` to the pre-grasp (the move :func:`execute_grasp` makes)?"""
+        if self.config.map_collision_depth <= 0:
+            return False
+        T_base_tcps = site_path(self.ik.forward, q_start, q_pregrasp)
+        return self._enters_map(invert(self.T_base_task)[None] @ T_base_tcps, grids)
+
+    def _enters_map(self, T_task_tcps: np.ndarray, grids: tuple[np.ndarray, np.ndarray] | None) -> bool:
+        values, weights = grids if grids is not None else (self.tsdf.values, self.tsdf.weights)
+        return hand_enters_map(values, weights, self.config.voxel_size, self.tsdf.truncation, T_task_tcps,
+                               self.config.map_collision_depth, unknown_blocks=self.config.map_unknown_blocks)
 
     def _poses(self, T_base_tcp: np.ndarray) -> Iterator[np.ndarray]:
         """The detected pose and its finger-swapped twin, then each turned steeper.

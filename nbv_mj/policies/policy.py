@@ -100,6 +100,7 @@ class NextBestViewPolicy(Policy):
     def activate(self, bbox_min, bbox_max, T_tcp_cam, q) -> None:
         super().activate(bbox_min, bbox_max, T_tcp_cam, q)
         self.history = QualityHistory(self.config.window)
+        self.best: SelectedGrasp | None = None  # the last update's best grasp
         # The box is fixed during an episode, so the candidates and their IK are too. A view
         # whose image roll the arm cannot reach is tried rolled about its optical axis: the
         # camera sees the same box from the same place.
@@ -116,6 +117,8 @@ class NextBestViewPolicy(Policy):
 
     def update(self, frame: DepthFrame, q: np.ndarray) -> Decision:
         cfg = self.config
+        if cfg.stopping == "reference":
+            return self._update_reference(frame, q)
         timer = StageTimer()
         self.integrate(frame)
         timer.lap("tsdf")
@@ -128,15 +131,47 @@ class NextBestViewPolicy(Policy):
             return self.conclude(best, "stable grasp", timer.finish())
         if len(views) == 0:
             return self.conclude(best, "no reachable view candidate", timer.finish())
+        i, gain = self._next_view(views, frame, timer)
+        if gain_exhausted(self.updates, cfg.window, gain, cfg.min_gain):
+            return self.conclude(best, f"gain {int(gain)} < G_min", timer.finish())
+        if budget_spent(self.updates, cfg.max_updates):
+            return self.conclude(best, "T_max updates", timer.finish())
+        return Decision("move", goal=views[i][:3, 3], grasp=best, timings=timer.finish())
+
+    def _update_reference(self, frame: DepthFrame, q: np.ndarray) -> Decision:
+        """The authors' code's order: the budget and stable-grasp tests look at the previous
+        update's best grasp before the new frame is integrated (the masked quality non-zero in
+        all T updates, mean > epsilon); the gain test follows, once more than T views were taken."""
+        cfg = self.config
+        timer = StageTimer()
+        self.updates += 1
+        best = self.best
+        if budget_spent(self.views, cfg.max_updates):
+            return self.conclude(best, "T_max views", timer.finish())
+        if grasp_is_stable(self.history, best.grasp.voxel if best else None, cfg.quality_threshold,
+                           all_nonzero=True):
+            return self.conclude(best, "stable grasp", timer.finish())
+        self.integrate(frame)
+        timer.lap("tsdf")
+        self.best, quality = self._detect_best(q, timer)
+        self.history.push(self.perception.masked_quality(quality))
+        views = self.candidates
+        timer.lap("views")
+        if len(views) == 0:
+            return self.conclude(self.best, "no reachable view candidate", timer.finish())
+        i, gain = self._next_view(views, frame, timer)
+        if gain_exhausted(self.views, cfg.window, gain, cfg.min_gain, strictly=True):
+            return self.conclude(self.best, f"gain {int(gain)} < G_min", timer.finish())
+        return Decision("move", goal=views[i][:3, 3], grasp=self.best, timings=timer.finish())
+
+    def _next_view(self, views: np.ndarray, frame: DepthFrame, timer: StageTimer) -> tuple[int, float]:
+        """Index and gain of the view of highest utility (normalised gain minus cost)."""
         gains = self._gains(views)
         timer.lap("ig")
         utility = gains / max(float(gains.max()), 1.0) - self._costs(views, frame.T_base_cam)
         i = int(np.argmax(utility))
-        if gain_exhausted(self.updates, cfg.window, float(gains[i]), cfg.min_gain):
-            return self.conclude(best, f"gain {int(gains[i])} < G_min", timer.finish())
-        if budget_spent(self.updates, cfg.max_updates):
-            return self.conclude(best, "T_max updates", timer.finish())
-        return Decision("move", goal=views[i][:3, 3], grasp=best, timings=timer.finish())
+        self.trace.view_gains, self.trace.chosen_view = gains, i
+        return i, float(gains[i])
 
     def _gains(self, views: np.ndarray) -> np.ndarray:
         p = self.perception

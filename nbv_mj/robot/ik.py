@@ -90,6 +90,13 @@ class PoseIK:
         assert best is not None
         return best
 
+    def forward(self, q: npt.ArrayLike) -> np.ndarray:
+        """Base-frame 4x4 pose of the site at arm joints ``q`` (forward kinematics)."""
+        full = self._q.copy()
+        full[self.qpos_ids] = np.asarray(q, dtype=np.float64)
+        self.configuration.update(full)
+        return self.configuration.get_transform_frame_to_world(self.task.frame_name, "site").as_matrix()
+
     def _solve_from(self, seed: np.ndarray) -> IKResult:
         cfg = self.config
         q = self._q.copy()

@@ -87,9 +87,10 @@ def _check_scale_range(name: str, value: tuple[float, float]) -> None:
         raise InputError(f"SceneConfig.{name} must satisfy 0 < min <= max, got {value}")
 
 
-def perturbed_home(rng: np.random.Generator, amplitude: float) -> tuple[float, ...]:
+def perturbed_home(rng: np.random.Generator, amplitude: float,
+                   home: np.ndarray = panda.HOME) -> tuple[float, ...]:
     """The fixed home configuration with a small uniform perturbation, as in the paper."""
-    q = panda.HOME + rng.uniform(-amplitude, amplitude, size=7)
+    q = np.asarray(home, dtype=np.float64) + rng.uniform(-amplitude, amplitude, size=7)
     return tuple(np.clip(q, panda.Q_MIN + 0.05, panda.Q_MAX - 0.05).tolist())
 
 
@@ -294,3 +295,66 @@ def _settle_and_check(scene: Scene, models: dict[str, ObjectModel], config: Scen
     if not sim.settle(config.settle_time):
         return None
     return sim.settled_scene() if not sim.objects_outside(workspace) else None
+
+
+@dataclass(frozen=True)
+class ReferenceSceneConfig:
+    """The authors' code's random scene (docs/protocol.md), in our world: the workspace floor
+    is the table at z = 0 instead of their support plane at 0.2 m."""
+
+    objects: int = 4  # drawn with replacement from the set
+    scale_range: tuple[float, float] = (0.8, 1.0)
+    centre_range: tuple[float, float] = (0.2, 0.8)  # of the workspace side: its central 18 cm
+    drop_height: float = 0.002  # m, the object's bottom above the table
+    placement_tries: int = 10  # per object; then the object is left out
+    arm_home: tuple[float, ...] = (0.0, -1.39, 0.0, -2.36, 0.0, 1.57, 0.79)
+    arm_perturbation: float = 0.08  # rad, uniform per joint
+
+    def __post_init__(self) -> None:
+        _check_scale_range("scale_range", self.scale_range)
+        if self.objects < 1 or self.placement_tries < 1:
+            raise InputError("ReferenceSceneConfig.objects and placement_tries must be >= 1")
+
+
+_PARKED = 10.0  # m: objects not placed yet wait this far away, out of every contact
+
+
+def generate_reference(models: Sequence[ObjectModel], seed: int, object_set: str = "test",
+                       config: ReferenceSceneConfig = ReferenceSceneConfig(),
+                       workspace: Workspace = WORKSPACE) -> Scene:
+    """The authors' random scene: ``config.objects`` upright objects with random model, scale and
+    yaw, centred in the central part of the workspace, each at most ``placement_tries`` times
+    until it touches nothing (the arm included); no settling. The models and scales are drawn
+    first, then the placements (one compiled model for all tries).
+
+    Raises:
+        InputError: the object set is empty.
+    """
+    if not models:
+        raise InputError("the object set is empty; pass a set with at least one object")
+    rng = np.random.default_rng(seed)
+    picks = [models[int(rng.integers(len(models)))] for _ in range(config.objects)]
+    scales = [float(rng.uniform(*config.scale_range)) for _ in picks]
+    arm = perturbed_home(rng, config.arm_perturbation, np.asarray(config.arm_home))
+    parked = tuple(PlacedObject(f"object_{i}", m.name, (_PARKED + i, _PARKED, _PARKED), (1.0, 0.0, 0.0, 0.0), s)
+                   for i, (m, s) in enumerate(zip(picks, scales)))
+    sim = Simulation(Scene("packed", seed, object_set, parked, arm), {m.name: m for m in picks})
+    lo_xy = np.asarray(workspace.lower[:2]) + config.centre_range[0] * workspace.size
+    hi_xy = np.asarray(workspace.lower[:2]) + config.centre_range[1] * workspace.size
+    placed = []
+    for obj, model in zip(parked, picks):
+        geoms = sim.object_geoms(obj.name)
+        others = np.setdiff1d(np.flatnonzero((sim.model.geom_contype | sim.model.geom_conaffinity) > 0), geoms)
+        adr = sim.model.jnt_qposadr[sim.model.body_jntadr[sim.object_body_ids[obj.name]]]
+        z = float(config.drop_height - model.bounds(obj.scale)[0][2])
+        for _ in range(config.placement_tries):
+            xy = rng.uniform(lo_xy, hi_xy)
+            quat = _yaw_quat(float(rng.uniform(0.0, 2.0 * np.pi)))
+            sim.data.qpos[adr:adr + 7] = [xy[0], xy[1], z, *quat]
+            mujoco.mj_forward(sim.model, sim.data)
+            if sim.contacts_between(geoms, others) == 0:
+                placed.append(PlacedObject(obj.name, obj.model, (float(xy[0]), float(xy[1]), z), quat, obj.scale))
+                break
+        else:
+            sim.data.qpos[adr:adr + 3] = obj.position  # left out: back out of the way
+    return Scene("packed", seed, object_set, tuple(placed), arm)

@@ -1,0 +1,227 @@
+"""Which scenes are posed and how the policy runs: the authors' ``reference`` protocol or ours.
+
+``reference`` follows the authors' code point by point (docs/protocol.md): their random scene,
+arm pose and camera, their detection settings and stop tests, and above all their scene filter:
+a drawn scene is kept only if the run's own detector, given a 4-view reconstruction of the
+fixed workspace, finds a confident grasp on the target (:func:`scene_is_valid`); else it is
+drawn again, at most ``MAX_DRAWS`` times per trial. ``unfiltered`` is the project's own
+protocol: every drawn scene is posed, with our camera, arm pose and policy defaults.
+
+Both give the same scenes to every policy for the same seed: a trial's draws depend only on
+its seed, the object set and the detector.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import mujoco
+import numpy as np
+
+from nbv_mj.errors import ConfigError, InputError, NbvError
+from nbv_mj.geometry import Intrinsics, look_at, make_pose
+from nbv_mj.grasping.detection import VGN, DetectionConfig
+from nbv_mj.kernels.tsdf import TSDFVolume
+from nbv_mj.policies.config import PolicyConfig
+from nbv_mj.robot.interface import DepthFrame
+from nbv_mj.sim.camera import DepthCamera
+from nbv_mj.sim.generators import generate_reference
+from nbv_mj.sim.objects import ObjectModel, load_object_set
+from nbv_mj.sim.scene import Scene
+from nbv_mj.sim.simulation import Simulation
+from nbv_mj.sim.targets import select_target
+from nbv_mj.sim.workspace import WORKSPACE
+
+PROTOCOLS = ("reference", "unfiltered")
+DEFAULT_PROTOCOL = "reference"
+MAX_DRAWS = 100  # scenes drawn for one trial before a reference run gives up
+
+# The policy parameters the authors' code runs with; everything else is Table I either way.
+REFERENCE_POLICY = {"detection_threshold": 0.9, "nms_window": 3, "width_filter": False,
+                    "grasp_on_target": "tcp", "stopping": "reference"}
+REFERENCE_OBJECTS = "vgn:packed/test"  # the paper's Table II set
+UNFILTERED_OBJECTS = "test"  # the project's generated test split
+
+
+@dataclass(frozen=True)
+class CameraSettings:
+    """The simulated wrist camera: intrinsics (None: ours, 640x480, f = 540) and the depth
+    quantum in metres (0: none)."""
+
+    intrinsics: Intrinsics | None = None
+    depth_quantum: float = 0.0
+
+    def quantised(self, frame: DepthFrame) -> DepthFrame:
+        """``frame`` with its depth rounded to ``depth_quantum`` (no-hit pixels stay 0)."""
+        if self.depth_quantum <= 0:
+            return frame
+        depth = np.round(frame.depth / self.depth_quantum) * self.depth_quantum
+        return replace(frame, depth=depth.astype(frame.depth.dtype))
+
+
+# 320x240, vertical field of view 0.96 rad (f = 120 / tan(0.48) = 230.5 px), near 1 cm, far 1 m.
+REFERENCE_CAMERA = CameraSettings(Intrinsics.centred(320, 240, fx=120.0 / np.tan(0.48), near=0.01, far=1.0),
+                                  depth_quantum=0.001)
+
+
+@dataclass(frozen=True)
+class ValidityCheck:
+    """The authors' scene filter: 4 views on a sphere about the workspace's floor centre, a
+    fresh TSDF of the fixed workspace cube (its floor 5 cm below the table), VGN with their
+    post-processing, and a grasp whose TCP (the point between the fingertips) lies strictly
+    inside the target's box."""
+
+    radius: float = 0.6  # m: twice the cube's side
+    polar_deg: float = 45.0
+    azimuths_deg: tuple[float, ...] = (0.0, 90.0, 180.0, 270.0)
+    floor_offset: float = 0.05
+    detection: DetectionConfig = DetectionConfig(threshold=0.9, nms_window=3, min_width=0.0,
+                                                 max_width=float("inf"))
+
+    def views(self) -> np.ndarray:
+        """(4, 4, 4) camera poses (optical frame, world) looking at the workspace's floor centre."""
+        centre = np.array([*WORKSPACE.centre[:2], WORKSPACE.lower[2]])
+        theta = np.radians(self.polar_deg)
+        eyes = [centre + self.radius * np.array([np.sin(theta) * np.cos(p), np.sin(theta) * np.sin(p),
+                                                 np.cos(theta)]) for p in np.radians(self.azimuths_deg)]
+        return np.stack([look_at(eye, centre) for eye in eyes])
+
+
+def check_protocol(name: str) -> str:
+    if name not in PROTOCOLS:
+        raise ConfigError(f"unknown protocol {name!r}; use one of {list(PROTOCOLS)}")
+    return name
+
+
+def policy_config(protocol: str, overrides: list[str] | None = None) -> PolicyConfig:
+    """The protocol's policy parameters, then the ``--set name=value`` overrides."""
+    base = PolicyConfig(**REFERENCE_POLICY) if check_protocol(protocol) == "reference" else PolicyConfig()
+    return base.with_overrides(list(overrides or []))
+
+
+def camera_settings(protocol: str) -> CameraSettings:
+    return REFERENCE_CAMERA if check_protocol(protocol) == "reference" else CameraSettings()
+
+
+def default_objects(protocol: str) -> str:
+    return REFERENCE_OBJECTS if check_protocol(protocol) == "reference" else UNFILTERED_OBJECTS
+
+
+def check_scene_source(protocol: str, scene: str) -> None:
+    """``reference`` poses the authors' packed scenes or a fixed scene file, never piles."""
+    if check_protocol(protocol) == "reference" and scene == "pile":
+        raise ConfigError("--protocol reference has no pile scenes (the authors' code poses packed ones); "
+                          "use --scene packed, a scene file, or --protocol unfiltered")
+
+
+_OPTICAL_TO_MJ = np.diag([1.0, -1.0, -1.0])  # optical frame (z forward, y down) to MuJoCo's camera
+_CHECK_CAMERA = "validity_camera"
+
+
+def _camera_hook(intrinsics: Intrinsics):
+    from nbv_mj.sim import panda
+
+    def add(spec: mujoco.MjSpec) -> None:
+        panda.set_camera_intrinsics(spec.worldbody.add_camera(name=_CHECK_CAMERA), intrinsics)
+
+    return add
+
+
+def reference_world(scene: Scene, models: dict[str, ObjectModel]) -> Simulation:
+    """The scene with the reference camera on the wrist and a free camera for the check."""
+    return Simulation(scene, models, REFERENCE_CAMERA.intrinsics,
+                      extra_hooks=(_camera_hook(REFERENCE_CAMERA.intrinsics),))
+
+
+def scene_is_valid(sim: Simulation, target: str, vgn: VGN, check: ValidityCheck = ValidityCheck()) -> bool:
+    """The authors' filter on a scene built by :func:`reference_world` (the arm stays in it)."""
+    intr = REFERENCE_CAMERA.intrinsics
+    m, d = sim.model, mujoco.MjData(sim.model)
+    d.qpos[:] = sim.data.qpos
+    T_base_task = make_pose(np.eye(3), np.asarray(WORKSPACE.lower) - [0.0, 0.0, check.floor_offset])
+    T_task_base = np.linalg.inv(T_base_task)
+    tsdf = TSDFVolume(WORKSPACE.size, 40, device="cpu")
+    cam_id = m.camera(_CHECK_CAMERA).id
+    with DepthCamera(m, _CHECK_CAMERA, intr) as camera:
+        for T_world_cam in check.views():
+            quat = np.empty(4)
+            mujoco.mju_mat2Quat(quat, (T_world_cam[:3, :3] @ _OPTICAL_TO_MJ).ravel())
+            m.cam_pos[cam_id], m.cam_quat[cam_id] = T_world_cam[:3, 3], quat
+            mujoco.mj_forward(m, d)
+            frame = DepthFrame(camera.render_depth(d), intr, camera.T_world_cam(d), 0.0)
+            tsdf.integrate(REFERENCE_CAMERA.quantised(frame).depth, intr, T_task_base @ frame.T_base_cam)
+    grasps = vgn.detect(tsdf.values, tsdf.weights, T_base_task, tsdf.voxel_size, check.detection)
+    lo, hi = sim.object_bbox(target)
+    return any(bool(np.all(g.T_base_tcp[:3, 3] > lo) and np.all(g.T_base_tcp[:3, 3] < hi)) for g in grasps)
+
+
+class SceneDrawError(NbvError):
+    """A reference trial found no valid scene in its bounded number of draws."""
+
+
+def draw_seed(trial_seed: int, draw: int) -> int:
+    """Generator seed of the ``draw``-th scene drawn for a trial."""
+    return int(np.random.SeedSequence([int(trial_seed), int(draw)]).generate_state(1)[0])
+
+
+@dataclass
+class AcceptanceCounter:
+    """Accepted and drawn scenes of this process so far."""
+
+    accepted: int = 0
+    drawn: int = 0
+
+    @property
+    def rate(self) -> float:
+        return self.accepted / self.drawn if self.drawn else 0.0
+
+
+def draw_reference_scene(trial_seed: int, objects: str, vgn: VGN, counter: AcceptanceCounter,
+                         max_draws: int = MAX_DRAWS) -> tuple[Scene, dict[str, ObjectModel], int]:
+    """The first valid scene of a trial's draws, its models by name, and how many were drawn.
+
+    The scene carries its target (the least visible object in the initial view, one pixel
+    enough), so the episode does not choose another.
+
+    Raises:
+        SceneDrawError: no valid scene in ``max_draws`` draws (the message gives the acceptance so far).
+        InputError: the object set is unknown or broken.
+    """
+    models = load_object_set(objects)
+    by_name = {m.name: m for m in models}
+    for draw in range(max_draws):
+        scene = generate_reference(models, draw_seed(trial_seed, draw), objects)
+        counter.drawn += 1
+        if not scene.objects:
+            continue
+        sim = reference_world(scene, by_name)
+        with DepthCamera(sim.model, intrinsics=sim.intrinsics) as wrist:
+            try:
+                target = select_target(sim, wrist, min_pixels=1).name
+            except NbvError:  # nothing in view: drawn again, like an invalid scene
+                continue
+        if scene_is_valid(sim, target, vgn):
+            counter.accepted += 1
+            return replace(scene, target=target), by_name, draw + 1
+    raise SceneDrawError(f"--protocol reference: no valid scene for trial seed {trial_seed} in {max_draws} draws "
+                   f"(acceptance so far {counter.accepted}/{counter.drawn} = {100 * counter.rate:.1f} %); "
+                   "the detector finds no confident grasp on the targets: check --checkpoint and --objects, "
+                   "or use --protocol unfiltered")
+
+
+def check_objects(objects: str) -> None:
+    """Fail before any worker starts if the object set cannot be loaded."""
+    try:
+        load_object_set(objects)
+    except InputError as err:
+        raise InputError(f"--objects: {err}") from None
+
+
+def protocol_summary(records: list[dict]) -> dict:
+    """``protocol``, ``objects`` and ``acceptance_rate`` (accepted / drawn scenes) of one
+    policy's records; records from before the protocols existed are ``unfiltered``."""
+    protocols = sorted({r.get("protocol", "unfiltered") for r in records})
+    objects = sorted({str(r.get("objects")) for r in records})
+    drawn = sum(int(r.get("draws", 1)) for r in records)
+    return {"protocol": "+".join(protocols), "objects": "+".join(objects),
+            "acceptance_rate": len(records) / drawn if drawn else 0.0}
