@@ -189,12 +189,14 @@ def demo(seed: int = typer.Option(0), out: Path = typer.Option(Path("out/demo"))
          scene: str = typer.Option("packed"), objects: str = typer.Option(None),
          policy: str = typer.Option("nbv"),
          set_: list[str] = typer.Option(None, "--set", help="override a policy parameter: name=value"),
-         checkpoint: str = typer.Option(None)) -> None:
-    """Run one seeded episode; write its depth frames, a picture of it and a one-line outcome."""
+         checkpoint: str = typer.Option(None),
+         record: Path = typer.Option(None, help="also write a Rerun recording FILE.rrd (the viz extra)"),
+         video: bool = typer.Option(True, help="write episode.mp4 (episode.gif without an encoder)")) -> None:
+    """Run one seeded episode; write episode.png, episode.mp4, its depth frames and a one-line outcome."""
     from nbv_mj.experiments.demo import run_demo
 
     try:
-        typer.echo(run_demo(seed, out, scene, objects, policy, _policy_config(set_), checkpoint))
+        typer.echo(run_demo(seed, out, scene, objects, policy, _policy_config(set_), checkpoint, record, video))
     except NbvError as err:
         _fail(err)
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Creates .venv/ with the CPU torch build first, then nbv_mj with its test extras, and installs
+# Creates .venv/ with the CPU torch build first, then nbv_mj with its test and viz extras, and installs
 # the Debian EGL/Mesa libraries MuJoCo's headless renderer needs if they are missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -21,5 +21,6 @@ fi
 "$VENV/bin/python" -m pip install -q --upgrade pip
 # A plain `torch` requirement would pull a multi-GB CUDA build; this pins the CPU build first.
 "$VENV/bin/python" -m pip install -q torch==2.13.0
-"$VENV/bin/python" -m pip install -q -e ".[test]"
+# viz (rerun-sdk) is optional for users; setup installs it so the recording test runs here and in CI.
+"$VENV/bin/python" -m pip install -q -e ".[test,viz]"
 echo "[setup] done: $("$VENV/bin/python" -c 'import nbv_mj, torch, mujoco, warp; print("torch", torch.__version__, "mujoco", mujoco.__version__, "warp", warp.__version__)')"

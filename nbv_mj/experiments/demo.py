@@ -1,69 +1,105 @@
-"""``nbv-mj demo``: one seeded NBV episode with its depth frames, a picture and an outcome line."""
+"""``nbv-mj demo``: one seeded NBV episode, shown: a picture, a video, the depth frames, an outcome.
+
+Writes into ``out``: ``episode.png`` (the scene render with the target box, camera path, view
+candidates by gain and the grasp; the first and last wrist depth; the quality and gain curves),
+``episode.mp4`` (``.gif`` without an encoder), ``depth/NNN.png`` and ``outcome.txt``; with
+``record``, a Rerun recording as well.
+"""
 
 from __future__ import annotations
 
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from nbv_mj.errors import InputError
 from nbv_mj.experiments.episode import EpisodeResult, run_episode
 from nbv_mj.grasping.detection import VGN
 from nbv_mj.policies.config import PolicyConfig
-from nbv_mj.sim.scene import Scene
 from nbv_mj.sim.scenes import make_scene
-from nbv_mj.sim.simulation import Simulation
 from nbv_mj.sim.snapshot import save_depth_png
+from nbv_mj.viz.episode_log import EpisodeLog
+from nbv_mj.viz.observer import EpisodeObserver, Observers
+from nbv_mj.viz.film import FILM_FPS
+from nbv_mj.viz.tape import TapeObserver
+
+PICTURE_SIZE = (960, 720)  # px of the scene render in episode.png
+
+
+class DepthSaver(EpisodeObserver):
+    """Each update's depth frame as ``NNN.png`` (16-bit millimetres) in ``folder``."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder, self.count = folder, 0
+
+    def updated(self, frame, policy, decision) -> None:
+        save_depth_png(self.folder / f"{self.count:03d}.png", frame.depth)
+        self.count += 1
+
+
+def writable_folder(folder: Path, what: str) -> Path:
+    """Create ``folder`` if needed and check a file can be written there, before any episode runs."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder):
+            pass
+    except OSError as err:
+        raise InputError(f"{what} {folder} is not writable ({err.strerror or err}); choose another folder") from None
+    return folder
 
 
 def run_demo(seed: int, out: Path, scene_kind: str = "packed", objects: str | None = None,
-             policy: str = "nbv", config: PolicyConfig | None = None, checkpoint: str | None = None) -> str:
-    """Run the episode, write ``depth/NNN.png``, ``episode.png`` and ``outcome.txt``; return the line."""
+             policy: str = "nbv", config: PolicyConfig | None = None, checkpoint: str | None = None,
+             record: Path | None = None, video: bool = True) -> str:
+    """Run the episode, write its picture, video, depth frames and outcome; return the outcome line."""
     config = config or PolicyConfig()
+    recorder = None
+    if record is not None:  # every check before anything is written
+        from nbv_mj.viz.rerun_recorder import RerunRecorder, recording_paths
+
+        recording_paths(record, "0", 1)
+    frames_dir = writable_folder(out, "--out") / "depth"
+    frames_dir.mkdir(exist_ok=True)
     scene, models = make_scene(scene_kind, seed, objects)
-    frames_dir = out / "depth"
-    frames_dir.mkdir(parents=True, exist_ok=True)
-    count = [0]
-
-    def save(frame) -> None:
-        save_depth_png(frames_dir / f"{count[0]:03d}.png", frame.depth)
-        count[0] += 1
-
-    result = run_episode(scene, models, policy, config, VGN(checkpoint, device=config.device), frame_callback=save)
-    plot_episode(Simulation(scene, models), scene, result, out / "episode.png")
-    line = (f"{policy} seed {seed}: {result.outcome} ({result.reason}); target {result.target}, "
-            f"{result.views} views, search {result.search_s:.1f} s, total {result.total_s:.1f} s")
+    vgn = VGN(checkpoint, device=config.device)
+    log, tape = EpisodeLog(), TapeObserver(fps=FILM_FPS)
+    observers = [log, tape, DepthSaver(frames_dir)]
+    if record is not None:
+        recorder = RerunRecorder(record, name=f"{policy} seed {seed}")
+        observers.append(recorder)
+    try:
+        result = run_episode(scene, models, policy, config, vgn, observer=Observers(*observers))
+    finally:
+        tape.close()
+        if recorder is not None:
+            recorder.close()
+    line = outcome_line(policy, seed, result)
+    show_episode(tape, log, out, line, video)
     (out / "outcome.txt").write_text(line + "\n")
     return line
 
 
-def plot_episode(sim: Simulation, scene: Scene, result: EpisodeResult, path: Path) -> None:
-    """Top and side views of the objects' boxes, the camera path and the executed grasp."""
-    import matplotlib
+def outcome_line(policy: str, seed: int, result: EpisodeResult) -> str:
+    return (f"{policy} seed {seed}: {result.outcome} ({result.reason}); target {result.target}, "
+            f"{result.views} views, search {result.search_s:.1f} s, total {result.total_s:.1f} s")
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.5))
-    cam = np.array(result.camera_path)
-    for ax, (i, j), title in zip(axes, [(0, 1), (0, 2)], ["top (x-y)", "side (x-z)"]):
-        for o in scene.objects:
-            lo, hi = sim.object_bbox(o.name)
-            colour = "tab:green" if o.name == result.target else "tab:gray"
-            ax.add_patch(plt.Rectangle((lo[i], lo[j]), hi[i] - lo[i], hi[j] - lo[j], color=colour, alpha=0.5))
-        if len(cam):
-            ax.plot(cam[:, i], cam[:, j], "-o", ms=2, color="tab:blue", label="camera path (policy updates)")
-            ax.plot(cam[0, i], cam[0, j], "s", color="tab:blue")
-        if result.grasp_pose is not None:
-            T = np.array(result.grasp_pose)
-            p, z = T[:3, 3], T[:3, 2]
-            ax.annotate("", xy=(p[i], p[j]), xytext=(p[i] - 0.08 * z[i], p[j] - 0.08 * z[j]),
-                        arrowprops=dict(arrowstyle="->", color="tab:red", lw=2))
-            ax.plot(p[i], p[j], "x", color="tab:red", label="grasp (approach arrow)")
-        ax.set_title(title)
-        ax.set_aspect("equal")
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="lower left", fontsize=7)
-    fig.suptitle(f"{result.outcome}: {result.views} views, search {result.search_s:.1f} s")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+def show_episode(tape: TapeObserver, log: EpisodeLog, out: Path, title: str, video: bool) -> None:
+    """``episode.png`` from the state at the last policy update, and the film of the whole tape."""
+    import mujoco
+
+    from nbv_mj.viz.figure import plot_episode_figure
+    from nbv_mj.viz.film import film_frames, overview_camera
+    from nbv_mj.viz.video import write_video
+
+    model, states = tape.model, tape.tape
+    last_update = log.records[-1].time if log.records else 0.0
+    k = max(0, int(np.searchsorted(states.times, last_update + 1e-9)) - 1)
+    data = mujoco.MjData(model)
+    data.qpos[:] = states.qpos[k]
+    mujoco.mj_forward(model, data)
+    with overview_camera(model, log, *PICTURE_SIZE) as camera:
+        plot_episode_figure(log, camera.render(data), camera.project, out / "episode.png", title)
+    if video:
+        write_video(film_frames(model, states, log), out / "episode", FILM_FPS)

@@ -26,6 +26,7 @@ from nbv_mj.sim.scene import Scene
 from nbv_mj.sim.simulation import ApproachChecker, Simulation
 from nbv_mj.sim.targets import select_target
 from nbv_mj.sim.workspace import WORKSPACE
+from nbv_mj.viz.observer import EpisodeObserver
 
 OUTCOMES = ("succeeded", "failed", "aborted", "no_motion_plan")
 
@@ -63,8 +64,11 @@ def stage_summary(result: EpisodeResult) -> dict[str, dict[str, float]]:
 
 def run_episode(scene: Scene, models: dict[str, ObjectModel], policy_name: str, config: PolicyConfig,
                 vgn: VGN, grasp_config: GraspExecutionConfig = GraspExecutionConfig(),
-                frame_callback=None) -> EpisodeResult:
-    """Run one trial in simulation and classify its outcome (paper Sec. IV)."""
+                observer: EpisodeObserver | None = None) -> EpisodeResult:
+    """Run one trial in simulation and classify its outcome (paper Sec. IV).
+
+    ``observer`` (default none) sees the start, every update and the end, e.g. to record them.
+    """
     sim = Simulation(scene, models)
     robot = SimRobot(sim, control_rate=config.control_rate)
     try:
@@ -76,7 +80,9 @@ def run_episode(scene: Scene, models: dict[str, ObjectModel], policy_name: str, 
         policy.activate(bbox_min, bbox_max, T_tcp_cam, robot.joint_state().position)
         result = EpisodeResult(target, "aborted", "", 0, 0, 0.0, 0.0)
         t0 = robot.time()
-        decision = search(robot, policy, config, result, frame_callback)
+        if observer is not None:
+            observer.started(robot, policy)
+        decision = search(robot, policy, config, result, observer)
         result.search_s = robot.time() - t0
         result.views, result.updates = policy.views, policy.updates
         if decision.action == "grasp":
@@ -85,21 +91,24 @@ def run_episode(scene: Scene, models: dict[str, ObjectModel], policy_name: str, 
         else:
             result.reason = decision.reason
         result.total_s = robot.time() - t0
+        if observer is not None:
+            observer.finished(result, decision)
         return result
     finally:
         robot.camera.close()
 
 
-def search(robot: Robot, policy, config: PolicyConfig, result: EpisodeResult, frame_callback=None) -> Decision:
+def search(robot: Robot, policy, config: PolicyConfig, result: EpisodeResult,
+           observer: EpisodeObserver | None = None) -> Decision:
     """The closed loop: a policy update per period, the camera controller in between."""
     ctrl = ControllerConfig(max_linear_velocity=config.linear_velocity, rate=config.control_rate)
     period, tick = 1.0 / config.policy_rate, 1.0 / config.control_rate
     t_start = robot.time()
     while True:
         frame = robot.depth_frame()
-        if frame_callback is not None:
-            frame_callback(frame)
         decision = policy.update(frame, robot.joint_state().position)
+        if observer is not None:
+            observer.updated(frame, policy, decision)
         result.update_ms.append(decision.timings)
         result.camera_path.append(frame.T_base_cam[:3, 3].tolist())
         if decision.action != "move":

@@ -16,12 +16,16 @@ from nbv_mj.policies.config import PolicyConfig
 from nbv_mj.policies.policy import make_policy
 from nbv_mj.robot.grasp_execution import GraspExecutionConfig, execute_grasp
 from nbv_mj.geometry import invert
+from nbv_mj.viz.observer import EpisodeObserver
 
 
 def run_hardware_episode(robot: FrankaRobot, bbox_min: np.ndarray, bbox_max: np.ndarray, policy_name: str,
                          config: PolicyConfig, vgn: VGN,
-                         grasp_config: GraspExecutionConfig = GraspExecutionConfig()) -> tuple[EpisodeResult, bool]:
+                         grasp_config: GraspExecutionConfig = GraspExecutionConfig(),
+                         observer: EpisodeObserver | None = None) -> tuple[EpisodeResult, bool]:
     """Search and grasp once; any safety stop ends the episode as ``aborted`` with its reason.
+
+    ``observer`` (default none) sees the start, every update and the end, as in simulation.
 
     Returns the result and whether the operator asked to stop (Ctrl-C, SIGTERM or a "no" at the
     confirmation prompt), in which case no further episode should start.
@@ -32,11 +36,14 @@ def run_hardware_episode(robot: FrankaRobot, bbox_min: np.ndarray, bbox_max: np.
     robot.require_confirmation()
     t0 = robot.time()
     stop_requested = False
+    decision = None  # stays None if a stop comes before the search ends
     try:
         with robot.guard(f"{policy_name} episode"):
             T_tcp_cam = invert(robot.tcp_pose()) @ robot.camera_pose()
             policy.activate(bbox_min, bbox_max, T_tcp_cam, robot.joint_state().position)
-            decision = search(robot, policy, config, result)
+            if observer is not None:
+                observer.started(robot, policy)
+            decision = search(robot, policy, config, result, observer)
             result.search_s = robot.time() - t0
             result.views, result.updates = policy.views, policy.updates
             if decision.action != "grasp":
@@ -54,4 +61,6 @@ def run_hardware_episode(robot: FrankaRobot, bbox_min: np.ndarray, bbox_max: np.
         result.outcome, result.reason = "aborted", f"safety stop: {stop}"
         robot.recover()
     result.total_s = robot.time() - t0
+    if observer is not None:
+        observer.finished(result, decision)
     return result, stop_requested

@@ -15,6 +15,7 @@ import numpy as np
 from nbv_mj.errors import ConfigError
 from nbv_mj.geometry import invert
 from nbv_mj.grasping.detection import VGN
+from nbv_mj.grasping.grasp import Grasp
 from nbv_mj.kernels.information_gain import rear_side_gain
 from nbv_mj.planning.views import ViewSphere
 from nbv_mj.policies.config import POLICIES, PolicyConfig
@@ -44,6 +45,16 @@ class Decision:
     timings: dict[str, float] = field(default_factory=dict)
 
 
+@dataclass
+class UpdateTrace:
+    """What the last detecting update saw, kept (by reference, so for free) for observers."""
+
+    grasps: list[Grasp]  # VGN's detections above the threshold, best first, on any object
+    quality: np.ndarray  # the smoothed quality grid
+    view_gains: np.ndarray | None = None  # nbv: the gain of each view candidate
+    chosen_view: int | None = None  # nbv: the index of the view of highest utility
+
+
 class Policy:
     """Shared episode state: the perception pipeline, the view sphere and the update count."""
 
@@ -58,6 +69,7 @@ class Policy:
         self.updates = 0
         self.sphere: ViewSphere | None = None
         self.T_tcp_cam = np.eye(4)
+        self.trace: UpdateTrace | None = None
 
     def activate(self, bbox_min: np.ndarray, bbox_max: np.ndarray, T_tcp_cam: np.ndarray,
                  q: np.ndarray) -> None:
@@ -66,6 +78,7 @@ class Policy:
         self.sphere = ViewSphere.around(bbox_min, bbox_max, self.config.min_view_distance)
         self.T_tcp_cam = np.asarray(T_tcp_cam, dtype=np.float64)
         self.views = self.updates = 0
+        self.trace = None
 
     def reachable(self, T_base_cam: np.ndarray, q_seed: np.ndarray) -> bool:
         return self.ik.solve(T_base_cam @ invert(self.T_tcp_cam), q_seed).reachable
@@ -80,6 +93,7 @@ class Policy:
     def _detect_best(self, q: np.ndarray, timer: StageTimer) -> tuple[SelectedGrasp | None, np.ndarray]:
         grasps, quality = self.perception.detect()
         timer.lap("vgn")
+        self.trace = UpdateTrace(grasps, quality)
         best = self.perception.select(grasps, q)
         timer.lap("select")
         return best, quality

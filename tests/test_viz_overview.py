@@ -1,0 +1,48 @@
+"""The overview camera's projection lands on what it renders; the line shapes are the right size."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from nbv_mj.sim.simulation import Simulation
+from nbv_mj.viz.overview import OverviewCamera
+from nbv_mj.viz.shapes import box_edges, gripper_outline
+from tests.sim_helpers import box_model, hand_scene, resting_box
+
+
+def test_projection_hits_the_rendered_box(tmp_path):
+    model = box_model(tmp_path, "box", (0.06, 0.06, 0.12))
+    sim = Simulation(hand_scene((resting_box("box", model, 0.5, 0.1),)), {"box": model})
+    mujoco.mj_forward(sim.model, sim.data)
+    lo, hi = sim.object_bbox("box")
+    with OverviewCamera(sim.model, (lo + hi) / 2, 160, 120, distance=0.6) as cam:
+        rgb = cam.render(sim.data)
+        assert rgb.shape == (120, 160, 3) and rgb.dtype == np.uint8
+        centre, front = cam.project(((lo + hi) / 2)[None])
+        assert front.all() and np.allclose(centre[0], [80, 60], atol=0.5)  # looked at: the image centre
+        # the box's projected corners lie where its pixels are: segmentation of the same view
+        renderer = mujoco.Renderer(sim.model, 120, 160)
+        renderer.enable_segmentation_rendering()
+        renderer.update_scene(sim.data, camera=cam.camera)
+        seg = renderer.render()[..., 0]
+        renderer.close()
+        box_geoms = set(sim.object_geoms("box").tolist()) | {g for g in range(sim.model.ngeom)
+                                                              if sim.model.geom_bodyid[g] == sim.object_body_ids["box"]}
+        rows, cols = np.nonzero(np.isin(seg, list(box_geoms)))
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        uv, _ = cam.project(corners)
+        assert abs(uv[:, 0].min() - cols.min()) < 3 and abs(uv[:, 0].max() - cols.max()) < 3
+        assert abs(uv[:, 1].min() - rows.min()) < 3 and abs(uv[:, 1].max() - rows.max()) < 3
+
+
+def test_shapes():
+    lines = box_edges(np.zeros(3), np.array([1.0, 2.0, 3.0]))
+    points = np.vstack(lines)
+    assert np.allclose(points.min(0), 0) and np.allclose(points.max(0), [1, 2, 3])
+    assert sum(len(line) - 1 for line in lines) == 12  # every edge once
+    T = np.eye(4)
+    T[:3, 3] = [0.5, 0.0, 0.2]
+    fingers, wrist = gripper_outline(T, 0.06)
+    assert np.allclose(fingers[0], [0.47, 0, 0.2]) and np.allclose(fingers[-1], [0.53, 0, 0.2])  # the tips
+    assert wrist[:, 2].max() < 0.2  # behind the TCP, against the approach (+z)
