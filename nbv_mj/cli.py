@@ -209,24 +209,14 @@ def datagen(scene: str = typer.Option("packed", help="packed or pile"),
             out: Path = typer.Option(Path("runs/datagen"), help="dataset folder (resumed if it exists)"),
             seed: int = typer.Option(0),
             grasps_per_scene: int = typer.Option(120, min=1),
-            tsdf: str = typer.Option("warp", help="TSDF backend: warp or numpy"),
-            hollow_scale_range: tuple[float, float] = typer.Option(
-                None, help="draw cups, mugs and bowls at scales MIN MAX instead of the objects' "
-                "0.8-1.0 (e.g. 1.4 2.0: large hollow objects)"),
-            proposals: str = typer.Option(None, help="label this VGN checkpoint's own detections "
-                                          "('shipped' = assets/weights/vgn.pt) instead of surface samples"),
-            proposal_threshold: float = typer.Option(0.3, min=0.0, max=1.0,
-                                                     help="detection threshold of --proposals")) -> None:
+            tsdf: str = typer.Option("warp", help="TSDF backend: warp or numpy")) -> None:
     """Self-supervised VGN grasp data in MuJoCo: scenes, fused TSDFs, labelled grasp trials."""
     from nbv_mj.grasping.datagen import DatagenConfig, run_datagen
-    from nbv_mj.sim.generators import SceneConfig
 
     try:
-        scene_config = SceneConfig(hollow_scale_range=hollow_scale_range)
         summary = run_datagen(DatagenConfig(scene=scene, objects=objects, grasps=grasps, out=str(out),
                                             workers=workers, seed=seed, grasps_per_scene=grasps_per_scene,
-                                            tsdf_backend=tsdf, scene_config=scene_config,
-                                            proposals=proposals, proposal_threshold=proposal_threshold))
+                                            tsdf_backend=tsdf))
     except NbvError as err:
         _fail(err)
     typer.echo(summary)
@@ -234,6 +224,8 @@ def datagen(scene: str = typer.Option("packed", help="packed or pile"),
 
 @app.command()
 def train(data: list[Path] = typer.Option(..., "--data", help="dataset folders (repeatable)"),
+          val_data: list[Path] = typer.Option(None, "--val-data", help="validation dataset folders of "
+                                              "held-out objects (repeatable; datagen --objects SET@heldout)"),
           epochs: int = typer.Option(30, min=1), out: Path = typer.Option(Path("runs/vgn.pt")),
           batch_size: int = typer.Option(16, min=1), lr: float = typer.Option(3e-4),
           device: str = typer.Option("auto", help="auto, cpu or cuda"), seed: int = typer.Option(0),
@@ -241,11 +233,14 @@ def train(data: list[Path] = typer.Option(..., "--data", help="dataset folders (
           shift_z: int = typer.Option(7, min=0, help="largest random upward shift of a training grid, voxels"),
           quality_sigma: float = typer.Option(1.0, min=0.0, help="train the quality after this Gaussian "
                                               "smoothing (voxels), as detection thresholds it; 0 = per voxel"),
-          lr_schedule: str = typer.Option("constant", help="constant, or cosine decay over --epochs / "
-                                          "--time-limit"),
+          lr_schedule: str = typer.Option("cosine", help="cosine decay over --epochs / --time-limit, "
+                                          "or constant"),
+          input_mapping: str = typer.Option("observed", help="network input: observed (0.5*(v+1) where "
+                                            "observed) or narrow_band (VGN's: only the truncation band)"),
+          resume: bool = typer.Option(False, help="continue from <out>.state.pt (same data and settings)"),
           init: str = typer.Option(None, help="fine-tune: start from this checkpoint's weights "
                                    "(e.g. assets/weights/vgn.pt) instead of a random initialisation")) -> None:
-    """Train VGN on datagen shards (balanced, augmented, with a validation split).
+    """Train VGN on datagen shards (balanced, augmented), validated on held-out objects' data.
 
     Datagen grids have the table at the grid floor; the policy's grid floor lies 5 cm (6.7
     voxels) below the target, so the default upward shift covers both.
@@ -258,8 +253,8 @@ def train(data: list[Path] = typer.Option(..., "--data", help="dataset folders (
         config = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, device=device, seed=seed,
                              time_limit_s=time_limit, augment_config=AugmentConfig(max_shift_z=shift_z),
                              quality_sigma=quality_sigma, lr_schedule=lr_schedule,
-                             init_checkpoint=init)
-        result = train_vgn(data, out, config)
+                             init_checkpoint=init, input_mapping=input_mapping)
+        result = train_vgn(data, out, config, val_data or (), resume)
     except NbvError as err:
         _fail(err)
     typer.echo(f"checkpoint {result.checkpoint}; curves {result.curves_png}")

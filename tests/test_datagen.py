@@ -25,13 +25,15 @@ from nbv_mj.grasping.datagen import (
     run_datagen,
     sample_views,
 )
-from nbv_mj.grasping.dataset import GraspDataset, read_manifest, read_shard, shard_paths
-from nbv_mj.grasping.detection import VGN, DetectionConfig
-from nbv_mj.grasping.checkpoint import SHIPPED
-from nbv_mj.grasping.proposals import checkpoint_digest, label_proposals
+from nbv_mj.grasping.dataset import (
+    GraspDataset,
+    dataset_counts,
+    read_manifest,
+    read_shard,
+    shard_paths,
+)
 from nbv_mj.grasping.grasp_trial import GraspWorld, Outcome
 from nbv_mj.sim.camera import DepthCamera
-from nbv_mj.sim.generators import SceneConfig
 from nbv_mj.sim.objects import (
     MANIFEST_FORMAT,
     MANIFEST_NAME,
@@ -186,7 +188,7 @@ def test_bad_config_is_rejected():
 def test_numpy_tsdf_matches_the_kernel(box_world):
     world = box_world
     config = DatagenConfig(views=(3, 3))
-    views = sample_views(np.random.default_rng(0), config)
+    views = sample_views(np.random.default_rng(0), config, world.rest_positions)
     with DepthCamera(world.model, CAMERA, config.intrinsics) as camera:
         kernel = fuse_views(world, camera, views, config.intrinsics, "warp")
         plain = fuse_views(world, camera, views, config.intrinsics, "numpy")
@@ -199,47 +201,40 @@ def test_numpy_tsdf_matches_the_kernel(box_world):
     assert np.median(top[:, 2]) == pytest.approx(0.08, abs=0.004)
 
 
-def test_manifest_params_keep_old_runs_resumable_unless_hollow_scales_are_set(box_set, tmp_path):
-    models = load_object_set(box_set)
-    params = DatagenConfig().params(models)
-    assert "hollow_scale_range" not in params["scene_config"]  # as in the manifests of old runs
+def test_a_changed_parameter_is_refused_and_the_manifest_counts_the_data(box_set, tmp_path):
     out = tmp_path / "data"
     config = _config(box_set, out, grasps=6)
-    run_datagen(config)
-    hollow = replace(config, scene_config=SceneConfig(hollow_scale_range=(1.4, 2.0)))
-    assert tuple(hollow.params(models)["scene_config"]["hollow_scale_range"]) == (1.4, 2.0)
-    with pytest.raises(InputError, match="hollow_scale_range"):
-        run_datagen(hollow)  # refused: another data parameter set in the same folder
+    first = run_datagen(config)
+    counts = read_manifest(out)["counts"]
+    labels = np.concatenate([read_shard(p)["grasp_label"] for p in shard_paths(out)])
+    assert counts == {"scenes": 1, "grasps": len(labels), "positives": int(labels.sum())}
+    assert counts["grasps"] == first["grasps"]
+    with pytest.raises(InputError, match="path_share"):
+        run_datagen(replace(config, path_share=0.9))  # refused: another data parameter, same folder
     assert run_datagen(config)["scenes_done_before"] == 1
+    [row, total] = dataset_counts([out])
+    assert row["objects"] == str(box_set) and row["grasps"] == total["grasps"] == counts["grasps"]
 
 
-def test_proposals_are_the_detections_labelled_by_trials(box_world):
-    world = box_world
-    config = DatagenConfig(views=(4, 4))
-    with DepthCamera(world.model, CAMERA, config.intrinsics) as camera:
-        tsdf = fuse_views(world, camera, sample_views(np.random.default_rng(1), config), config.intrinsics)
-    values, weights = tsdf.values.copy(), tsdf.weights.copy()
-    positions, rotations, outcomes, widths = label_proposals(world, values, weights, SHIPPED, 0.3, 5)
-    detected = VGN().detect(values, weights, np.eye(4), WORKSPACE.size / 40, DetectionConfig(threshold=0.3))
-    assert 0 < len(outcomes) == min(5, len(detected))  # the best five, in detection order
-    for g, p, R, outcome, width in zip(detected, positions, rotations, outcomes, widths):
-        assert np.allclose(g.T_task_tcp[:3, 3], p) and np.allclose(g.T_task_tcp[:3, :3], R)
-        again = world.trial(make_pose(np.eye(3), WORKSPACE.lower) @ g.T_task_tcp)
-        assert again.outcome == outcome and again.width == pytest.approx(width, abs=1e-6)
-    assert (outcomes == Outcome.SUCCESS).any()  # a lone box: VGN's best grasps on it lift it
-
-
-def test_a_proposal_run_records_the_detector_and_refuses_another(box_set, tmp_path):
-    out = tmp_path / "data"
-    config = _config(box_set, out, proposals=SHIPPED)
-    summary = run_datagen(config)
-    assert summary["scenes"] == 2 and 0 < summary["grasps"] <= 12
-    params = read_manifest(out)["params"]
-    assert params["proposals"] == {"checkpoint_sha256": checkpoint_digest(SHIPPED), "threshold": 0.3}
-    assert "proposals" not in DatagenConfig().params(load_object_set(box_set))  # old manifests unchanged
-    with pytest.raises(InputError, match="different parameters"):
-        run_datagen(replace(config, proposal_threshold=0.5))
-    with pytest.raises(InputError, match="not a file"):
-        DatagenConfig(proposals=str(tmp_path / "missing.pt"))
-    with pytest.raises(ConfigError, match="proposal_threshold"):
-        DatagenConfig(proposal_threshold=1.5)
+def test_policy_like_view_paths_look_at_an_object(box_set):
+    config = DatagenConfig(views=(5, 5), path_share=1.0, path_top_share=0.0)
+    centre = np.array([0.5, 0.0, 0.04])
+    poses = sample_views(np.random.default_rng(3), config, centre[None])
+    assert poses.shape == (5, 4, 4)
+    offsets = poses[:, :3, 3] - centre
+    radius = np.linalg.norm(offsets, axis=1)
+    assert np.allclose(radius, radius[0]) and config.path_distance[0] <= radius[0] <= config.path_distance[1]
+    polar = np.degrees(np.arccos(offsets[:, 2] / radius))
+    assert np.allclose(polar, polar[0]) and 15.0 <= polar[0] <= 30.0
+    azimuth = np.unwrap(np.arctan2(offsets[:, 1], offsets[:, 0]))
+    steps = np.degrees(np.diff(azimuth))
+    assert np.allclose(steps, steps[0]) and 5.0 <= abs(steps[0]) <= 30.0  # one short arc
+    for T in poses:  # each view looks at the object: its optical axis points at the centre
+        to_centre = (centre - T[:3, 3]) / np.linalg.norm(centre - T[:3, 3])
+        assert np.allclose(T[:3, 2], to_centre)
+    top = sample_views(np.random.default_rng(3), replace(config, path_top_share=1.0), centre[None])
+    assert np.allclose(top[0][:3, 2], [0.0, 0.0, -1.0])  # a top start looks straight down
+    scattered = sample_views(np.random.default_rng(3), replace(config, path_share=0.0), centre[None])
+    for T in scattered:
+        to_centre = (WORKSPACE.centre - T[:3, 3]) / np.linalg.norm(WORKSPACE.centre - T[:3, 3])
+        assert np.allclose(T[:3, 2], to_centre)

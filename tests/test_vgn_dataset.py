@@ -1,4 +1,4 @@
-"""Grasp shards, balancing, validation split and augmentation consistency."""
+"""Grasp shards, balancing, input mappings and augmentation consistency."""
 
 from __future__ import annotations
 
@@ -100,28 +100,21 @@ def test_reading_directories_without_data_fails_clearly(tmp_path):
         GraspDataset([])
 
 
-def test_balancing_and_split(tmp_path):
+def test_balancing(tmp_path):
     rng = np.random.default_rng(2)
     write(tmp_path / "a", [scene(rng, 40, 10) for _ in range(6)])
     write(tmp_path / "b", [scene(rng, 40, 10) for _ in range(4)])
     dirs = [tmp_path / "a", tmp_path / "b"]
-    full = GraspDataset(dirs, split="all")
+    full = GraspDataset(dirs)
     r = full.report
     assert (r.positives_before, r.negatives_before) == (100, 300)
     assert (r.positives, r.negatives) == (100, 100) and r.scenes == 10
     assert "100 pos / 100 neg" in str(r)
-    unbalanced = GraspDataset(dirs, split="all", balance=False)
+    unbalanced = GraspDataset(dirs, balance=False)
     assert (unbalanced.report.positives, unbalanced.report.negatives) == (100, 300)
     assert sum(len(unbalanced[i]["label"]) for i in range(len(unbalanced))) == 400
-
-    tr = GraspDataset(dirs, split="train", val_fraction=0.2, seed=5)
-    va = GraspDataset(dirs, split="val", val_fraction=0.2, seed=5)
-    assert (len(tr), len(va)) == (8, 2)
-    assert set(tr._scenes.tolist()).isdisjoint(va._scenes.tolist())
-    assert tr.report.positives == tr.report.negatives == 80
-    shared = load_shards(dirs)  # one load, several splits
-    va_shared = GraspDataset(shared, split="val", val_fraction=0.2, seed=5)
-    assert va_shared._scenes.tolist() == va._scenes.tolist()
+    shared = load_shards(dirs)  # one load, several datasets
+    assert GraspDataset(shared, seed=0)._scenes.tolist() == full._scenes.tolist()
 
     item = full[0]
     assert item["input"].shape == (1, G, G, G) and item["input"].dtype == torch.float32
@@ -220,3 +213,23 @@ def test_dataset_augmentation_moves_labels_with_the_grid(tmp_path):
         angles.add(round(float(np.degrees(rel[0].magnitude()))))
         np.testing.assert_allclose(item["width"].numpy(), 0.04 / VS, rtol=1e-5)  # voxel units
     assert len(angles) > 1
+
+
+def test_shards_load_as_either_input_mapping(tmp_path):
+    rng = np.random.default_rng(4)
+    values, weights, *rest = scene(rng, 10, 3)
+    values[0, 0, :3] = [1.0, 0.5, -0.99]
+    weights[0, 0, :3] = 1.0
+    write(tmp_path / "a", [(values, weights, *rest)])
+    observed = load_shards(tmp_path / "a").inputs[0].float()
+    band = load_shards(tmp_path / "a", "narrow_band").inputs[0].float()
+    # float16 storage: compare with the mapping of the stored values
+    stored = values.astype(np.float16).astype(np.float32)
+    inside = (weights > 0) & (stored >= -0.98) & (stored < 0.98)
+    torch.testing.assert_close(band.numpy(), np.where(inside, 0.5 * (stored + 1), 0).astype(np.float32),
+                               atol=1e-3, rtol=0)
+    assert float(observed[0, 0, 0]) == 1.0 and float(band[0, 0, 0]) == 0.0  # free space
+    assert float(band[0, 0, 1]) == pytest.approx(0.75, abs=1e-3)
+    assert float(observed[0, 0, 2]) > 0 and float(band[0, 0, 2]) == 0.0  # beyond the band
+    with pytest.raises(InputError, match="input mapping"):
+        load_shards(tmp_path / "a", "raw")

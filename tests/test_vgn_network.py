@@ -8,6 +8,7 @@ import torch
 
 from nbv_mj.errors import InputError
 from nbv_mj.grasping import checkpoint as ckpt
+from nbv_mj.grasping import detection
 from nbv_mj.grasping.detection import VGN
 from nbv_mj.grasping.network import (
     ARCHITECTURE,
@@ -96,6 +97,35 @@ def test_input_mapping():
     np.testing.assert_allclose(tsdf_to_network_input(values, weights), [0.0, 0.5, 1.0, 0.0])
     got = tsdf_to_network_input(torch.from_numpy(values), torch.from_numpy(weights))
     np.testing.assert_allclose(got.numpy(), [0.0, 0.5, 1.0, 0.0])
+
+
+def test_narrow_band_input_keeps_only_the_observed_truncation_band():
+    # VGN's grid: observed voxels with -0.98 <= v < 0.98 carry (v + 1) / 2; free space, the far
+    # inside and unknown space are all 0.
+    values = np.array([-1.0, -0.98, -0.5, 0.0, 0.97, 0.98, 1.0, 0.3], dtype=np.float32)
+    weights = np.array([1, 1, 1, 2, 1, 1, 1, 0], dtype=np.float32)
+    expect = [0.0, 0.01, 0.25, 0.5, 0.985, 0.0, 0.0, 0.0]
+    np.testing.assert_allclose(tsdf_to_network_input(values, weights, "narrow_band"), expect, atol=1e-6)
+    got = tsdf_to_network_input(torch.from_numpy(values), torch.from_numpy(weights), "narrow_band")
+    np.testing.assert_allclose(got.numpy(), expect, atol=1e-6)
+
+
+def test_a_checkpoint_carries_its_input_mapping(tmp_path, monkeypatch):
+    path = ckpt.save_checkpoint(tmp_path / "band.pt", VGNNet("narrow_band"))
+    net, _ = ckpt.load_checkpoint(path)
+    assert net.input_mapping == "narrow_band"
+    assert ckpt.load_checkpoint(ckpt.save_checkpoint(tmp_path / "obs.pt", VGNNet()))[0].input_mapping == "observed"
+    assert ckpt.load_checkpoint()[0].input_mapping == "observed"  # the shipped weights predate the option
+    seen = []
+    real = detection.tsdf_to_network_input
+    monkeypatch.setattr(detection, "tsdf_to_network_input",
+                        lambda v, w, mapping="observed": seen.append(mapping) or real(v, w, mapping))
+    values = np.zeros((G, G, G), np.float32)
+    weights = np.ones_like(values)
+    VGN(path).predict(values, weights)
+    assert seen == ["narrow_band"]  # detection feeds the input the network was trained on
+    with pytest.raises(InputError, match="input mapping"):
+        VGNNet("raw")
 
 
 @pytest.mark.parametrize("bad, match", [

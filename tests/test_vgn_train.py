@@ -78,6 +78,16 @@ def box_data(tmp_path_factory):
     return out
 
 
+@pytest.fixture(scope="module")
+def box_val_data(tmp_path_factory):
+    out = tmp_path_factory.mktemp("val_boxes")
+    rng = np.random.default_rng(1)
+    with ShardWriter(out, {"voxel_size": VS, "generator": "test boxes"}, scenes_per_shard=4) as w:
+        for i in range(2):
+            w.add_scene(i, *box_scene(rng))
+    return out
+
+
 def test_symmetric_quaternion_is_half_turn_about_approach():
     q = Rotation.random(20, random_state=0)
     expect = (q * Rotation.from_euler("z", np.pi)).as_matrix()
@@ -131,34 +141,71 @@ def test_smoothed_quality_head_is_the_detectors_field():
 def test_training_decreases_loss(box_data, tmp_path, quality_sigma):
     # Full-batch steps on fixed data (no augmentation, no validation): each epoch is one Adam
     # step, so the logged epoch losses trace the optimisation itself.
-    cfg = TrainConfig(epochs=6, batch_size=4, lr=1e-3, augment=False, val_fraction=0.0, device="cpu",
-                      quality_sigma=quality_sigma)
+    cfg = TrainConfig(epochs=6, batch_size=4, lr=1e-3, lr_schedule="constant", augment=False,
+                      device="cpu", quality_sigma=quality_sigma)
     result = train([box_data], tmp_path / "vgn.pt", cfg, log=lambda line: None)
     losses = [h["train_loss"] for h in result.history]
     assert losses[-1] < 0.8 * losses[0], losses
     assert min(losses[-3:]) < min(losses[:3]), losses
 
 
-def test_training_run_writes_curves_and_a_usable_checkpoint(box_data, tmp_path):
-    cfg = TrainConfig(epochs=2, batch_size=2, val_fraction=0.2, device="cpu", seed=0)
+def test_training_run_writes_curves_and_a_usable_checkpoint(box_data, box_val_data, tmp_path):
+    cfg = TrainConfig(epochs=2, batch_size=2, device="cpu", seed=0)
     logs = []
-    result = train([box_data], tmp_path / "vgn.pt", cfg, log=logs.append)
+    result = train([box_data], tmp_path / "vgn.pt", cfg, val_data=[box_val_data], log=logs.append)
     assert len(result.history) == 2
     assert result.counts["train"]["positives"] == result.counts["train"]["negatives"] > 0
-    assert result.counts["val"]["scenes"] == 1
+    assert result.counts["train"]["scenes"] == 4 and result.counts["val"]["scenes"] == 2
     assert any("pos /" in line for line in logs)
     curves = json.loads(result.curves_json.read_text())
-    assert {"train_loss", "val_loss", "val_accuracy", "val_precision", "val_recall"} <= set(curves[0])
+    assert {"train_loss", "val_loss", "val_accuracy", "val_precision", "val_recall", "epoch_s"} <= set(curves[0])
     assert result.curves_png.stat().st_size > 1000
     net, meta = load_checkpoint(result.checkpoint)
     assert meta["counts"] == result.counts
     assert meta["epoch"] == min(curves, key=lambda h: h["val_loss"])["epoch"]
+    assert meta["val_data"] == [str(box_val_data.resolve())]
     values, weights, *_ = box_scene(np.random.default_rng(5))
     VGN(result.checkpoint).detect(values, weights, np.eye(4), VS)  # loads and runs end to end
 
 
+def test_validation_data_must_be_other_data(box_data, tmp_path):
+    with pytest.raises(InputError, match="both training and validation"):
+        train([box_data], tmp_path / "vgn.pt", TrainConfig(device="cpu"), val_data=[box_data])
+
+
+def test_an_interrupted_run_resumes_where_it_stopped(box_data, box_val_data, tmp_path):
+    cfg = TrainConfig(epochs=2, batch_size=2, device="cpu", seed=0)
+    whole = train([box_data], tmp_path / "whole.pt", cfg, val_data=[box_val_data], log=lambda line: None)
+    first = train([box_data], tmp_path / "part.pt", TrainConfig(epochs=1, batch_size=2, device="cpu", seed=0),
+                  val_data=[box_val_data], log=lambda line: None)
+    assert len(first.history) == 1
+    logs = []
+    rest = train([box_data], tmp_path / "part.pt", cfg, val_data=[box_val_data], resume=True, log=logs.append)
+    assert any("resumed" in line for line in logs)
+    assert [h["epoch"] for h in rest.history] == [1, 2]
+    for a, b in zip(whole.history, rest.history):  # the same run, interrupted or not
+        assert a["train_loss"] == pytest.approx(b["train_loss"], rel=1e-5)
+        assert a["val_loss"] == pytest.approx(b["val_loss"], rel=1e-5)
+    with pytest.raises(InputError, match="lr"):
+        train([box_data], tmp_path / "part.pt", TrainConfig(epochs=3, batch_size=2, lr=1e-2, device="cpu"),
+              val_data=[box_val_data], resume=True)
+    with pytest.raises(InputError, match="does not exist"):
+        train([box_data], tmp_path / "never.pt", cfg, resume=True)
+
+
+def test_narrow_band_training_and_a_mismatched_init(box_data, tmp_path):
+    cfg = TrainConfig(epochs=1, batch_size=4, device="cpu", input_mapping="narrow_band")
+    result = train([box_data], tmp_path / "band.pt", cfg, log=lambda line: None)
+    net, meta = load_checkpoint(result.checkpoint)
+    assert net.input_mapping == "narrow_band" and meta["config"]["input_mapping"] == "narrow_band"
+    with pytest.raises(ConfigError, match="narrow_band"):
+        initial_network(TrainConfig(init_checkpoint=str(result.checkpoint)), torch.device("cpu"))
+    with pytest.raises(InputError, match="input mapping"):
+        TrainConfig(input_mapping="raw")
+
+
 def test_cosine_schedule_decays_with_epochs_or_time():
-    constant = TrainConfig(epochs=10)
+    constant = TrainConfig(epochs=10, lr_schedule="constant")
     assert scheduled_lr(constant, 7, 1e9) == constant.lr
     cosine = TrainConfig(epochs=10, lr=1e-3, lr_schedule="cosine")
     assert scheduled_lr(cosine, 1, 0.0) == pytest.approx(1e-3)
@@ -182,7 +229,7 @@ def test_bad_training_inputs(tmp_path):
 @pytest.mark.cuda
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
 def test_training_on_cuda(box_data, tmp_path):
-    cfg = TrainConfig(epochs=2, batch_size=2, val_fraction=0.2, device="cuda")
+    cfg = TrainConfig(epochs=2, batch_size=2, device="cuda")
     result = train([box_data], tmp_path / "vgn.pt", cfg, log=lambda line: None)
     assert len(result.history) == 2 and np.isfinite(result.history[-1]["train_loss"])
     _, meta = load_checkpoint(result.checkpoint)
@@ -190,10 +237,10 @@ def test_training_on_cuda(box_data, tmp_path):
 
 
 def test_fine_tuning_starts_from_the_init_checkpoint(box_data, tmp_path):
-    cfg = TrainConfig(epochs=1, batch_size=4, val_fraction=0.0, device="cpu", seed=0)
+    cfg = TrainConfig(epochs=1, batch_size=4, device="cpu", seed=0)
     first = train([box_data], tmp_path / "first.pt", cfg, log=lambda line: None).checkpoint
     saved, _ = load_checkpoint(first)
-    tuned = TrainConfig(epochs=1, batch_size=4, val_fraction=0.0, device="cpu", seed=1,
+    tuned = TrainConfig(epochs=1, batch_size=4, device="cpu", seed=1,
                         init_checkpoint=str(first))
     start = initial_network(tuned, torch.device("cpu"))
     for name, value in saved.state_dict().items():

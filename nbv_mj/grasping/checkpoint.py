@@ -3,7 +3,7 @@
 A checkpoint is a ``torch.save``-d dict::
 
     {"format": "nbv_mj-vgn-checkpoint", "version": 1,
-     "architecture": ARCHITECTURE (nbv_mj.grasping.network),
+     "architecture": architecture(input mapping) (nbv_mj.grasping.network),
      "state_dict": {...}, "metadata": {...}}   # metadata: JSON-like training record
 
 Loading uses ``weights_only=True`` (no arbitrary code from pickles) and ``map_location``, so
@@ -19,7 +19,7 @@ from pathlib import Path
 import torch
 
 from nbv_mj.errors import InputError
-from nbv_mj.grasping.network import ARCHITECTURE, VGNNet, resolve_device
+from nbv_mj.grasping.network import ARCHITECTURE, INPUT_MAPPINGS, VGNNet, architecture, resolve_device
 from nbv_mj.paths import asset_path
 
 FORMAT = "nbv_mj-vgn-checkpoint"
@@ -56,7 +56,7 @@ def save_checkpoint(path: str | os.PathLike, net: VGNNet, metadata: dict | None 
     payload = {
         "format": FORMAT,
         "version": VERSION,
-        "architecture": ARCHITECTURE,
+        "architecture": architecture(net.input_mapping),
         "state_dict": {k: v.detach().cpu() for k, v in net.state_dict().items()},
         "metadata": metadata,
     }
@@ -98,13 +98,14 @@ def load_checkpoint(path: str | os.PathLike | None = None,
     if payload.get("version") != VERSION:
         raise InputError(f"VGN checkpoint {path} has format version {payload.get('version')!r} but this code "
                          f"reads version {VERSION}; use the nbv_mj release that wrote it or retrain")
-    arch = payload.get("architecture")
-    if arch != ARCHITECTURE:
-        diff = sorted(k for k in set(ARCHITECTURE) | set(arch or {})
-                      if (arch or {}).get(k) != ARCHITECTURE.get(k))
+    arch = payload.get("architecture") or {}
+    mapping = next((m for m, text in INPUT_MAPPINGS.items() if arch.get("input_mapping") == text), None)
+    if mapping is None or arch != architecture(mapping):
+        diff = sorted(k for k in set(ARCHITECTURE) | set(arch)
+                      if arch.get(k) != ARCHITECTURE.get(k) and (k != "input_mapping" or mapping is None))
         raise InputError(f"VGN checkpoint {path} is for another architecture (differs in {diff}); "
                          f"this code builds {ARCHITECTURE['name']!r}; retrain with this code")
-    net = VGNNet()
+    net = VGNNet(mapping)
     try:
         net.load_state_dict(payload["state_dict"])
     except (RuntimeError, KeyError, TypeError) as exc:

@@ -5,16 +5,16 @@ Per scene (one task for a worker process):
 1. **Scene**: a seeded packed or pile scene from the project's generators (built and settled
    in the arm's world), rebuilt with the same settled object poses in the free-hand world
    (:class:`~nbv_mj.grasping.grasp_trial.GraspWorld`), compiled once.
-2. **TSDF**: 1 to 6 depth views (random count) from a free camera on a spherical cap around the
-   workspace centre (distance and angle from the vertical drawn uniformly), fused with the
-   kernels' :class:`~nbv_mj.kernels.tsdf.TSDFVolume` over the workspace cube (task frame =
-   its min corner, N = 40, l = 0.3 m), or with :class:`NumpyTSDF`, the same rule in numpy
-   for machines without Warp (its ~150 MB wheel cannot travel to the device machine).
+2. **TSDF**: 1 to 6 depth views (random count) from a free camera, fused with the kernels'
+   :class:`~nbv_mj.kernels.tsdf.TSDFVolume` over the workspace cube (task frame = its min
+   corner, N = 40, l = 0.3 m), or with :class:`NumpyTSDF`, the same rule in numpy for machines
+   without Warp (its ~150 MB wheel cannot travel to the device machine). Half of the scenes
+   see views scattered on a spherical cap around the workspace centre; the other half see the
+   views the policies take (:func:`sample_views`): a wrist-camera path that starts at a top or
+   15-30 degree side-top view of one object and moves along a short arc around it.
 3. **Candidates**: TSDF surface points above the table, approach = inward normal, a uniform
    random rotation about the approach axis and a uniform random depth of the TCP into the
-   surface; candidates approaching from below (normal pointing down) are never drawn. With
-   ``proposals`` set, the candidates are instead a VGN checkpoint's own detections on the
-   fused TSDF (:mod:`nbv_mj.grasping.proposals`).
+   surface; candidates approaching from below (normal pointing down) are never drawn.
 4. **Labels**: each candidate is one trial from the scene's rest state
    (:meth:`GraspWorld.trial`): collision-free approach, close with force, lift.
 
@@ -56,7 +56,7 @@ GRID_RESOLUTION = 40
 TRUNCATION_VOXELS = 4.0
 # Bump when a change to this module or the trial changes what a seed produces, so that a
 # resumed run never mixes data of two versions.
-DATAGEN_VERSION = 1
+DATAGEN_VERSION = 2  # 2: half the scenes see policy-like view paths
 SCENE_ATTEMPTS = 3  # generator seeds tried per scene before giving up
 MAX_DRAWS = 10  # candidates drawn per stored grasp at most (see label_candidates)
 
@@ -73,8 +73,7 @@ class DatagenConfig:
         objects: Object set name (``train``, ``vgn-packed``, ``vgn-pile``, ...) or a folder.
         grasps: Labelled grasps wanted in ``out`` in total; the run covers scenes
             ``0 .. ceil(grasps / grasps_per_scene) - 1`` and skips those already stored, so a
-            larger value extends an earlier run (with ``proposals``, an upper bound: a scene
-            holds only as many grasps as VGN detects there).
+            larger value extends an earlier run.
         out: Dataset directory (created; resumed when it exists).
         workers: Worker processes; 0 = one per CPU core.
         seed: Run seed; scene ``i`` uses seeds derived from ``(seed, i)``.
@@ -84,8 +83,16 @@ class DatagenConfig:
             candidate's random one) and the trial runs at the middle of the longest run of
             contact-free ones. 1 = the random angle alone.
         views: Inclusive range of the number of fused depth views per scene.
-        view_distance: Range of the camera distance from the workspace centre, m.
-        view_polar: Range of the camera direction's angle from the vertical, degrees.
+        view_distance: Range of the camera distance from the workspace centre, m (scattered
+            views).
+        view_polar: Range of the camera direction's angle from the vertical, degrees
+            (scattered views).
+        path_share: Share of scenes whose views follow a policy-like camera path instead.
+        path_distance: Range of the path's distance from the object it looks at, m (the
+            policies' views: 0.5 x box height + 0.3 m).
+        path_polar: Range of the side-top path's angle from the vertical, degrees (Table I).
+        path_top_share: Share of paths that start from a top view (straight down).
+        path_step: Range of the azimuth step between consecutive views of a path, degrees.
         depth_range: Range of the TCP's depth into the surface along the approach, m
             (negative: in front of the surface). The pads reach 1 cm past the TCP and the
             palm starts 4.5 cm behind it.
@@ -95,14 +102,9 @@ class DatagenConfig:
             candidates approaching from further below are skipped.
         intrinsics: Depth camera intrinsics.
         trial: Grasp trial parameters.
-        scene_config: Scene generator parameters (``hollow_scale_range`` draws larger cups,
-            mugs and bowls; manifests record it only when set).
+        scene_config: Scene generator parameters.
         tsdf_backend: ``"warp"`` (the kernels) or ``"numpy"`` (:class:`NumpyTSDF`, for machines
             without Warp); both give the same grid, so it is not a data parameter.
-        proposals: Label a VGN checkpoint's detections instead of surface samples: a checkpoint
-            path, or ``"shipped"`` (None = surface samples, VGN's own procedure).
-        proposal_threshold: Detection threshold of the proposals (smoothed quality); low, so
-            that the doubtful grasps are labelled too. At most ``grasps_per_scene`` per scene.
         scenes_per_shard: Scenes per shard file (storage only; not a data parameter).
         progress: Show a progress bar.
     """
@@ -118,6 +120,11 @@ class DatagenConfig:
     views: tuple[int, int] = (1, 6)
     view_distance: tuple[float, float] = (0.4, 0.7)
     view_polar: tuple[float, float] = (0.0, 60.0)
+    path_share: float = 0.5
+    path_distance: tuple[float, float] = (0.3, 0.45)
+    path_polar: tuple[float, float] = (15.0, 30.0)
+    path_top_share: float = 0.2
+    path_step: tuple[float, float] = (5.0, 30.0)
     depth_range: tuple[float, float] = (-0.005, 0.04)
     keep_blocked: float = 0.2
     min_point_height: float = 0.005
@@ -126,8 +133,6 @@ class DatagenConfig:
     trial: TrialConfig = field(default_factory=TrialConfig)
     scene_config: SceneConfig = field(default_factory=SceneConfig)
     tsdf_backend: str = "warp"
-    proposals: str | None = None
-    proposal_threshold: float = 0.3
     scenes_per_shard: int = 32
     progress: bool = True
 
@@ -149,12 +154,12 @@ class DatagenConfig:
         _check_range("depth_range", self.depth_range, -0.04, 0.045)
         if not 0.0 < self.keep_blocked <= 1.0:
             raise ConfigError(f"keep_blocked must be in (0, 1], got {self.keep_blocked}")
-        if not 0.0 <= self.proposal_threshold <= 1.0:
-            raise ConfigError(f"proposal_threshold must be in [0, 1], got {self.proposal_threshold}")
-        if self.proposals is not None:
-            from nbv_mj.grasping.checkpoint import checkpoint_file  # torch only when proposing
-
-            checkpoint_file(self.proposals)
+        _check_range("path_distance", self.path_distance, 0.05, 1.5)
+        _check_range("path_polar", self.path_polar, 0.0, 89.0)
+        _check_range("path_step", self.path_step, 0.0, 180.0)
+        for name in ("path_share", "path_top_share"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ConfigError(f"{name} must be in [0, 1], got {getattr(self, name)}")
 
     @property
     def n_scenes(self) -> int:
@@ -175,6 +180,11 @@ class DatagenConfig:
             "views": list(self.views),
             "view_distance": list(self.view_distance),
             "view_polar": list(self.view_polar),
+            "path_share": self.path_share,
+            "path_distance": list(self.path_distance),
+            "path_polar": list(self.path_polar),
+            "path_top_share": self.path_top_share,
+            "path_step": list(self.path_step),
             "depth_range": list(self.depth_range),
             "keep_blocked": self.keep_blocked,
             "min_point_height": self.min_point_height,
@@ -188,15 +198,7 @@ class DatagenConfig:
             "voxel_size": WORKSPACE.size / GRID_RESOLUTION,
             "truncation_voxels": TRUNCATION_VOXELS,
             "mujoco": mujoco.__version__,
-            # Only when set, so that the manifests of surface-sampled runs stay as they were.
-            **({} if self.proposals is None else {"proposals": self._proposal_params()}),
         }
-
-    def _proposal_params(self) -> dict:
-        from nbv_mj.grasping.proposals import checkpoint_digest
-
-        return {"checkpoint_sha256": checkpoint_digest(self.proposals),
-                "threshold": self.proposal_threshold}
 
 
 def _check_range(name: str, value: Sequence[float], lo: float, hi: float) -> None:
@@ -240,18 +242,37 @@ def camera_hook(intrinsics: Intrinsics):
     return add
 
 
-def sample_views(rng: np.random.Generator, config: DatagenConfig) -> np.ndarray:
-    """(V, 4, 4) camera poses (optical frame, world) looking at the workspace centre."""
+def _on_sphere(centre: np.ndarray, radius: float, polar_deg: float, azimuth: float) -> np.ndarray:
+    theta = np.radians(polar_deg)
+    return centre + radius * np.array([np.sin(theta) * np.cos(azimuth),
+                                       np.sin(theta) * np.sin(azimuth), np.cos(theta)])
+
+
+def sample_views(rng: np.random.Generator, config: DatagenConfig,
+                 object_positions: np.ndarray) -> np.ndarray:
+    """(V, 4, 4) camera poses (optical frame, world) of one scene.
+
+    With probability ``path_share`` (and when the scene has objects) the views follow a
+    policy-like path around one object's centre: a top view or a 15-30 degree side-top view
+    first, then steps along a short arc (a top start tilts down to the side-top angle as it
+    goes). Otherwise they are scattered over a cap around the workspace centre.
+    """
     count = int(rng.integers(config.views[0], config.views[1] + 1))
+    if len(object_positions) and rng.random() < config.path_share:
+        centre = np.asarray(object_positions[rng.integers(len(object_positions))], np.float64)
+        radius = rng.uniform(*config.path_distance)
+        side = rng.uniform(*config.path_polar)
+        top = rng.random() < config.path_top_share
+        azimuth = rng.uniform(0.0, 2.0 * np.pi)
+        step = np.radians(rng.uniform(*config.path_step)) * rng.choice([-1.0, 1.0])
+        poses = []
+        for k in range(count):
+            polar = side * k / max(count - 1, 1) if top else side
+            poses.append(look_at(_on_sphere(centre, radius, polar, azimuth + k * step), centre))
+        return np.stack(poses)
     centre = WORKSPACE.centre
-    poses = []
-    for _ in range(count):
-        r = rng.uniform(*config.view_distance)
-        theta = np.radians(rng.uniform(*config.view_polar))
-        phi = rng.uniform(0.0, 2.0 * np.pi)
-        direction = [np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)]
-        eye = centre + r * np.array(direction)
-        poses.append(look_at(eye, centre))
+    poses = [look_at(_on_sphere(centre, rng.uniform(*config.view_distance), rng.uniform(*config.view_polar),
+                                rng.uniform(0.0, 2.0 * np.pi)), centre) for _ in range(count)]
     return np.stack(poses)
 
 
@@ -477,18 +498,12 @@ def generate_scene(scene_id: int, config: DatagenConfig,
                        extra_hooks=(camera_hook(config.intrinsics),))
     t2 = time.process_time()
     with DepthCamera(world.model, CAMERA, config.intrinsics) as camera:
-        views = sample_views(rng, config)
+        views = sample_views(rng, config, world.rest_positions)
         tsdf = fuse_views(world, camera, views, config.intrinsics, config.tsdf_backend)
     values, weights = tsdf.values.copy(), tsdf.weights.copy()
     t3 = time.process_time()
-    if config.proposals is None:
-        points, normals = tsdf.surface_points()
-        positions, rotations, outcomes, widths = label_candidates(world, points, normals, rng, config)
-    else:
-        from nbv_mj.grasping.proposals import label_proposals
-
-        positions, rotations, outcomes, widths = label_proposals(
-            world, values, weights, config.proposals, config.proposal_threshold, config.grasps_per_scene)
+    points, normals = tsdf.surface_points()
+    positions, rotations, outcomes, widths = label_candidates(world, points, normals, rng, config)
     t4 = time.process_time()
     labels = (outcomes == Outcome.SUCCESS).astype(np.uint8)
     quats = Rotation.from_matrix(rotations).as_quat() if len(rotations) else np.zeros((0, 4))
@@ -541,9 +556,7 @@ def run_datagen(config: DatagenConfig) -> dict:
         counts: Counter = Counter()
         timing: Counter = Counter()
         scenes = grasps = positives = 0
-        # A proposal scene holds as many grasps as VGN detects there, so its bar counts scenes.
-        per_scene, unit = (1, "scene") if config.proposals else (config.grasps_per_scene, "grasp")
-        bar = tqdm(total=len(todo) * per_scene, unit=unit,
+        bar = tqdm(total=len(todo) * config.grasps_per_scene, unit="grasp",
                    disable=not config.progress, desc=f"datagen {config.scene}", smoothing=0.05)
         interrupted = False
         with bar:
@@ -558,7 +571,7 @@ def run_datagen(config: DatagenConfig) -> dict:
                     grasps += len(result.labels)
                     positives += int(result.labels.sum())
                     bar.set_postfix(pos=f"{positives / max(grasps, 1):.0%}", refresh=False)
-                    bar.update(per_scene)
+                    bar.update(len(result.labels))
             except KeyboardInterrupt:  # the finished scenes are kept: resume with the same config
                 interrupted = True
     wall = time.perf_counter() - start

@@ -2,11 +2,12 @@
 
 On-disk format of a dataset directory::
 
-    manifest.json          {"format": "nbv_mj-grasp-shards", "version": 1, "params": {...}}
+    manifest.json          {"format": "nbv_mj-grasp-shards", "version": 1, "params": {...},
+                            "counts": {"scenes": S, "grasps": G, "positives": P}}
     shard_000000.npz ...   written whole, atomically (temp file + rename), one per N scenes
 
 ``params`` are the generation parameters (they must include ``voxel_size`` in metres); a
-resumed run must pass the same ones. Each shard holds S scenes and G grasps:
+resumed run must pass the same ones. ``counts`` is refreshed with every shard written. Each shard holds S scenes and G grasps:
 
 =====================  ================  ===================================================
 key                    shape, dtype      meaning
@@ -40,7 +41,7 @@ from torch import Tensor
 from torch.utils.data import Dataset
 
 from nbv_mj.errors import ConfigError, InputError
-from nbv_mj.grasping.network import GRID_SIZE, tsdf_to_network_input
+from nbv_mj.grasping.network import GRID_SIZE, InputMapping, check_input_mapping, tsdf_to_network_input
 
 SHARD_FORMAT = "nbv_mj-grasp-shards"
 SHARD_VERSION = 1
@@ -75,6 +76,33 @@ def read_manifest(data_dir: str | os.PathLike) -> dict:
         raise InputError(f"{path} is format {manifest.get('format')!r} v{manifest.get('version')!r}; "
                          f"this code reads {SHARD_FORMAT!r} v{SHARD_VERSION}")
     return manifest
+
+
+def dataset_counts(dirs: Iterable[str | os.PathLike]) -> list[dict]:
+    """One row per object set and scene kind over dataset directories: their manifests' counts.
+
+    Rows hold ``objects``, ``scene``, ``dirs``, ``scenes``, ``grasps``, ``positives`` and
+    ``positive_rate``; a last row ``objects="all"`` sums them.
+    """
+    rows: dict[tuple[str, str], dict] = {}
+    for d in dirs:
+        manifest = read_manifest(d)
+        counts = manifest.get("counts")
+        if counts is None:
+            raise InputError(f"{d}/{MANIFEST} has no counts (written before they were kept); resume the "
+                             "generation once to refresh it")
+        key = (str(manifest["params"].get("objects")), str(manifest["params"].get("scene")))
+        row = rows.setdefault(key, {"objects": key[0], "scene": key[1], "dirs": [], "scenes": 0,
+                                    "grasps": 0, "positives": 0})
+        row["dirs"].append(str(d))
+        for k in ("scenes", "grasps", "positives"):
+            row[k] += int(counts[k])
+    table = list(rows.values())
+    total = {"objects": "all", "scene": "-", "dirs": [x for r in table for x in r["dirs"]],
+             **{k: sum(r[k] for r in table) for k in ("scenes", "grasps", "positives")}}
+    for row in (*table, total):
+        row["positive_rate"] = row["positives"] / row["grasps"] if row["grasps"] else 0.0
+    return [*table, total]
 
 
 def shard_paths(data_dir: str | os.PathLike) -> list[Path]:
@@ -125,16 +153,26 @@ class ShardWriter:
                 raise InputError(f"cannot resume {self.out_dir}: it was generated with different parameters "
                                  f"(stored vs given: {changes}); pass the same parameters or a new --out "
                                  "directory")
-        else:
-            manifest = {"format": SHARD_FORMAT, "version": SHARD_VERSION, "params": self.params}
-            _atomic_write_text(self.out_dir / MANIFEST, json.dumps(manifest, indent=2, sort_keys=True))
         existing = shard_paths(self.out_dir)
         self._next = int(_SHARD_RE.match(existing[-1].name).group(1)) + 1 if existing else 0
         self.done_scene_ids: set[int] = set()
+        self.counts = {"scenes": 0, "grasps": 0, "positives": 0}
         for p in existing:
-            with np.load(p) as f:
+            with np.load(p) as f:  # npz members load lazily: the grids stay on disk
                 self.done_scene_ids.update(int(i) for i in f["scene_id"])
+                self._count(len(f["scene_id"]), f["grasp_label"])
         self._pending: list[dict] = []
+        self._write_manifest()
+
+    def _count(self, scenes: int, labels: np.ndarray) -> None:
+        self.counts["scenes"] += int(scenes)
+        self.counts["grasps"] += len(labels)
+        self.counts["positives"] += int(np.count_nonzero(labels))
+
+    def _write_manifest(self) -> None:
+        manifest = {"format": SHARD_FORMAT, "version": SHARD_VERSION, "params": self.params,
+                    "counts": self.counts}
+        _atomic_write_text(self.out_dir / MANIFEST, json.dumps(manifest, indent=2, sort_keys=True))
 
     def add_scene(self, scene_id: int, values, weights, positions, quaternions, widths, labels) -> None:
         """Queue one scene: its TSDF (kernels' convention) and G grasps (task frame, metres, xyzw)."""
@@ -188,6 +226,8 @@ class ShardWriter:
         os.replace(tmp, path)
         self._next += 1
         self._pending = []
+        self._count(len(s), arrays["grasp_label"])
+        self._write_manifest()
         return path
 
     def close(self) -> None:
@@ -329,11 +369,14 @@ class ShardData:
         return self._on_device[key]
 
 
-def load_shards(dirs: str | os.PathLike | Iterable[str | os.PathLike]) -> ShardData:
-    """Read all shards of ``dirs``; :class:`InputError` for a missing manifest or no shards."""
+def load_shards(dirs: str | os.PathLike | Iterable[str | os.PathLike],
+                mapping: InputMapping = "observed") -> ShardData:
+    """Read all shards of ``dirs`` as network inputs of ``mapping``; :class:`InputError` for a
+    missing manifest or no shards."""
     dirs = [dirs] if isinstance(dirs, (str, os.PathLike)) else list(dirs)
     if not dirs:
         raise InputError("no dataset directories given; pass at least one --data DIR")
+    check_input_mapping(mapping)
     inputs, parts = [], []
     offset = 0
     for d in dirs:
@@ -345,7 +388,7 @@ def load_shards(dirs: str | os.PathLike | Iterable[str | os.PathLike]) -> ShardD
         for p in paths:
             s = read_shard(p)
             inputs.append(torch.from_numpy(
-                tsdf_to_network_input(s["tsdf_values"], s["tsdf_observed"]).astype(np.float16)))
+                tsdf_to_network_input(s["tsdf_values"], s["tsdf_observed"], mapping).astype(np.float16)))
             parts.append(dict(scene=s["grasp_scene"].astype(np.int64) + offset,
                               position=s["grasp_position"] / voxel_size, quaternion=s["grasp_quaternion"],
                               width=s["grasp_width"] / voxel_size, label=s["grasp_label"]))
@@ -363,13 +406,12 @@ class GraspDataset(Dataset):
 
     Args:
         data: Dataset directories written by :class:`ShardWriter`, or their :class:`ShardData`
-            (load once with :func:`load_shards` to build several splits).
-        split: ``"train"``, ``"val"`` or ``"all"``; the split is by scene, seeded, and the same
-            ``seed``/``val_fraction`` give complementary train and val sets.
-        val_fraction: Share of scenes held out for validation.
+            (:func:`load_shards`). Training and validation sets are separate directories,
+            generated on disjoint objects (``SET@fit`` / ``SET@heldout``): a split by object,
+            never by scene.
         balance: Downsample the majority label to the minority's count (seeded, once).
         augment: Random rotation/translation per scene and pass, or None.
-        seed: Seed of the split and the balancing.
+        seed: Seed of the balancing.
 
     Items are dicts of tensors: ``input`` (1,40,40,40) float32, ``index`` (G,3) int64 voxel
     of each grasp, ``quaternion`` (G,4) xyzw, ``width`` (G,) voxel units, ``label`` (G,)
@@ -377,32 +419,18 @@ class GraspDataset(Dataset):
     counts.
     """
 
-    def __init__(self, data: ShardData | str | os.PathLike | Iterable[str | os.PathLike], split: str = "all",
-                 val_fraction: float = 0.1, balance: bool = True, augment: AugmentConfig | None = None,
-                 seed: int = 0) -> None:
-        if split not in ("train", "val", "all"):
-            raise ConfigError(f"split must be 'train', 'val' or 'all', got {split!r}")
-        if not 0 <= val_fraction < 1:
-            raise ConfigError(f"val_fraction must be in [0, 1), got {val_fraction}")
+    def __init__(self, data: ShardData | str | os.PathLike | Iterable[str | os.PathLike],
+                 balance: bool = True, augment: AugmentConfig | None = None, seed: int = 0) -> None:
         self.data = data if isinstance(data, ShardData) else load_shards(data)
         grasps = self.data.grasps
-
         rng = np.random.default_rng(seed)
-        n_scenes = len(self.data.inputs)
-        n_val = int(round(val_fraction * n_scenes))
-        if val_fraction > 0 and n_scenes >= 2:
-            n_val = min(max(n_val, 1), n_scenes - 1)
-        perm = rng.permutation(n_scenes)
-        chosen = {"train": perm[n_val:], "val": perm[:n_val], "all": perm}[split]
-        in_split = np.isin(grasps["scene"], chosen)
-
         label = grasps["label"]
-        pos = np.flatnonzero(in_split & (label == 1))
-        neg = np.flatnonzero(in_split & (label == 0))
+        pos = np.flatnonzero(label == 1)
+        neg = np.flatnonzero(label == 0)
         keep = np.concatenate([pos, neg])
         if balance and len(keep):
             if not len(pos) or not len(neg):
-                raise InputError(f"cannot balance the {split} split of {self.data.dirs}: it has {len(pos)} "
+                raise InputError(f"cannot balance {self.data.dirs}: it has {len(pos)} "
                                  f"positive and {len(neg)} negative grasps; pass balance=False or generate "
                                  "more data")
             m = min(len(pos), len(neg))

@@ -276,7 +276,7 @@ class VGN:
         check_tsdf(values, weights)
         v = _as_tensor(values, self.device).float()
         w = _as_tensor(weights, self.device).float()
-        return tsdf_to_network_input(v, w)[None, None], v, w
+        return tsdf_to_network_input(v, w, self.network.input_mapping)[None, None], v, w
 
     def predict(self, values, weights, voxel_size: float = DEFAULT_VOXEL_SIZE) -> VGNOutput:
         """Dense outputs as float32 numpy: quality (40,40,40), rotation (4,40,40,40) xyzw, width in

@@ -4,8 +4,11 @@ Conventions (shared by training, checkpoints and detection):
 
 * **Input.** A 40^3 TSDF in the kernels' convention (``values`` in [-1, 1], positive in free
   space, ``weights == 0`` unobserved) is mapped by :func:`tsdf_to_network_input` to one channel
-  in [0, 1]: an observed voxel becomes ``0.5 * (value + 1)`` (0.5 on the surface, 1 in free
-  space), an unobserved voxel becomes 0. As in VGN's grids, 0 means "nothing known".
+  in [0, 1], by one of two mappings (a network is trained for one; its checkpoint records it):
+  ``"observed"``: an observed voxel becomes ``0.5 * (value + 1)`` (0.5 on the surface, 1 in
+  observed free space), an unobserved voxel 0; ``"narrow_band"`` (VGN's own grid): only
+  observed voxels inside the truncation band (``-0.98 <= value < 0.98``) carry
+  ``0.5 * (value + 1)``, free and unknown space alike are 0.
 * **Outputs**, per voxel of the 40^3 grid: quality in [0, 1] (sigmoid), orientation as a unit
   quaternion in **(x, y, z, w)** order (scipy's) of ``R_task_tcp``, and width in **voxel units**
   (multiply by the voxel size for metres). Voxel units keep the network scale-free: it only
@@ -15,7 +18,7 @@ Conventions (shared by training, checkpoints and detection):
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import numpy as np
 import torch
@@ -29,7 +32,16 @@ WORKSPACE_SIZE = 0.3
 DEFAULT_VOXEL_SIZE = WORKSPACE_SIZE / GRID_SIZE
 QUATERNION_ORDER = "xyzw"
 
-# Everything a checkpoint must agree on to be loadable by this code.
+InputMapping = Literal["observed", "narrow_band"]
+# How each mapping is spelled in a checkpoint's architecture record.
+INPUT_MAPPINGS: dict[str, str] = {
+    "observed": "observed: 0.5*(value+1); unobserved: 0",
+    "narrow_band": "observed and -0.98 <= value < 0.98: 0.5*(value+1); else 0",
+}
+NARROW_BAND = 0.98  # |value| bound of VGN's band (its grid keeps -0.98 <= tsdf < 0.98)
+
+# Everything a checkpoint must agree on to be loadable by this code; ``input_mapping`` is the
+# default network's and may be any of INPUT_MAPPINGS' values (see ``architecture``).
 ARCHITECTURE: dict = {
     "name": "vgn-fcn",
     "grid_size": GRID_SIZE,
@@ -40,8 +52,20 @@ ARCHITECTURE: dict = {
     "heads": {"quality": 1, "rotation": 4, "width": 1},
     "quaternion_order": QUATERNION_ORDER,
     "width_unit": "voxel",
-    "input_mapping": "observed: 0.5*(value+1); unobserved: 0",
+    "input_mapping": INPUT_MAPPINGS["observed"],
 }
+
+
+def architecture(mapping: InputMapping) -> dict:
+    """The architecture record of a network trained on ``mapping``'s input."""
+    return {**ARCHITECTURE, "input_mapping": INPUT_MAPPINGS[mapping]}
+
+
+def check_input_mapping(mapping: str) -> InputMapping:
+    """``mapping`` if it names an input mapping, else :class:`InputError` listing them."""
+    if mapping not in INPUT_MAPPINGS:
+        raise InputError(f"input mapping {mapping!r} is unknown; use one of {', '.join(INPUT_MAPPINGS)}")
+    return mapping  # type: ignore[return-value]
 
 _HEAD_NAMES = ("quality", "rotation", "width")
 
@@ -112,16 +136,25 @@ def check_tsdf(values, weights, name: str = "tsdf") -> None:
         raise InputError(f"{name} weights must be >= 0 (0 = unobserved), got min {float(weights.min()):.3g}")
 
 
-def tsdf_to_network_input(values, weights):
+def tsdf_to_network_input(values, weights, mapping: InputMapping = "observed"):
     """Map a TSDF in the kernels' convention to VGN's one-channel [0, 1] grid (same type as input).
 
-    Observed voxels (``weights > 0``) become ``0.5 * (value + 1)``; unobserved ones become 0.
-    Works on numpy arrays and torch tensors of any shape; no validation (see :func:`check_tsdf`).
+    ``"observed"``: observed voxels (``weights > 0``) become ``0.5 * (value + 1)``, unobserved
+    ones 0. ``"narrow_band"``: only observed voxels with ``-0.98 <= value < 0.98`` carry
+    ``0.5 * (value + 1)``; the rest is 0. Works on numpy arrays and torch tensors of any shape;
+    no validation (see :func:`check_tsdf`).
     """
     if isinstance(values, Tensor):
-        return torch.where(weights > 0, 0.5 * (values.float() + 1.0), torch.zeros((), device=values.device))
-    return np.where(np.asarray(weights) > 0, 0.5 * (np.asarray(values, dtype=np.float32) + 1.0),
-                    np.float32(0.0)).astype(np.float32)
+        values = values.float()
+        keep = weights > 0
+        if mapping == "narrow_band":
+            keep = keep & (values >= -NARROW_BAND) & (values < NARROW_BAND)
+        return torch.where(keep, 0.5 * (values + 1.0), torch.zeros((), device=values.device))
+    values = np.asarray(values, dtype=np.float32)
+    keep = np.asarray(weights) > 0
+    if mapping == "narrow_band":
+        keep &= (values >= -NARROW_BAND) & (values < NARROW_BAND)
+    return np.where(keep, 0.5 * (values + 1.0), np.float32(0.0)).astype(np.float32)
 
 
 def _conv(c_in: int, c_out: int, k: int, stride: int = 1) -> nn.Conv3d:
@@ -133,10 +166,13 @@ class VGNNet(nn.Module):
 
     313,238 parameters. ``forward`` takes ``(B, 1, 40, 40, 40)`` network inputs (see
     :func:`tsdf_to_network_input`) and returns a :class:`VGNOutput` of batched tensors.
+    ``input_mapping`` names the input the network is (to be) trained on; it is no parameter,
+    but it travels with the network into its checkpoint and into detection.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, input_mapping: InputMapping = "observed") -> None:
         super().__init__()
+        self.input_mapping = check_input_mapping(input_mapping)
         self.encoder = nn.ModuleList(_conv(i, o, k, stride=2) for i, o, k in ARCHITECTURE["encoder"])
         self.decoder = nn.ModuleList(_conv(i, o, k) for i, o, k in ARCHITECTURE["decoder"])
         k, c = ARCHITECTURE["head_kernel"], ARCHITECTURE["decoder"][-1][1]

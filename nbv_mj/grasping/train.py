@@ -1,5 +1,10 @@
 """Train VGN on grasp shards: VGN's loss, per-scene batching, logs, curves and checkpoints.
 
+Validation data are separate dataset directories generated on held-out objects
+(``SET@heldout``), so the validation split is by object. Every epoch refreshes the best
+checkpoint (lowest validation loss), the curves and a training state (``<out>.state.pt``:
+weights, optimiser, RNG, history) from which ``resume=True`` continues after an interruption.
+
 Each step runs the network once per scene of the batch and evaluates the heads only at that
 scene's labelled grasps (through :class:`FoldedVGN`, an exact rewrite of the network), which
 is far cheaper than one forward pass per grasp or dense heads. Batches, with their
@@ -25,7 +30,7 @@ from nbv_mj.errors import ConfigError, InputError
 from nbv_mj.grasping.checkpoint import load_checkpoint, save_checkpoint
 from nbv_mj.grasping.dataset import AugmentConfig, GraspDataset, load_shards
 from nbv_mj.grasping.detection import smooth_quality
-from nbv_mj.grasping.network import FoldedVGN, VGNNet, resolve_device
+from nbv_mj.grasping.network import FoldedVGN, InputMapping, VGNNet, check_input_mapping, resolve_device
 
 
 @dataclass
@@ -36,12 +41,12 @@ class TrainConfig:
         epochs: Passes over the (balanced) training scenes.
         batch_size: Scenes per step; every grasp of each scene is used.
         lr: Adam learning rate (paper: 3e-4).
-        lr_schedule: ``"constant"`` (VGN) or ``"cosine"``: decay to 0 over the run, whose length
-            is ``epochs`` or, when sooner, ``time_limit_s`` (progress = the larger fraction).
+        lr_schedule: ``"cosine"``: decay to 0 over the run, whose length is ``epochs`` or, when
+            sooner, ``time_limit_s`` (progress = the larger fraction); or ``"constant"`` (VGN).
         augment: Random rotation about z and xy translation of each training scene.
         augment_config: The augmentation's parameters when ``augment`` is on.
         balance: Downsample the majority label in each split.
-        val_fraction: Share of scenes held out for validation.
+        input_mapping: The network input (:func:`~nbv_mj.grasping.network.tsdf_to_network_input`).
         width_weight: Weight of the width MSE (voxel units) in the loss (VGN: 0.01).
         quality_sigma: Gaussian smoothing (voxels) applied to the dense quality before the BCE;
             0 trains the raw per-voxel quality as VGN does. Detection thresholds the quality
@@ -58,11 +63,11 @@ class TrainConfig:
     epochs: int = 30
     batch_size: int = 16
     lr: float = 3e-4
-    lr_schedule: str = "constant"
+    lr_schedule: str = "cosine"
     augment: bool = True
     augment_config: AugmentConfig = field(default_factory=AugmentConfig)
     balance: bool = True
-    val_fraction: float = 0.1
+    input_mapping: InputMapping = "observed"
     width_weight: float = 0.01
     quality_sigma: float = 1.0
     device: str = "auto"
@@ -78,6 +83,7 @@ class TrainConfig:
             raise ConfigError(f"TrainConfig.lr must be > 0, got {self.lr}")
         if self.lr_schedule not in ("constant", "cosine"):
             raise ConfigError(f"TrainConfig.lr_schedule must be 'constant' or 'cosine', got {self.lr_schedule!r}")
+        check_input_mapping(self.input_mapping)
         if not self.quality_sigma >= 0:
             raise ConfigError(f"TrainConfig.quality_sigma must be >= 0 voxels, got {self.quality_sigma}")
         if self.init_checkpoint is not None and not Path(self.init_checkpoint).is_file():
@@ -157,8 +163,12 @@ def initial_network(config: TrainConfig, device: torch.device) -> VGNNet:
     """The network training starts from: ``config.init_checkpoint``'s weights, or a fresh
     initialisation (seeded by the caller's ``torch.manual_seed``)."""
     if config.init_checkpoint is None:
-        return VGNNet().to(device)
+        return VGNNet(config.input_mapping).to(device)
     net, _ = load_checkpoint(config.init_checkpoint, device=device)
+    if net.input_mapping != config.input_mapping:
+        raise ConfigError(f"init checkpoint {config.init_checkpoint} was trained on the "
+                          f"{net.input_mapping!r} input, not {config.input_mapping!r}; pass the same "
+                          "input mapping")
     return net
 
 
@@ -215,25 +225,62 @@ def save_curves(history: list[dict], json_path: Path, png_path: Path) -> None:
     plt.close(fig)
 
 
-def train(data: Sequence[str | os.PathLike], out: str | os.PathLike, config: TrainConfig | None = None,
-          log: Callable[[str], None] = print) -> TrainResult:
-    """Train VGN on the shards in ``data`` and write the checkpoint to ``out``.
+def _config_record(config: TrainConfig) -> dict:
+    return {k: (asdict(v) if k == "augment_config" else v) for k, v in vars(config).items()}
 
-    Writes ``out`` (the epoch with the lowest validation loss; the last epoch without a
-    validation split), ``<out>.curves.json`` and ``<out>.curves.png``, all refreshed after
-    each epoch so an interrupted run keeps its best model. Backs ``nbv-mj train``.
+
+def state_path(out: Path) -> Path:
+    """Where :func:`train` keeps the state that a resumed run continues from."""
+    return out.with_suffix(".state.pt")
+
+
+def _load_state(out: Path, config: TrainConfig, data: list[str], val_data: list[str]) -> dict:
+    path = state_path(out)
+    if not path.is_file():
+        raise InputError(f"cannot resume: {path} does not exist; start without --resume")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises several types for a damaged file
+        raise InputError(f"cannot resume: {path} is unreadable ({type(exc).__name__}); delete it and "
+                         "start again") from exc
+    stored = {**state["config"], "epochs": None, "time_limit_s": None}
+    given = {**json.loads(json.dumps(_config_record(config))), "epochs": None, "time_limit_s": None}
+    diff = sorted(k for k in set(stored) | set(given) if stored.get(k) != given.get(k))
+    if diff or state["data"] != data or state["val_data"] != val_data:
+        what = diff + (["data"] if state["data"] != data else []) + \
+            (["val_data"] if state["val_data"] != val_data else [])
+        raise InputError(f"cannot resume {path}: it was trained with other {', '.join(what)}; pass the "
+                         "same data and settings (only --epochs and --time-limit may change)")
+    return state
+
+
+def train(data: Sequence[str | os.PathLike], out: str | os.PathLike, config: TrainConfig | None = None,
+          val_data: Sequence[str | os.PathLike] = (), resume: bool = False,
+          log: Callable[[str], None] = print) -> TrainResult:
+    """Train VGN on the shards in ``data``, validate on ``val_data``, write the checkpoint to ``out``.
+
+    Writes ``out`` (the epoch with the lowest validation loss; the last epoch without
+    validation data), ``<out>.curves.json``, ``<out>.curves.png`` and ``<out>.state.pt``, all
+    refreshed after each epoch. ``resume`` continues from the state file (same data and
+    settings; ``epochs`` and ``time_limit_s`` may grow). Backs ``nbv-mj train``.
     """
     config = config or TrainConfig()
     out = Path(out)
     if out.suffix != ".pt":
         raise InputError(f"--out {out} must be a .pt checkpoint path")
     device = resolve_device(config.device)
+    data_dirs = [str(Path(d).resolve()) for d in data]
+    val_dirs = [str(Path(d).resolve()) for d in val_data]
+    overlap = sorted(set(data_dirs) & set(val_dirs))
+    if overlap:
+        raise InputError(f"{overlap[0]} is both training and validation data; validate on data of "
+                         "held-out objects (`nbv-mj datagen --objects SET@heldout`)")
+    state = _load_state(out, config, data_dirs, val_dirs) if resume else None
     torch.manual_seed(config.seed)
     augment = config.augment_config if config.augment else None
-    shards = load_shards(data)
-    train_set = GraspDataset(shards, "train", config.val_fraction, config.balance, augment, config.seed)
-    val_set = GraspDataset(shards, "val", config.val_fraction, config.balance, None, config.seed) \
-        if config.val_fraction > 0 else None
+    train_set = GraspDataset(load_shards(data, config.input_mapping), config.balance, augment, config.seed)
+    val_set = GraspDataset(load_shards(val_data, config.input_mapping), config.balance, None, config.seed) \
+        if val_dirs else None
     if not len(train_set):
         raise InputError(f"no training grasps in {list(map(str, data))} after balancing; generate more data")
     counts = {"train": asdict(train_set.report), **({"val": asdict(val_set.report)} if val_set else {})}
@@ -247,9 +294,15 @@ def train(data: Sequence[str | os.PathLike], out: str | os.PathLike, config: Tra
     optimiser = torch.optim.Adam(net.parameters(), lr=config.lr)
     curves_json, curves_png = out.with_suffix(".curves.json"), out.with_suffix(".curves.png")
     history: list[dict] = []
-    best = math.inf
-    start = time.perf_counter()
-    for epoch in range(1, config.epochs + 1):
+    best, elapsed_before = math.inf, 0.0
+    if state is not None:
+        net.load_state_dict(state["net"])
+        optimiser.load_state_dict(state["optimiser"])
+        generator.set_state(state["generator"])
+        history, best, elapsed_before = json.loads(state["history"]), state["best"], state["elapsed_s"]
+        log(f"resumed {state_path(out)} after epoch {len(history)}")
+    start = time.perf_counter() - elapsed_before
+    for epoch in range(len(history) + 1, config.epochs + 1):
         t0 = time.perf_counter()
         lr = scheduled_lr(config, epoch, t0 - start)
         for group in optimiser.param_groups:
@@ -262,19 +315,32 @@ def train(data: Sequence[str | os.PathLike], out: str | os.PathLike, config: Tra
             row.update(val.summary("val"))
         row["epoch_s"] = time.perf_counter() - t0
         history.append(row)
-        score = row["val_loss"] if has_val else -epoch  # no validation split: keep the last epoch
+        score = row["val_loss"] if has_val else -epoch  # no validation data: keep the last epoch
         log(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()))
         if score < best:
             best = score
             save_checkpoint(out, net, {
-                "epoch": epoch, "metrics": row, "counts": counts,
-                "config": {k: (asdict(v) if k == "augment_config" else v) for k, v in vars(config).items()},
-                "data": [str(Path(d).resolve()) for d in data], "device": str(device),
+                "epoch": epoch, "metrics": row, "counts": counts, "config": _config_record(config),
+                "data": data_dirs, "val_data": val_dirs, "device": str(device),
                 "device_name": torch.cuda.get_device_name(device) if device.type == "cuda" else "cpu",
                 "torch": torch.__version__, "wall_s": time.perf_counter() - start,
             })
         save_curves(history, curves_json, curves_png)
+        _save_state(out, net, optimiser, generator, history, best, time.perf_counter() - start,
+                    config, data_dirs, val_dirs)
         if config.time_limit_s is not None and time.perf_counter() - start > config.time_limit_s:
             log(f"time limit {config.time_limit_s} s reached after epoch {epoch}")
             break
     return TrainResult(out, curves_json, curves_png, history, counts)
+
+
+def _save_state(out: Path, net: VGNNet, optimiser: torch.optim.Optimizer, generator: torch.Generator,
+                history: list[dict], best: float, elapsed_s: float, config: TrainConfig,
+                data: list[str], val_data: list[str]) -> None:
+    path = state_path(out)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save({"net": net.state_dict(), "optimiser": optimiser.state_dict(),
+                "generator": generator.get_state(), "history": json.dumps(history), "best": best,
+                "elapsed_s": elapsed_s, "config": json.loads(json.dumps(_config_record(config))),
+                "data": data, "val_data": val_data}, tmp)
+    os.replace(tmp, path)

@@ -33,6 +33,7 @@ import trimesh
 
 from nbv_mj.errors import InputError
 from nbv_mj.paths import asset_path
+from nbv_mj.sim.object_split import parse_part, select_part
 
 MANIFEST_NAME = "manifest.json"
 MANIFEST_FORMAT = "nbv_mj-objects/1"
@@ -243,7 +244,8 @@ def load_object_set(name_or_dir: str | os.PathLike = "train") -> list[ObjectMode
             "vgn:packed/train" or "vgn:pile/train" (VGN's objects under
             ``shared_objects_root()/vgn``; "vgn-packed" / "vgn-pile" are aliases of the train
             sets), or a folder holding either a generated set (``manifest.json``) or VGN-layout
-            URDFs.
+            URDFs; any of these with ``@fit`` or ``@heldout`` appended names one part of a fixed
+            split by object (:mod:`nbv_mj.sim.object_split`).
 
     Returns:
         The objects sorted by name.
@@ -253,6 +255,9 @@ def load_object_set(name_or_dir: str | os.PathLike = "train") -> list[ObjectMode
             manifest / URDF / mesh (the message names the file).
     """
     key = str(name_or_dir)
+    base, part = parse_part(key)
+    if part is not None:  # a fixed split by object (nbv_mj.sim.object_split)
+        return select_part(load_object_set(base), part, key)
     if key in GENERATED_SETS:
         return load_folder(asset_path("objects", key))
     if key in SHARED_SETS:
