@@ -1,21 +1,22 @@
 #!/usr/bin/env bash
-# On the GPU device machine: unpack the carried dataset parts (.dev/data*/part-*.tar) into
-# /root/data, then, unless UNPACK_ONLY=1, train VGN on the GPU; the checkpoint, its curves and
-# the log come back through $OUT. A dataset larger than one call's 64 MiB carry arrives in two
-# calls on the same warm machine: the first with UNPACK_ONLY=1, the second trains. TRAIN_ARGS
-# adds options, e.g. "--init assets/weights/vgn.pt --lr 1e-4" to fine-tune the shipped weights.
+# On the GPU device machine, after scripts/device/datagen.sh on the same warm machine: train
+# VGN on /root/data's fit folders, validated on its held-out-object folders, once per input
+# mapping in MAPPINGS, side by side on the GPU, for TRAIN_S seconds each. The checkpoints,
+# curves and logs come back through $OUT (8 files at most: two mappings fill it).
 set -u
-export PYTHONPATH=$PWD PYTHONUNBUFFERED=1
+export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1
 [ -e nbv_mj/kernels ] || ln -s ../kernels nbv_mj/kernels
 [ -e nbv_mj/assets ] || ln -s ../assets nbv_mj/assets
-mkdir -p /root/data
-for part in .dev/data*/part-*.tar; do
-  [ -e "$part" ] && tar xf "$part" -C /root/data
+fit=$(for d in /root/data/*_fit*/; do printf -- "--data %s " "$d"; done)
+val=$(for d in /root/data/*_heldout/; do printf -- "--val-data %s " "$d"; done)
+mkdir -p /root/ckpt
+for mapping in ${MAPPINGS:-observed narrow_band}; do
+  python3 -m nbv_mj.cli train $fit $val --epochs "${EPOCHS:-400}" --out "/root/ckpt/vgn_$mapping.pt" \
+    --device cuda --batch-size 32 --time-limit "${TRAIN_S:-400}" --input-mapping "$mapping" \
+    --shift-z 7 ${TRAIN_ARGS:-} > "$OUT/train_$mapping.log" 2>&1 &
 done
-ls /root/data
-[ "${UNPACK_ONLY:-0}" = 1 ] && exit 0
-dirs=$(for d in /root/data/*/; do printf -- "--data %s " "$d"; done)
-python3 -m nbv_mj.cli train $dirs --epochs "${EPOCHS:-400}" --out "$OUT/vgn.pt" --device cuda \
-  --batch-size 32 --time-limit "${TRAIN_S:-300}" --quality-sigma "${QUALITY_SIGMA:-1}" \
-  --lr-schedule "${LR_SCHEDULE:-constant}" ${TRAIN_ARGS:-} 2>&1 \
-  | tee "$OUT/train.log" | tail -30
+wait
+for mapping in ${MAPPINGS:-observed narrow_band}; do
+  cp /root/ckpt/vgn_$mapping.pt /root/ckpt/vgn_$mapping.curves.json /root/ckpt/vgn_$mapping.curves.png "$OUT/"
+  tail -4 "$OUT/train_$mapping.log"
+done
