@@ -90,7 +90,10 @@ def run(policy: str = typer.Option("nbv", help="nbv, initial-view, top-view or t
         bbox_file: Path = typer.Option(None, help="franka: YAML/JSON file {min: [x, y, z], max: [x, y, z]}"),
         calibration: Path = typer.Option(None, help="franka: hand-eye calibration YAML"),
         arm: str = typer.Option("panda", help="franka: panda or fr3"),
-        dry_run: bool = typer.Option(False, help="franka: perceive and plan, send no motion")) -> None:
+        dry_run: bool = typer.Option(False, help="franka: perceive and plan, send no motion"),
+        record: Path = typer.Option(None, help="record trials into a Rerun FILE.rrd (the viz extra)"),
+        record_trials: str = typer.Option("0", help="with --record: the trials to record, e.g. 0,5 "
+                                          "(several: FILE-trialN.rrd each)")) -> None:
     """Run trials of a policy; every finished trial is one JSON line in --out.
 
     In simulation (the default) the trials are seeded scenes run in parallel workers. With
@@ -100,8 +103,14 @@ def run(policy: str = typer.Option("nbv", help="nbv, initial-view, top-view or t
 
     try:
         config = _policy_config(set_)
+        recordings = None
+        if record is not None:
+            from nbv_mj.viz.rerun_recorder import recording_paths
+
+            recordings = recording_paths(record, record_trials, trials)
         if robot == "franka":
-            _run_franka(policy, config, trials, out, host, bbox, bbox_file, calibration, arm, dry_run, checkpoint)
+            _run_franka(policy, config, trials, out, host, bbox, bbox_file, calibration, arm, dry_run, checkpoint,
+                        recordings)
             return
         if robot != "sim":
             raise NbvError(f"unknown --robot {robot!r}; use sim or franka")
@@ -111,15 +120,17 @@ def run(policy: str = typer.Option("nbv", help="nbv, initial-view, top-view or t
         from nbv_mj.grasping.checkpoint import load_checkpoint
 
         load_checkpoint(checkpoint)  # fail before starting workers
-        run_trials(spec, trials, out, workers, force)
+        run_trials(spec, trials, out, workers, force, recordings=recordings)
     except NbvError as err:
         _fail(err)
     typer.echo(f"results in {out}")
 
 
 def _run_franka(policy: str, config, trials: int, out: Path, host: str | None, bbox, bbox_file: Path | None,
-               calibration: Path | None, arm: str, dry_run: bool, checkpoint: str | None) -> None:
-    """Episodes on the real robot, appended to the same JSONL format as simulation."""
+               calibration: Path | None, arm: str, dry_run: bool, checkpoint: str | None,
+               recordings: dict[int, Path] | None = None) -> None:
+    """Episodes on the real robot, appended to the same JSONL format as simulation; the trials in
+    ``recordings`` are recorded into their Rerun files."""
     from nbv_mj.experiments.episode import stage_summary
     from nbv_mj.experiments.hardware_episode import run_hardware_episode
     from nbv_mj.experiments.results import ResultsWriter
@@ -141,7 +152,16 @@ def _run_franka(policy: str, config, trials: int, out: Path, host: str | None, b
         for trial in range(trials):
             if trial in writer.done:
                 continue
-            r, stop_requested = run_hardware_episode(franka, lo, hi, policy, config, vgn)
+            recorder = None
+            if recordings and trial in recordings:
+                from nbv_mj.viz.rerun_recorder import RerunRecorder
+
+                recorder = RerunRecorder(recordings[trial], name=f"trial {trial}")
+            try:
+                r, stop_requested = run_hardware_episode(franka, lo, hi, policy, config, vgn, observer=recorder)
+            finally:
+                if recorder is not None:
+                    recorder.close()
             writer.write({"trial": trial, "seed": None, "policy": policy, "scene": "hardware", "target": "bbox",
                           "outcome": r.outcome, "reason": r.reason, "views": r.views, "updates": r.updates,
                           "search_s": round(r.search_s, 4), "total_s": round(r.total_s, 4),

@@ -73,3 +73,10 @@ def test_record_without_the_extra_names_the_install(tmp_path, monkeypatch):
     assert len(lines) == 1 and "pip install -e '.[viz]'" in lines[0]
     assert not (tmp_path / "demo" / "depth").exists()  # nothing ran
 
+
+def test_run_record_trials_are_checked(tmp_path):
+    pytest.importorskip("rerun")
+    args = ["run", "--trials", "2", "--out", str(tmp_path / "r.jsonl"), "--record", str(tmp_path / "e.rrd")]
+    result = CliRunner().invoke(app, args + ["--record-trials", "0,5"])
+    assert result.exit_code == 2 and "0..1" in result.output
+    assert not (tmp_path / "r.jsonl").exists()

@@ -46,7 +46,7 @@ class RunSpec:
 _worker: dict = {}
 
 
-def _init_worker(spec: RunSpec) -> None:
+def _init_worker(spec: RunSpec, recordings: dict[int, Path] | None = None) -> None:
     import os
 
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -56,6 +56,7 @@ def _init_worker(spec: RunSpec) -> None:
 
     torch.set_num_threads(1)  # one core per worker process
     _worker["spec"] = spec
+    _worker["recordings"] = recordings or {}  # trial -> Rerun file (--record)
     _worker["config"] = PolicyConfig(**_tuples(spec.config))
     _worker["vgn"] = VGN(spec.checkpoint, device=_worker["config"].device)
 
@@ -78,22 +79,39 @@ def run_trial(trial: int) -> dict:
     seed = trial_seed(spec.seed, trial)
     record = {"trial": trial, "seed": seed, "policy": spec.policy, "scene": spec.scene, "config": spec.config}
     scene, models = make_scene(spec.scene, seed, spec.objects)
-    result = run_episode(scene, models, spec.policy, _worker["config"], _worker["vgn"])
+    with _recorder(trial) as recorder:
+        result = run_episode(scene, models, spec.policy, _worker["config"], _worker["vgn"], observer=recorder)
     record.update(target=result.target, outcome=result.outcome, reason=result.reason, views=result.views,
                   updates=result.updates, search_s=round(result.search_s, 4), total_s=round(result.total_s, 4),
                   update_ms=stage_summary(result))
     return record
 
 
-def run_trials(spec: RunSpec, trials: int, out: Path, workers: int = 1, force: bool = False) -> Path:
-    """Run trials 0..trials-1 that ``out`` does not hold yet; every finished one is on disk at once."""
+def _recorder(trial: int):
+    """A Rerun recorder for a trial of ``--record-trials``, else a context that yields None."""
+    import contextlib
+
+    path = _worker["recordings"].get(trial)
+    if path is None:
+        return contextlib.nullcontext()
+    from nbv_mj.viz.rerun_recorder import RerunRecorder
+
+    return RerunRecorder(path, name=f"trial {trial}")
+
+
+def run_trials(spec: RunSpec, trials: int, out: Path, workers: int = 1, force: bool = False,
+               recordings: dict[int, Path] | None = None) -> Path:
+    """Run trials 0..trials-1 that ``out`` does not hold yet; every finished one is on disk at once.
+
+    ``recordings`` maps trials to Rerun files to record them into (``--record``).
+    """
     writer = ResultsWriter(out, asdict(spec), force=force)
     todo = [t for t in range(trials) if t not in writer.done]
     done = len(writer.done)
     successes = 0
     bar = tqdm(total=trials, initial=done, desc=f"{spec.policy} on {Path(spec.scene).name}", unit="trial")
     ctx = mp.get_context("spawn")
-    pool = ctx.Pool(max(1, workers), initializer=_init_worker, initargs=(spec,))
+    pool = ctx.Pool(max(1, workers), initializer=_init_worker, initargs=(spec, recordings))
     try:
         for record in pool.imap_unordered(run_trial, todo):
             writer.write(record)

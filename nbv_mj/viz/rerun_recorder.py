@@ -14,10 +14,16 @@ Logged per policy update, on the ``sim_time`` timeline (the robot clock; wall ti
 
 At the end: ``world/grasp/executed`` (or ``world/grasp/best_target`` with its quality when the
 search stopped without one) and ``episode/outcome``. Nothing here imports the simulator.
+
+An update only keeps references and copies of what it logs (the depth, the TSDF grids, the
+trace); the Rerun logging itself runs at the end of the episode (or at :meth:`close`, if it
+ended in an exception), with each update's own timestamps: the search loop is not slowed by
+it (``bench/bench_record.py``).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -52,6 +58,19 @@ def _strips(grasps: list[Grasp]) -> list[np.ndarray]:
     return [line for g in grasps for line in gripper_outline(g.T_base_tcp, g.width)]
 
 
+@dataclass
+class _Update:
+    """What one update logs, kept until the episode ends."""
+
+    stamp: float
+    frame: object
+    decision: object
+    trace: object | None  # the policy's trace if this update made a new one
+    values: np.ndarray | None = None  # the TSDF grids after it (with a new trace)
+    weights: np.ndarray | None = None
+    candidates: np.ndarray | None = None
+
+
 class RerunRecorder(EpisodeObserver):
     """Stream one episode into ``path``; :meth:`close` flushes it (also used as ``with``)."""
 
@@ -63,6 +82,7 @@ class RerunRecorder(EpisodeObserver):
         self._trace = None
         self._policy = None
         self._t0 = 0.0
+        self._pending: list[_Update] = []
 
     def _log(self, entity: str, *archetypes, static: bool = False) -> None:
         self.stream.log(entity, *archetypes, static=static)
@@ -81,8 +101,23 @@ class RerunRecorder(EpisodeObserver):
         self.stream.set_time(TIMELINE, duration=self._t0)
 
     def updated(self, frame, policy, decision) -> None:
-        rr = self.rr
-        self.stream.set_time(TIMELINE, duration=frame.stamp)
+        trace = policy.trace if policy.trace is not self._trace else None
+        update = _Update(frame.stamp, frame, decision, trace)
+        if trace is not None:
+            self._trace = trace
+            update.values, update.weights = policy.perception.tsdf.values.copy(), policy.perception.tsdf.weights.copy()
+            if trace.view_gains is not None:
+                update.candidates = policy.candidates[:, :3, 3].copy()
+        self._pending.append(update)
+
+    def _log_pending(self) -> None:
+        for update in self._pending:
+            self._log_update(update)
+        self._pending.clear()
+
+    def _log_update(self, update: _Update) -> None:
+        rr, frame, decision, policy = self.rr, update.frame, update.decision, self._policy
+        self.stream.set_time(TIMELINE, duration=update.stamp)
         T = frame.T_base_cam
         self._log("world/camera", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
         depth_mm = np.clip(np.round(frame.depth * 1000.0), 0, 65535).astype(np.uint16)
@@ -96,18 +131,17 @@ class RerunRecorder(EpisodeObserver):
             self._log("policy/selected_quality", rr.Scalars(g.quality))
         else:
             self._log("world/grasp/selected", rr.Clear(recursive=False))
-        trace = policy.trace
-        if trace is None or trace is self._trace:
+        trace = update.trace
+        if trace is None:
             return  # this update detected nothing new (e.g. top-view on its way)
-        self._trace = trace
-        self._log_map(policy)
+        self._log_map(update.values, update.weights)
         self._log("policy/target_box_max_quality", rr.Scalars(target_max_quality(policy, trace.quality)))
         grasps = trace.grasps
         quality = np.array([g.quality for g in grasps])
         self._log("world/grasps", rr.LineStrips3D(_strips(grasps), colors=np.repeat(_quality_colours(quality), 2, 0)))
         if trace.view_gains is not None:
             gains = trace.view_gains
-            views = policy.candidates[:, :3, 3]
+            views = update.candidates
             top = max(float(gains.max()), 1.0)
             self._log("world/views", rr.Points3D(views, radii=0.012, labels=[str(int(g)) for g in gains],
                                                  colors=_quality_colours(gains / top)))
@@ -115,12 +149,11 @@ class RerunRecorder(EpisodeObserver):
                                                         colors=[(255, 0, 0)]))
             self._log("policy/chosen_gain", rr.Scalars(float(gains[trace.chosen_view])))
 
-    def _log_map(self, policy) -> None:
+    def _log_map(self, values: np.ndarray, weights: np.ndarray) -> None:
         """The TSDF's surface band and the hidden target voxels, as base-frame voxel centres."""
-        p = policy.perception
-        values, weights = p.tsdf.values, p.tsdf.weights
+        p = self._policy.perception
         observed = weights > 0
-        size, origin = policy.config.voxel_size, p.T_base_task[:3, 3]
+        size, origin = self._policy.config.voxel_size, p.T_base_task[:3, 3]
         surface = np.argwhere(observed & (np.abs(values) < SURFACE_BAND))
         self._log("world/tsdf", self.rr.Points3D((surface + 0.5) * size + origin, radii=size / 3,
                                                  colors=[(180, 180, 180)]))
@@ -132,6 +165,7 @@ class RerunRecorder(EpisodeObserver):
 
     def finished(self, result, decision) -> None:
         rr = self.rr
+        self._log_pending()
         self.stream.set_time(TIMELINE, duration=self._t0 + result.total_s)
         if decision is not None and decision.grasp is not None:
             g = decision.grasp.grasp
@@ -147,6 +181,7 @@ class RerunRecorder(EpisodeObserver):
         self._log("episode/outcome", rr.TextLog(f"{result.outcome}: {result.reason}"))
 
     def close(self) -> None:
+        self._log_pending()  # an episode that raised never finished
         self.stream.flush()
         self.stream.disconnect()
 
