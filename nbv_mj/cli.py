@@ -279,6 +279,26 @@ def train(data: list[Path] = typer.Option(..., "--data", help="dataset folders (
         _fail(err)
     typer.echo(f"checkpoint {result.checkpoint}; curves {result.curves_png}")
 @app.command()
+def calibrate(checkpoint: str = typer.Option("shipped", help="VGN checkpoint, or 'shipped'"),
+              data: list[Path] = typer.Option(..., "--data", help="dataset folders of held-out objects "
+                                              "(repeatable; datagen --objects SET@heldout)"),
+              out: Path = typer.Option(Path("out/calibration"), help="output folder"),
+              device: str = typer.Option("cpu", help="cpu, cuda or auto")) -> None:
+    """VGN's reliability on labelled grasps: predicted against measured success, precision at 0.9."""
+    from nbv_mj.grasping.calibration import calibrate as run_calibration
+    from nbv_mj.grasping.checkpoint import checkpoint_file
+
+    try:
+        table = run_calibration(checkpoint_file(checkpoint), data, out, device)
+    except NbvError as err:
+        _fail(err)
+    at = table["above"]["0.9"]
+    precision = "-" if at["precision"] is None else f"{100 * at['precision']:.1f} %"
+    typer.echo(f"{table['grasps']} grasps ({100 * table['base_rate']:.1f} % succeed); scored >= 0.9: "
+               f"{100 * at['share']:.1f} %, precision {precision}; {out}/reliability.png")
+
+
+@app.command()
 def clutter(scene: str = typer.Option("packed", help="packed or pile"),
             rounds: int = typer.Option(100, min=1), objects: str = typer.Option("test"),
             seed: int = typer.Option(0), views: int = typer.Option(1, min=1, help="views fused per grasp"),
