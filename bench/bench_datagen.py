@@ -1,7 +1,11 @@
 """Grasp-data generation benchmark: labelled grasps per second per core, positive rate, phases.
 
 Usage: ``MUJOCO_GL=egl python bench/bench_datagen.py [--scenes N] [--kinds packed pile]
-[--objects SET] [--pile-objects SET] [--workers W] [--tsdf warp|numpy] [--json]``.
+[--objects SET] [--pile-objects SET] [--vgn] [--workers W] [--tsdf warp|numpy] [--json]``.
+
+With ``--vgn`` each kind also runs on VGN's meshes (``vgn:packed/train`` and
+``vgn:pile/train``, rows named ``datagen_<kind>_vgn_...``) next to the baseline on
+``--objects``, in the same run, with the ratio of their grasps per CPU second.
 
 Each kind runs ``--scenes`` scenes of the default :class:`~nbv_mj.grasping.datagen.DatagenConfig`
 in this process (one core) and reports, per kind:
@@ -35,7 +39,8 @@ from _common import emit, machine, value  # noqa: E402
 NOTES = ("scenes", "grasps", "objects", "workers", "tsdf")
 
 
-def bench_kind(kind: str, objects: str, scenes: int, workers: int, tsdf: str) -> list[dict]:
+def bench_kind(kind: str, objects: str, scenes: int, workers: int, tsdf: str,
+               label: str | None = None) -> list[dict]:
     from nbv_mj.grasping.datagen import DatagenConfig, generate_scene, run_datagen
     from nbv_mj.grasping.grasp_trial import Outcome
     from nbv_mj.sim.objects import load_object_set
@@ -52,19 +57,20 @@ def bench_kind(kind: str, objects: str, scenes: int, workers: int, tsdf: str) ->
         outcomes.append(result.outcomes)
     cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
     o = np.concatenate(outcomes)
+    kind_name = label or kind
     ctx = {"scenes": scenes, "grasps": len(o), "objects": objects, "tsdf": tsdf}
     pos = int((o == Outcome.SUCCESS).sum())
     results = [
-        value(f"datagen_{kind}_grasps_per_cpu_s", len(o) / cpu, "1/s", **ctx),
-        value(f"datagen_{kind}_grasps_per_wall_s", len(o) / wall, "1/s", **ctx),
-        value(f"datagen_{kind}_positive_rate", pos / len(o), "ratio", **ctx),
-        value(f"datagen_{kind}_positives_per_cpu_s", pos / cpu, "1/s", **ctx),
+        value(f"datagen_{kind_name}_grasps_per_cpu_s", len(o) / cpu, "1/s", **ctx),
+        value(f"datagen_{kind_name}_grasps_per_wall_s", len(o) / wall, "1/s", **ctx),
+        value(f"datagen_{kind_name}_positive_rate", pos / len(o), "ratio", **ctx),
+        value(f"datagen_{kind_name}_positives_per_cpu_s", pos / cpu, "1/s", **ctx),
     ]
     for outcome in Outcome:
         share = float((o == outcome).mean())
-        results.append(value(f"datagen_{kind}_share_{outcome.name.lower()}", share, "ratio", **ctx))
+        results.append(value(f"datagen_{kind_name}_share_{outcome.name.lower()}", share, "ratio", **ctx))
     for phase, seconds in phases.items():
-        results.append(value(f"datagen_{kind}_{phase.removesuffix('_s')}_cpu_ms_per_scene",
+        results.append(value(f"datagen_{kind_name}_{phase.removesuffix('_s')}_cpu_ms_per_scene",
                              1e3 * seconds / scenes, "ms", **ctx))
     if workers > 1:
         n = 4 * workers * config.grasps_per_scene  # 4 scenes per worker: startup is a small share
@@ -72,7 +78,7 @@ def bench_kind(kind: str, objects: str, scenes: int, workers: int, tsdf: str) ->
             pool = DatagenConfig(scene=kind, objects=objects, grasps=n, workers=workers, out=out,
                                  progress=False, tsdf_backend=tsdf)
             summary = run_datagen(pool)
-        results.append(value(f"datagen_{kind}_pool_grasps_per_s", summary["grasps_per_s"], "1/s",
+        results.append(value(f"datagen_{kind_name}_pool_grasps_per_s", summary["grasps_per_s"], "1/s",
                              scenes=summary["scenes"], grasps=summary["grasps"], objects=objects,
                              workers=workers, tsdf=tsdf))
     return results
@@ -87,6 +93,8 @@ def main() -> None:
                         help="object set of packed scenes (default train)")
     parser.add_argument("--pile-objects", default=None,
                         help="object set of pile scenes (default: --objects)")
+    parser.add_argument("--vgn", action="store_true",
+                        help="also run each kind on VGN's train meshes and print the ratio")
     parser.add_argument("--workers", type=int, default=0,
                         help="also time run_datagen with W workers")
     parser.add_argument("--tsdf", default="warp", choices=["warp", "numpy"],
@@ -102,7 +110,16 @@ def main() -> None:
     results = []
     for kind in args.kinds:
         objects = args.objects if kind == "packed" else (args.pile_objects or args.objects)
-        results += bench_kind(kind, objects, args.scenes, args.workers, args.tsdf)
+        base = bench_kind(kind, objects, args.scenes, args.workers, args.tsdf)
+        results += base
+        if args.vgn:
+            vgn = bench_kind(kind, f"vgn:{kind}/train", args.scenes, args.workers, args.tsdf, f"{kind}_vgn")
+            results += vgn
+            rate = {r["name"]: r["value"] for r in base + vgn}
+            key = "grasps_per_cpu_s"
+            results.append(value(f"datagen_{kind}_vgn_vs_base_{key}_ratio",
+                                 rate[f"datagen_{kind}_vgn_{key}"] / rate[f"datagen_{kind}_{key}"],
+                                 "ratio", objects=f"vgn:{kind}/train vs {objects}"))
     context = machine()
     for r in results:
         r.update({k: v for k, v in context.items() if k not in r})
