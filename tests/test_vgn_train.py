@@ -68,24 +68,22 @@ def one_thread():
     torch.set_num_threads(before)
 
 
-@pytest.fixture(scope="module")
-def box_data(tmp_path_factory):
-    out = tmp_path_factory.mktemp("boxes")
-    rng = np.random.default_rng(0)
+def _box_dataset(out, seed: int, scenes: int):
+    rng = np.random.default_rng(seed)
     with ShardWriter(out, {"voxel_size": VS, "generator": "test boxes"}, scenes_per_shard=4) as w:
-        for i in range(4):
+        for i in range(scenes):
             w.add_scene(i, *box_scene(rng))
     return out
+
+
+@pytest.fixture(scope="module")
+def box_data(tmp_path_factory):
+    return _box_dataset(tmp_path_factory.mktemp("boxes"), seed=0, scenes=4)
 
 
 @pytest.fixture(scope="module")
 def box_val_data(tmp_path_factory):
-    out = tmp_path_factory.mktemp("val_boxes")
-    rng = np.random.default_rng(1)
-    with ShardWriter(out, {"voxel_size": VS, "generator": "test boxes"}, scenes_per_shard=4) as w:
-        for i in range(2):
-            w.add_scene(i, *box_scene(rng))
-    return out
+    return _box_dataset(tmp_path_factory.mktemp("val_boxes"), seed=1, scenes=2)
 
 
 def test_symmetric_quaternion_is_half_turn_about_approach():
