@@ -221,6 +221,9 @@ def demo(seed: int = typer.Option(0), out: Path = typer.Option(Path("out/demo"))
         _fail(err)
 
 
+RAY_HELP = "run the tasks on a Ray cluster: the head's HOST:PORT, or auto (docs/cluster.md)"
+
+
 @app.command()
 def datagen(scene: str = typer.Option("packed", help="packed or pile"),
             objects: str = typer.Option("train", help="object set name or folder"),
@@ -229,14 +232,17 @@ def datagen(scene: str = typer.Option("packed", help="packed or pile"),
             out: Path = typer.Option(Path("runs/datagen"), help="dataset folder (resumed if it exists)"),
             seed: int = typer.Option(0),
             grasps_per_scene: int = typer.Option(120, min=1),
-            tsdf: str = typer.Option("warp", help="TSDF backend: warp or numpy")) -> None:
+            tsdf: str = typer.Option("warp", help="TSDF backend: warp or numpy"),
+            ray: str = typer.Option(None, help=RAY_HELP)) -> None:
     """Self-supervised VGN grasp data in MuJoCo: scenes, fused TSDFs, labelled grasp trials."""
+    from nbv_mj.cluster import prepare
     from nbv_mj.grasping.datagen import DatagenConfig, run_datagen
 
     try:
-        summary = run_datagen(DatagenConfig(scene=scene, objects=objects, grasps=grasps, out=str(out),
-                                            workers=workers, seed=seed, grasps_per_scene=grasps_per_scene,
-                                            tsdf_backend=tsdf))
+        config = DatagenConfig(scene=scene, objects=objects, grasps=grasps, out=str(out), workers=workers,
+                               seed=seed, grasps_per_scene=grasps_per_scene, tsdf_backend=tsdf, ray=ray)
+        prepare(ray)
+        summary = run_datagen(config)
     except NbvError as err:
         _fail(err)
     typer.echo(summary)
@@ -304,13 +310,16 @@ def clutter(scene: str = typer.Option("packed", help="packed or pile"),
             seed: int = typer.Option(0), views: int = typer.Option(1, min=1, help="views fused per grasp"),
             threshold: float = typer.Option(0.9, min=0.0, max=1.0, help="VGN quality threshold"),
             checkpoint: str = typer.Option(None),
-            out: Path = typer.Option(Path("out/clutter.json"))) -> None:
+            out: Path = typer.Option(Path("out/clutter.json")),
+            ray: str = typer.Option(None, help=RAY_HELP)) -> None:
     """VGN's clutter-removal benchmark with the free-floating hand: GSR and DR."""
+    from nbv_mj.cluster import prepare
     from nbv_mj.grasping.clutter import ClutterConfig, run_clutter
 
     try:
+        prepare(ray)
         summary = run_clutter(ClutterConfig(scene=scene, objects=objects, rounds=rounds, seed=seed, views=views,
-                                            quality_threshold=threshold, checkpoint=checkpoint), out)
+                                            quality_threshold=threshold, checkpoint=checkpoint), out, ray)
     except NbvError as err:
         _fail(err)
     typer.echo(f"{scene}: GSR {100 * summary['gsr']:.1f} %, DR {100 * summary['dr']:.1f} % "

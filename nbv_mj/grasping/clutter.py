@@ -92,17 +92,27 @@ def run_round(scene: Scene, models: dict, vgn: VGN, config: ClutterConfig) -> di
     return {"attempts": attempts, "successes": successes, "initial": initial, "removed": successes}
 
 
-def run_clutter(config: ClutterConfig, out: Path) -> dict:
-    """All rounds, with one JSON line per round in ``out.rounds.jsonl`` (resumed), summary in ``out``."""
+def clutter_round(r: int, models: list, vgn: VGN, config: ClutterConfig) -> dict | None:
+    """Round ``r``'s JSON line, or None when its seed gives no scene."""
+    generate = generate_packed if config.scene == "packed" else generate_pile
+    scene_config = SceneConfig(min_objects=config.objects_per_scene, max_objects=config.objects_per_scene)
+    try:
+        scene = generate(models, config.seed * 100_003 + r, config.objects, scene_config)
+    except NbvError:
+        return None
+    return {"round": r, "config": asdict(config), **run_round(scene, {m.name: m for m in models}, vgn, config)}
+
+
+def run_clutter(config: ClutterConfig, out: Path, ray: str | None = None) -> dict:
+    """All rounds, with one JSON line per round in ``out.rounds.jsonl`` (resumed), summary in ``out``.
+
+    With ``ray`` (a cluster address, docs/cluster.md) the rounds run on the cluster's workers.
+    """
     models = load_object_set(config.objects)
     if not models:
         raise InputError(f"object set {config.objects!r} is empty")
-    by_name = {m.name: m for m in models}
     if config.scene not in ("packed", "pile"):
         raise InputError(f"clutter --scene must be packed or pile, got {config.scene!r}")
-    generate = generate_packed if config.scene == "packed" else generate_pile
-    scene_config = SceneConfig(min_objects=config.objects_per_scene, max_objects=config.objects_per_scene)
-    vgn = VGN(config.checkpoint)
     out.parent.mkdir(parents=True, exist_ok=True)
     log = out.with_suffix(".rounds.jsonl")
     done = {}
@@ -114,15 +124,18 @@ def run_clutter(config: ClutterConfig, out: Path) -> dict:
                 continue  # a torn last line of a killed run
             if row.get("config") == asdict(config):
                 done[row["round"]] = row
+    todo = [r for r in range(config.rounds) if r not in done]
+    if ray is None:
+        vgn = VGN(config.checkpoint)
+        rounds = ((r, clutter_round(r, models, vgn, config)) for r in todo)
+    else:
+        from nbv_mj.cluster import map_rounds
+
+        rounds = map_rounds(ray, todo, config, models)
     with open(log, "a") as f:
-        for r in tqdm(range(config.rounds), desc=f"clutter {config.scene}", unit="round"):
-            if r in done:
+        for r, row in tqdm(rounds, total=len(todo), desc=f"clutter {config.scene}", unit="round"):
+            if row is None:
                 continue
-            try:
-                scene = generate(models, config.seed * 100_003 + r, config.objects, scene_config)
-            except NbvError:
-                continue
-            row = {"round": r, "config": asdict(config), **run_round(scene, by_name, vgn, config)}
             f.write(json.dumps(row) + "\n")
             f.flush()
             done[r] = row

@@ -107,6 +107,8 @@ class DatagenConfig:
             without Warp); both give the same grid, so it is not a data parameter.
         scenes_per_shard: Scenes per shard file (storage only; not a data parameter).
         progress: Show a progress bar.
+        ray: Run the scenes on this Ray cluster (``HOST:PORT`` or ``auto``, docs/cluster.md)
+            instead of local workers (not a data parameter).
     """
 
     scene: str = "packed"
@@ -135,6 +137,7 @@ class DatagenConfig:
     tsdf_backend: str = "warp"
     scenes_per_shard: int = 32
     progress: bool = True
+    ray: str | None = None
 
     def __post_init__(self) -> None:
         if self.tsdf_backend not in ("warp", "numpy"):
@@ -594,8 +597,14 @@ def run_datagen(config: DatagenConfig) -> dict:
 
 
 def _results(todo: list[int], config: DatagenConfig, models: list[ObjectModel], workers: int):
-    """Scene results in completion order: in this process for one worker, else from a pool."""
+    """Scene results in completion order: on a Ray cluster, in this process for one worker, else
+    from a pool."""
     if not todo:
+        return
+    if config.ray is not None:
+        from nbv_mj.cluster import map_scenes
+
+        yield from map_scenes(config.ray, todo, config, models)
         return
     if workers == 1:
         for scene_id in todo:

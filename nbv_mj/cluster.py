@@ -1,0 +1,422 @@
+"""Run datagen scenes, trials and clutter rounds on a Ray cluster (``--ray ADDRESS|auto``).
+
+:func:`imap_unordered` has the shape of the local pools: a setup that runs once per worker
+process, then one function call per task, results in completion order. Each worker is an actor
+holding one CPU; it lives for the whole job, so its Warp kernel cache, its loaded network and
+its one torch thread are set up once. The files a job reads (object meshes, weights, scene
+files) travel in the object store and are unpacked under the worker's temp folder, so no path
+needs to exist on the workers. The results file stays the driver's: callers write what this
+yields, as they do for local pools.
+
+Faults: a task whose worker dies is run again on a fresh worker, at most ``MAX_TRIES`` times
+in all; a task that raises is yielded as a :class:`TaskFailure` with its reason, never rerun.
+A worker that cannot set itself up (no EGL, no package) stops the job with an error naming it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import socket
+import tempfile
+import warnings
+from collections import Counter, deque
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from nbv_mj.errors import ConfigError, InputError, NbvError
+
+INSTALL_HINT = 'pip install -e ".[cluster]"'
+MAX_TRIES = 3  # runs of one task whose worker died, before it is recorded as failed
+CONNECT_TIMEOUT_S = 10.0
+
+
+class ClusterError(NbvError):
+    """The cluster cannot run the job: unreachable, or a worker that cannot set itself up."""
+
+
+@dataclass(frozen=True)
+class TaskFailure:
+    """A task that did not give a result: ``reason`` names the error and the worker; ``error``
+    is the exception the task raised (None when its worker died ``MAX_TRIES`` times)."""
+
+    item: Any
+    reason: str
+    error: BaseException | None = None
+
+
+# --------------------------------------------------------------------------------- driver
+
+
+def require_ray():
+    """The ``ray`` module, or a one-line error naming the install command."""
+    try:
+        import ray
+    except ImportError:
+        raise InputError(f"--ray needs Ray, which is not installed: {INSTALL_HINT}") from None
+    return ray
+
+
+def check_address(address: str) -> None:
+    """Refuse a malformed or unreachable ``HOST:PORT`` within ``CONNECT_TIMEOUT_S``; ``auto``
+    (the cluster started on this machine) is checked by Ray itself."""
+    if address == "auto":
+        return
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not host or not port.isdigit():
+        raise InputError(f"--ray {address!r}: expected HOST:PORT of the head (e.g. 10.0.0.1:6379) or auto")
+    try:
+        socket.create_connection((host, int(port)), timeout=CONNECT_TIMEOUT_S).close()
+    except OSError as err:
+        raise ClusterError(f"--ray {address}: cannot reach the Ray head ({err}); start it with "
+                           "`ray start --head` there (docs/cluster.md) or fix the address") from None
+
+
+def connect(address: str) -> bool:
+    """Join the cluster at ``address``; True if this call connected (and should disconnect)."""
+    ray = require_ray()
+    if ray.is_initialized():
+        return False
+    check_address(address)
+    env = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    try:
+        ray.init(address=address, runtime_env={"env_vars": env}, log_to_driver=False,
+                 logging_level="ERROR", configure_logging=True)
+    except (ConnectionError, RuntimeError, ValueError) as err:
+        raise ClusterError(f"--ray {address}: cannot join the cluster ({_first_line(err)}); start one "
+                           "with `ray start --head` (docs/cluster.md)") from None
+    return True
+
+
+def pack(paths: Iterable[Path]) -> dict[str, dict[str, bytes]]:
+    """The bytes of each file or folder (recursively) in ``paths``, by its path on the driver."""
+    shipment = {}
+    for path in {Path(p).resolve() for p in paths}:
+        if path.is_dir():
+            shipment[str(path)] = {str(f.relative_to(path)): f.read_bytes()
+                                   for f in sorted(path.rglob("*")) if f.is_file()}
+        elif path.is_file():
+            shipment[str(path)] = {"": path.read_bytes()}
+        else:
+            raise InputError(f"{path} does not exist; it is needed on the cluster's workers")
+    return shipment
+
+
+def unpack(shipment: dict[str, dict[str, bytes]], root: Path) -> dict[str, str]:
+    """Write a :func:`pack` shipment under ``root``; returns driver path -> local path.
+
+    Each entry lands in a folder named by its content hash, so workers of one node share it
+    and a changed file never reuses a stale copy."""
+    local = {}
+    for source, files in shipment.items():
+        digest = hashlib.sha256()
+        for rel, data in sorted(files.items()):
+            digest.update(rel.encode() + b"\0" + hashlib.sha256(data).digest())
+        folder = root / digest.hexdigest()[:16]
+        for rel, data in files.items():
+            target = folder / (rel or Path(source).name)
+            if not target.is_file() or target.stat().st_size != len(data):
+                target.parent.mkdir(parents=True, exist_ok=True)
+                part = target.with_name(f".{target.name}.{os.getpid()}")
+                part.write_bytes(data)
+                part.replace(target)  # atomic: a worker beside this one never reads half a file
+        local[source] = str(folder if "" not in files else folder / Path(source).name)
+    return local
+
+
+def imap_unordered(address: str, setup: Callable[..., None], setup_args: tuple, work: Callable[[Any], Any],
+                   items: Iterable[Any], files: Iterable[Path] = (),
+                   max_tries: int = MAX_TRIES) -> Iterator[Any]:
+    """``work(item)`` for every item on the cluster's workers; results (or :class:`TaskFailure`)
+    in completion order.
+
+    Each worker first unpacks ``files`` and calls ``setup(local_paths, *setup_args)``, where
+    ``local_paths`` maps each driver path of ``files`` to its copy on the worker.
+
+    Raises:
+        ClusterError: unreachable cluster, no CPUs, a worker that cannot set itself up, or
+            every worker lost.
+    """
+    ray = require_ray()
+    from ray.exceptions import RayActorError, RayError, RayTaskError
+
+    queue = deque(items)
+    if not queue:
+        return
+    joined = connect(address)
+    actors: list = []
+    try:
+        cpus = int(ray.cluster_resources().get("CPU", 0))
+        if cpus < 1:
+            raise ClusterError(f"--ray {address}: the cluster has no CPUs for workers; start workers "
+                               "with `ray start --address HEAD:PORT` (docs/cluster.md)")
+        job = ray.put((setup, setup_args, pack(files)))
+        worker_class = ray.remote(num_cpus=1, max_restarts=0)(_Worker)
+        actors = [worker_class.remote(job) for _ in range(min(cpus, len(queue)))]
+        idle, pending, lost = list(actors), {}, Counter()
+        spares = max_tries * len(actors)  # replacements for workers that died
+        while queue or pending:
+            while idle and queue:
+                actor, item = idle.pop(), queue.popleft()
+                pending[actor.run.remote(work, item)] = (actor, item)
+            if not pending:
+                raise ClusterError(f"--ray {address}: every worker died; see the Ray logs (`ray logs`)")
+            (ref,), _ = ray.wait(list(pending), num_returns=1)
+            actor, item = pending.pop(ref)
+            try:
+                result = ray.get(ref)
+            except RayActorError as err:
+                if err.actor_init_failed:
+                    raise ClusterError(f"--ray {address}: {_setup_reason(err)}") from None
+                ray.kill(actor)
+                actors.remove(actor)
+                if spares > 0:  # a fresh worker in its place, where the cluster has room
+                    spares -= 1
+                    actors.append(worker_class.remote(job))
+                    idle.append(actors[-1])
+                lost[item] += 1
+                if lost[item] < max_tries:
+                    queue.appendleft(item)
+                else:
+                    yield TaskFailure(item, f"WorkerDied: its worker died {lost[item]} times "
+                                            f"({_first_line(err)})")
+                continue
+            except RayTaskError as err:
+                idle.append(actor)
+                cause = err.cause if isinstance(err.cause, BaseException) else None
+                yield TaskFailure(item, _task_reason(err, cause), cause)
+                continue
+            except RayError as err:  # e.g. its runtime environment failed to set up
+                raise ClusterError(f"--ray {address}: a task could not run: {_first_line(err)}") from None
+            idle.append(actor)
+            yield result
+    finally:
+        for actor in actors:
+            ray.kill(actor)  # stop what still runs: Ctrl-C or an error ends the job's work too
+        if joined:
+            ray.shutdown()
+
+
+def _first_line(err: BaseException) -> str:
+    lines = [line.strip() for line in str(err).splitlines() if line.strip()]
+    return lines[0] if lines else type(err).__name__
+
+
+def _task_reason(err: Exception, cause: BaseException | None) -> str:
+    if cause is None:
+        return _first_line(err)
+    return f"{type(cause).__name__}: {cause}"
+
+
+def _setup_reason(err: Exception) -> str:
+    """Which worker failed its setup and the last error line (Ray's text holds a traceback)."""
+    text = re.sub(r"\x1b\[[0-9;]*m", "", str(err))  # Ray colours the task name
+    where = re.search(r"pid=(\d+), ip=([\w.:-]+)", text)
+    lines = [line.strip() for line in text.splitlines() if "Error" in line and "creation task" not in line]
+    reason = lines[-1] if lines else _first_line(err)
+    own = f"{ClusterError.__module__}.{ClusterError.__name__}: "
+    if reason.startswith(own):  # check_worker's error names the worker and the fix already
+        return reason.removeprefix(own)
+    worker = f"the worker pid {where[1]} on {where[2]}" if where else "a worker"
+    return f"{worker} cannot set up: {reason}; install nbv_mj and MuJoCo's EGL there ({INSTALL_HINT})"
+
+
+class _Worker:
+    """One worker process of a job: sets up once, then runs tasks."""
+
+    def __init__(self, job: tuple) -> None:
+        setup, setup_args, shipment = job
+        check_worker()
+        local = unpack(shipment, Path(tempfile.gettempdir()) / "nbv_mj-cluster")
+        setup(local, *setup_args)
+
+    def run(self, work: Callable[[Any], Any], item: Any) -> Any:
+        return work(item)
+
+    def pid(self) -> int:
+        return os.getpid()
+
+
+def check_worker() -> None:
+    """Fail this worker's setup with its host name if MuJoCo cannot render headless here."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    where = f"worker {socket.gethostname()} (pid {os.getpid()})"
+    try:
+        import mujoco
+
+        context = mujoco.GLContext(8, 8)
+        context.make_current()
+        context.free()
+    except Exception as err:  # noqa: BLE001 - any failure here means no headless rendering
+        raise ClusterError(f"{where} cannot render with MuJoCo (MUJOCO_GL={os.environ['MUJOCO_GL']}: "
+                           f"{type(err).__name__}: {err}); install EGL there (e.g. libegl1)") from None
+
+
+def _one_torch_thread() -> None:
+    import torch
+
+    torch.set_num_threads(1)  # one core per worker, as the local pools do
+
+
+# --------------------------------------------------------------------------------- nbv-mj run
+
+_RUN: dict = {}
+
+
+def object_folder(objects: str) -> tuple[Path, str]:
+    """The folder an object set name (or folder) loads from, and its ``@part`` suffix."""
+    from nbv_mj.paths import asset_path
+    from nbv_mj.sim.object_split import SEPARATOR, parse_part
+    from nbv_mj.sim.objects import GENERATED_SETS, SHARED_SETS, shared_objects_root
+
+    base, part = parse_part(objects)
+    suffix = f"{SEPARATOR}{part}" if part else ""
+    if base in GENERATED_SETS:
+        return asset_path("objects", base), suffix
+    if base in SHARED_SETS:
+        return shared_objects_root().joinpath(*SHARED_SETS[base]), suffix
+    return Path(base).expanduser(), suffix
+
+
+def _run_inputs(spec) -> tuple[Path, str, Path]:
+    """The object folder (with its ``@part`` suffix) and the weights a run's workers load."""
+    from nbv_mj.grasping.checkpoint import default_checkpoint_path
+    from nbv_mj.sim.scene_yaml import load_scene_yaml
+
+    objects = spec.objects
+    if objects is None:
+        scene_file = spec.scene.endswith((".yaml", ".yml"))
+        objects = load_scene_yaml(spec.scene, spec.seed).object_set if scene_file else "test"
+    folder, suffix = object_folder(objects)
+    return folder.resolve(), suffix, Path(spec.checkpoint or default_checkpoint_path()).resolve()
+
+
+def map_trials(address: str, spec, trials: list[int]) -> Iterator[dict]:
+    """Trial records of ``spec`` (a :class:`~nbv_mj.experiments.runner.RunSpec`) from the
+    cluster, in completion order, each as a local worker writes it."""
+    from nbv_mj.experiments.protocol import SceneDrawError
+    from nbv_mj.experiments.results import ERROR
+    from nbv_mj.experiments.runner import trial_seed
+
+    folder, suffix, weights = _run_inputs(spec)
+    scene = Path(spec.scene).resolve() if Path(spec.scene).is_file() else None
+    files = [folder, weights] + ([scene] if scene else [])
+    inputs = (str(folder), suffix, str(weights), str(scene) if scene else None)
+    for out in imap_unordered(address, _setup_run, (spec, inputs), _run_trial, trials, files):
+        if not isinstance(out, TaskFailure):
+            yield out
+            continue
+        if isinstance(out.error, SceneDrawError):
+            raise out.error  # as locally: no scene passes the filter, so no trial can run
+        kind, _, message = out.reason.partition(": ")
+        yield {"trial": out.item, "seed": trial_seed(spec.seed, out.item), "policy": spec.policy,
+               "scene": spec.scene, "config": spec.config, "protocol": spec.protocol, "objects": spec.objects,
+               "outcome": ERROR, "reason": out.reason, "error": {"type": kind, "message": message, "where": "ray"}}
+
+
+def _setup_run(local: dict[str, str], spec, inputs: tuple[str, str, str, str | None]) -> None:
+    """This worker's run: ``spec`` with the object folder, weights and scene file of ``local``."""
+    from nbv_mj.experiments import runner
+
+    folder, suffix, weights, scene = inputs
+    here = runner.RunSpec(spec.policy, local[scene] if scene else spec.scene, local[folder] + suffix, spec.seed,
+                          local[weights], spec.config, spec.protocol)
+    runner._init_worker(here)
+    _RUN["names"] = {"scene": spec.scene, "objects": spec.objects}  # what the records say, as locally
+
+
+def _run_trial(trial: int) -> dict:
+    from nbv_mj.experiments import runner
+
+    return {**runner.run_trial(trial), **_RUN["names"]}
+
+
+# --------------------------------------------------------------------------------- datagen
+
+def map_scenes(address: str, todo: list[int], config, models: list) -> Iterator:
+    """Datagen :class:`SceneResult` s from the cluster in completion order. A scene that raises
+    is skipped with a warning and a line in ``OUT/failed_scenes.jsonl`` (resume tries it again)."""
+    import json
+
+    files = [p for m in models for p in (m.visual_mesh, *m.collision_meshes) if p is not None]
+    for out in imap_unordered(address, _setup_datagen, (config, models), _datagen_scene, todo, files):
+        if not isinstance(out, TaskFailure):
+            yield out
+            continue
+        warnings.warn(f"datagen scene {out.item} failed on the cluster and is skipped: {out.reason}")
+        with open(Path(config.out) / "failed_scenes.jsonl", "a") as f:
+            f.write(json.dumps({"scene_id": out.item, "seed": config.seed, "reason": out.reason}) + "\n")
+
+
+def _localize(model, local: dict[str, str]):
+    """``model`` with its mesh paths on this worker."""
+    def here(p: Path) -> Path:
+        return Path(local[str(Path(p).resolve())])
+
+    return replace(model, visual_mesh=None if model.visual_mesh is None else here(model.visual_mesh),
+                   collision_meshes=tuple(here(p) for p in model.collision_meshes))
+
+
+def _setup_datagen(local: dict[str, str], config, models: list) -> None:
+    import fcntl
+
+    from nbv_mj.grasping import datagen
+
+    if config.tsdf_backend == "warp":  # build the kernel once per node; the others load it
+        with open(Path(tempfile.gettempdir()) / "nbv_mj-warp.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            datagen._warm_kernels()
+    datagen._init_worker(config, [_localize(m, local) for m in models])
+
+
+def _datagen_scene(scene_id: int):
+    from nbv_mj.grasping import datagen
+
+    return datagen._work(scene_id)
+
+
+# --------------------------------------------------------------------------------- clutter
+
+_CLUTTER: dict = {}
+
+
+def map_rounds(address: str, rounds: list[int], config, models: list) -> Iterator[tuple[int, dict | None]]:
+    """``(round, row)`` of clutter rounds from the cluster in completion order (row None: no
+    scene for this round's seed, as locally)."""
+    from nbv_mj.grasping.checkpoint import default_checkpoint_path
+
+    weights = Path(config.checkpoint or default_checkpoint_path()).resolve()
+    files = [weights, *(p for m in models for p in (m.visual_mesh, *m.collision_meshes) if p is not None)]
+    for out in imap_unordered(address, _setup_clutter, (config, models, str(weights)), _clutter_round, rounds, files):
+        if isinstance(out, TaskFailure):
+            warnings.warn(f"clutter round {out.item} failed on the cluster and is skipped: {out.reason}")
+            continue
+        yield out
+
+
+def _setup_clutter(local: dict[str, str], config, models: list, weights: str) -> None:
+    from nbv_mj.grasping.detection import VGN
+
+    _one_torch_thread()
+    here = [_localize(m, local) for m in models]
+    _CLUTTER.update(config=config, models=here, vgn=VGN(local[weights]))
+
+
+def _clutter_round(r: int) -> tuple[int, dict | None]:
+    from nbv_mj.grasping.clutter import clutter_round
+
+    return r, clutter_round(r, _CLUTTER["models"], _CLUTTER["vgn"], _CLUTTER["config"])
+
+
+def prepare(address: str | None, record: object = None) -> None:
+    """Join the cluster of ``--ray`` now, before anything is written: a missing Ray install, a bad
+    or unreachable address, or an option that would write on the workers is refused here."""
+    if address is None:
+        return
+    require_ray()
+    if record is not None:
+        raise ConfigError("--record writes its files where a trial runs; record without --ray")
+    connect(address)

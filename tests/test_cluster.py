@@ -1,0 +1,220 @@
+"""``--ray``: datagen, trials and clutter rounds on a local Ray cluster (head on 127.0.0.1 with two
+worker processes) give what a local run gives; faults and bad input (issue 20). Skipped where
+Ray is not installed, except the check that ``--ray`` then names the install command."""
+
+from __future__ import annotations
+
+import os
+import secrets
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import replace
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from nbv_mj.cli import app
+from nbv_mj.grasping.datagen import run_datagen
+from nbv_mj.grasping.dataset import read_shard, shard_paths
+from test_datagen import _config, box_set  # noqa: F401 - the fixture
+
+RAY = Path(sys.executable).with_name("ray")
+
+
+def test_ray_option_without_ray_names_the_install_command(monkeypatch, tmp_path):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray fails as if not installed
+    res = CliRunner().invoke(app, ["datagen", "--ray", "auto", "--grasps", "1", "--out", str(tmp_path / "d")])
+    assert res.exit_code == 2
+    assert res.output.strip().count("\n") == 0 and 'pip install -e ".[cluster]"' in res.output
+    assert not (tmp_path / "d").exists()
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A Ray head on 127.0.0.1 with two CPUs (two worker processes); its address."""
+    pytest.importorskip("ray")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    token = secrets.token_hex(32)  # Ray's token authentication, as docs/cluster.md sets it up
+    os.environ["RAY_AUTH_TOKEN"] = token
+    head = subprocess.Popen([str(RAY), "start", "--head", "--block", "--node-ip-address", "127.0.0.1",
+                             "--port", str(port), "--num-cpus", "2", "--include-dashboard", "false",
+                             "--disable-usage-stats"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True, env={**os.environ, "RAY_AUTH_TOKEN": token})
+    address = f"127.0.0.1:{port}"
+    try:
+        _wait_for_port(port, head)
+        yield address
+    finally:
+        head.send_signal(signal.SIGTERM)  # --block: the head stops the processes it started
+        try:
+            head.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            pass
+        try:
+            os.killpg(head.pid, signal.SIGKILL)  # anything of this cluster that is left
+        except ProcessLookupError:
+            pass
+        os.environ.pop("RAY_AUTH_TOKEN", None)
+
+
+def _wait_for_port(port: int, head: subprocess.Popen, timeout: float = 60.0) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        assert head.poll() is None, "ray start --head exited"
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1).close()
+            time.sleep(2.0)  # the raylet registers just after the GCS opens its port
+            return
+        except OSError:
+            time.sleep(0.5)
+    raise TimeoutError("the Ray head did not start")
+
+
+def _scenes(out: Path) -> dict[int, dict[str, np.ndarray]]:
+    """Each scene's TSDF and grasps of a dataset folder, by scene id."""
+    scenes = {}
+    for path in shard_paths(out):
+        data = read_shard(path)
+        for i, scene_id in enumerate(data["scene_id"].tolist()):
+            mine = data["grasp_scene"] == i
+            scenes[scene_id] = {"tsdf": data["tsdf_values"][i], "label": data["grasp_label"][mine],
+                                "position": data["grasp_position"][mine]}
+    return scenes
+
+
+def _kill_a_busy_worker(after: float = 0.0) -> threading.Thread:
+    """A thread that SIGKILLs the first Ray worker it sees running a task (``ray::_Worker.run``)."""
+    def kill() -> None:
+        end = time.monotonic() + 60
+        while time.monotonic() < end:
+            for pid in os.listdir("/proc"):
+                try:
+                    title = Path(f"/proc/{pid}/cmdline").read_bytes()
+                except (OSError, ValueError):
+                    continue
+                if title.startswith(b"ray::_Worker.run"):
+                    time.sleep(after)
+                    os.kill(int(pid), signal.SIGKILL)
+                    killed.append(int(pid))
+                    return
+            time.sleep(0.05)
+
+    killed: list[int] = []
+    thread = threading.Thread(target=kill, daemon=True)
+    thread.killed = killed  # type: ignore[attr-defined]
+    thread.start()
+    return thread
+
+
+def test_datagen_on_the_cluster_matches_local_despite_a_killed_worker(cluster, box_set, tmp_path):  # noqa: F811
+    local = run_datagen(_config(box_set, tmp_path / "local", grasps=24))
+    killer = _kill_a_busy_worker(after=0.3)
+    remote = run_datagen(_config(box_set, tmp_path / "ray", grasps=24, ray=cluster))
+    killer.join(timeout=5)
+    assert killer.killed, "no worker was killed"
+    assert remote["scenes"] == local["scenes"] == 4 and remote["grasps"] == local["grasps"]
+    a, b = _scenes(tmp_path / "local"), _scenes(tmp_path / "ray")
+    assert sorted(b) == sorted(a) == [0, 1, 2, 3]  # every scene once
+    for scene_id in a:
+        for key in a[scene_id]:
+            assert np.array_equal(a[scene_id][key], b[scene_id][key]), (scene_id, key)
+    again = run_datagen(_config(box_set, tmp_path / "ray", grasps=24, ray=cluster))  # resume: nothing left
+    assert again["scenes"] == 0 and again["scenes_done_before"] == 4
+
+
+def test_a_worker_without_the_code_is_a_clear_error_naming_it(cluster):
+    from nbv_mj.cluster import ClusterError, imap_unordered
+
+    # The workers cannot import this test module, as a worker without nbv_mj cannot import it.
+    with pytest.raises(ClusterError, match=r"the worker pid \d+ on .* cannot set up: ModuleNotFoundError"):
+        list(imap_unordered(cluster, _nothing, (), _double, range(4)))
+
+
+@pytest.fixture()
+def by_value():
+    """Ship this module's functions to the workers by value (they cannot import it)."""
+    import ray.cloudpickle
+
+    ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    yield
+    ray.cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+
+
+def _double(x: int) -> int:
+    if x == 3:
+        raise ValueError("three is refused")
+    return 2 * x
+
+
+def _nothing(local: dict) -> None:
+    pass
+
+
+def test_a_task_that_raises_is_a_failure_with_its_reason_and_runs_once(cluster, by_value):
+    from nbv_mj.cluster import TaskFailure, imap_unordered
+
+    out = list(imap_unordered(cluster, _nothing, (), _double, range(6)))
+    failures = [o for o in out if isinstance(o, TaskFailure)]
+    assert sorted(o for o in out if not isinstance(o, TaskFailure)) == [0, 2, 4, 8, 10]
+    assert len(failures) == 1 and failures[0].item == 3 and failures[0].reason == "ValueError: three is refused"
+
+
+def _egl_setup(local: dict) -> None:
+    pass
+
+
+def test_a_worker_without_egl_is_a_clear_error_naming_it(cluster, by_value):
+    import ray
+
+    from nbv_mj.cluster import ClusterError, imap_unordered
+
+    ray.init(address=cluster, runtime_env={"env_vars": {"MUJOCO_GL": "no-such-backend"}}, logging_level="ERROR")
+    try:
+        start = time.monotonic()
+        with pytest.raises(ClusterError, match=r"worker \S+ \(pid \d+\) cannot render with MuJoCo.*install EGL"):
+            list(imap_unordered(cluster, _egl_setup, (), _double, range(4)))
+        assert time.monotonic() - start < 60
+    finally:
+        ray.shutdown()
+
+
+def test_an_unreachable_address_is_one_line_within_30_s(tmp_path):
+    pytest.importorskip("ray")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # closed once the socket is
+    start = time.monotonic()
+    res = CliRunner().invoke(app, ["datagen", "--ray", f"127.0.0.1:{port}", "--grasps", "1",
+                                   "--out", str(tmp_path / "d")])
+    assert time.monotonic() - start < 30
+    assert res.exit_code == 2 and "cannot reach the Ray head" in res.output
+    assert res.output.strip().count("\n") == 0
+    res = CliRunner().invoke(app, ["datagen", "--ray", "nonsense", "--grasps", "1", "--out", str(tmp_path / "d")])
+    assert res.exit_code == 2 and "HOST:PORT" in res.output
+
+
+def test_clutter_rounds_on_the_cluster_match_local(cluster, tmp_path):
+    import json
+
+    from nbv_mj.grasping.clutter import ClutterConfig, run_clutter
+
+    config = ClutterConfig(rounds=2, quality_threshold=0.7)
+    local = run_clutter(config, tmp_path / "local.json")
+    remote = run_clutter(config, tmp_path / "ray.json", cluster)
+    assert remote == local
+
+    def rows(name: str) -> dict:
+        lines = (tmp_path / f"{name}.rounds.jsonl").read_text().splitlines()
+        return {row["round"]: row for row in map(json.loads, lines)}
+
+    assert rows("ray") == rows("local") and len(rows("ray")) == 2
