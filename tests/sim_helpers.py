@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import mink
 import numpy as np
 import trimesh
 
@@ -36,3 +37,15 @@ def resting_box(name: str, model: ObjectModel, x: float, y: float,
 def hand_scene(objects: tuple[PlacedObject, ...], arm_q=panda.HOME) -> Scene:
     """A scene of hand-placed objects with the arm at ``arm_q``."""
     return Scene("yaml", 0, "test", objects, tuple(np.asarray(arm_q, dtype=float).tolist()))
+
+
+class NoQP:
+    """Stands in for the ``mink`` module where the camera's differential IK uses it: every QP
+    has no solution (``monkeypatch.setattr(diff_ik, "mink", NoQP())``)."""
+
+    def __getattr__(self, name: str):
+        return getattr(mink, name)
+
+    @staticmethod
+    def solve_ik(*args, **kwargs):
+        raise mink.NoSolutionFound("daqp")

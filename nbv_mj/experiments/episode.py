@@ -9,11 +9,12 @@ import numpy as np
 
 from nbv_mj.geometry import invert
 from nbv_mj.grasping.detection import VGN
-from nbv_mj.planning.controller import ControllerConfig, camera_twist
+from nbv_mj.planning.controller import ControllerConfig, StallMonitor, camera_twist
 from nbv_mj.policies.config import PolicyConfig
 from nbv_mj.policies.policy import Decision, make_policy
 from nbv_mj.robot.grasp_execution import (
     GraspExecutionConfig,
+    GraspMotionError,
     execute_grasp,
     judge_grasp,
 )
@@ -100,8 +101,10 @@ def run_episode(scene: Scene, models: dict[str, ObjectModel], policy_name: str, 
 
 def search(robot: Robot, policy, config: PolicyConfig, result: EpisodeResult,
            observer: EpisodeObserver | None = None) -> Decision:
-    """The closed loop: a policy update per period, the camera controller in between."""
+    """The closed loop: a policy update per period, the camera controller in between; a view the
+    camera stalls on is dropped and the next update replans."""
     ctrl = ControllerConfig(max_linear_velocity=config.linear_velocity, rate=config.control_rate)
+    stall = StallMonitor(ctrl)
     period, tick = 1.0 / config.policy_rate, 1.0 / config.control_rate
     t_start = robot.time()
     while True:
@@ -117,7 +120,11 @@ def search(robot: Robot, policy, config: PolicyConfig, result: EpisodeResult,
             return policy.conclude(decision.grasp, "search time limit", {})
         next_update = robot.time() + period
         while robot.time() < next_update - 1e-9:
-            twist = camera_twist(robot.camera_pose(), decision.goal, policy.sphere, ctrl)
+            T_base_cam = robot.camera_pose()
+            if stall.stalled(robot.time(), T_base_cam[:3, 3], decision.goal):
+                policy.drop_view(decision.goal)
+                break
+            twist = camera_twist(T_base_cam, decision.goal, policy.sphere, ctrl)
             robot.command_camera_twist(twist, min(tick, next_update - robot.time()))
 
 
@@ -129,7 +136,10 @@ def _grasp(sim: Simulation, robot: SimRobot, decision: Decision, target: str,
     if not ApproachChecker(sim, target)(grasp.plan.approach_q):
         return "no_motion_plan", "grasp approach in collision"
     z_before = sim.object_pose(target)[0][2]
-    width = execute_grasp(robot, grasp.plan, grasp.grasp.width, config)
+    try:
+        width = execute_grasp(robot, grasp.plan, grasp.grasp.width, config)
+    except GraspMotionError as err:
+        return "no_motion_plan", str(err)
     lifted = sim.object_pose(target)[0][2] - z_before
     verdict = judge_grasp(lifted, width, sim.held_by_fingers(target), config)
     return ("succeeded" if verdict.success else "failed"), verdict.reason

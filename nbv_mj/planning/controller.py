@@ -2,7 +2,9 @@
 
 It commands a Cartesian velocity of fixed maximum magnitude towards the next-best view, adds a
 radial correction that keeps the camera on or outside the view sphere (the sensor's minimum
-range), and turns the camera so that it keeps looking at the box centre.
+range), and turns the camera so that it keeps looking at the box centre. A :class:`StallMonitor`
+tells the episode when the camera stops closing in on its goal (the arm is held by a joint or
+collision limit, or the IK holds still), so the policy can drop that view and replan.
 """
 
 from __future__ import annotations
@@ -27,6 +29,11 @@ class ControllerConfig:
     max_angular_velocity: float = 1.0  # rad/s
     rate: float = 30.0
     arrival_tolerance: float = 0.005  # m
+    stall_time: float = 1.0  # s over which a camera that does not close in on its goal is stalled
+    # Share of the approach the controller commands over ``stall_time`` (at least 63 % of the
+    # distance, at most the speed cap times the time) that counts as progress; the servos' lag
+    # costs a few per cent, a held arm closes in by none of it.
+    stall_progress: float = 0.2
 
 
 def rotation_vector(R: np.ndarray) -> np.ndarray:
@@ -64,3 +71,35 @@ def camera_twist(T_base_cam: np.ndarray, goal: np.ndarray, sphere: ViewSphere,
     if w_norm > config.max_angular_velocity:
         w *= config.max_angular_velocity / w_norm
     return np.concatenate([v, w])
+
+
+class StallMonitor:
+    """Watch the camera's distance to its goal once per control tick; report a goal it cannot reach.
+
+    The approach is judged over windows of ``stall_time`` simulated seconds with the same goal:
+    a window that ends farther than ``arrival_tolerance`` from the goal and closed less than
+    ``stall_progress`` of the commanded approach marks the goal stalled. A new goal starts a new
+    window.
+    """
+
+    def __init__(self, config: ControllerConfig = ControllerConfig()) -> None:
+        self.config = config
+        self._goal: np.ndarray | None = None
+        self._t0 = self._d0 = 0.0
+
+    def stalled(self, t: float, position: np.ndarray, goal: np.ndarray) -> bool:
+        """Observe the camera at ``position`` at time ``t`` heading to ``goal``; True if stalled."""
+        cfg = self.config
+        goal = np.asarray(goal, dtype=np.float64)
+        dist = float(np.linalg.norm(goal - position))
+        if self._goal is None or not np.allclose(goal, self._goal, atol=1e-6) or dist <= cfg.arrival_tolerance:
+            self._goal, self._t0, self._d0 = goal, t, dist
+            return False
+        elapsed = t - self._t0
+        if elapsed < cfg.stall_time:
+            return False
+        commanded = min(cfg.max_linear_velocity * elapsed,
+                        self._d0 * (1.0 - np.exp(-cfg.position_gain * elapsed)))
+        progress = self._d0 - dist
+        self._t0, self._d0 = t, dist
+        return progress < cfg.stall_progress * commanded

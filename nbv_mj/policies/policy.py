@@ -90,6 +90,10 @@ class Policy:
     def update(self, frame: DepthFrame, q: np.ndarray) -> Decision:
         raise NotImplementedError
 
+    def drop_view(self, goal: np.ndarray) -> None:
+        """The camera stalled on its way to ``goal`` (a move decision's): never head there again."""
+        raise NotImplementedError
+
     def _detect_best(self, q: np.ndarray, timer: StageTimer) -> tuple[SelectedGrasp | None, np.ndarray]:
         grasps, quality = self.perception.detect()
         timer.lap("vgn")
@@ -187,6 +191,10 @@ class NextBestViewPolicy(Policy):
         self.trace.view_gains, self.trace.chosen_view = gains, i
         return i, float(gains[i])
 
+    def drop_view(self, goal: np.ndarray) -> None:
+        keep = np.linalg.norm(self.candidates[:, :3, 3] - goal, axis=1) > 1e-9
+        self.candidates = self.candidates[keep]
+
     def _gains(self, views: np.ndarray) -> np.ndarray:
         p = self.perception
         T_task_cams = invert(p.T_base_task)[None] @ views
@@ -238,6 +246,9 @@ class TopViewPolicy(Policy):
         super().activate(bbox_min, bbox_max, T_tcp_cam, q)
         self.goal = self.sphere.top()
         self.goal_reachable = self.reachable(self.goal, q)
+
+    def drop_view(self, goal: np.ndarray) -> None:
+        self.goal_reachable = False  # the only view: the next update aborts
 
     def update(self, frame: DepthFrame, q: np.ndarray) -> Decision:
         timer = StageTimer()

@@ -3,7 +3,8 @@
 Planning is kinematic: IK for the pre-grasp, the grasp and the lifted pose, plus an optional
 collision check supplied by the caller (the simulator checks the arm against the scene). A
 grasp that cannot be reached or whose approach collides is reported as ``no_motion_plan``,
-never as a failed grasp, as in the paper.
+never as a failed grasp, as in the paper; so is a motion step the robot refuses to run
+(:class:`GraspMotionError`).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nbv_mj.errors import NbvError
 from nbv_mj.geometry import check_rigid, make_pose
 from nbv_mj.robot.ik import PoseIK
 from nbv_mj.robot.interface import Robot
@@ -41,6 +43,10 @@ class GraspPlan:
 
 
 PathCheck = Callable[[np.ndarray], bool]
+
+
+class GraspMotionError(NbvError):
+    """A step of a planned grasp motion could not be run; the message names the step and why."""
 
 
 def approach_poses(T_grasp: np.ndarray, pregrasp_offset: float, steps: int) -> np.ndarray:
@@ -109,15 +115,24 @@ def execute_grasp(robot: Robot, plan: GraspPlan, width: float,
 
     Returns:
         The finger opening after closing (m).
+
+    Raises:
+        GraspMotionError: the robot refused a motion step (e.g. a path it cannot time).
     """
     q_now = robot.joint_state().position
     robot.open_gripper(max(MAX_WIDTH, width))
-    robot.execute_joint_trajectory(np.vstack([q_now, plan.pregrasp_q]))
-    robot.execute_joint_trajectory(plan.approach_q, speed_scale=config.approach_speed_scale)
+    _move(robot, "pre-grasp", np.vstack([q_now, plan.pregrasp_q]), 1.0)
+    _move(robot, "approach", plan.approach_q, config.approach_speed_scale)
     closed_width = robot.grasp(config.grasp_force)
-    robot.execute_joint_trajectory(np.vstack([plan.approach_q[-1], plan.lift_q]),
-                                   speed_scale=config.approach_speed_scale)
+    _move(robot, "lift", np.vstack([plan.approach_q[-1], plan.lift_q]), config.approach_speed_scale)
     return closed_width
+
+
+def _move(robot: Robot, step: str, waypoints: np.ndarray, speed_scale: float) -> None:
+    try:
+        robot.execute_joint_trajectory(waypoints, speed_scale=speed_scale)
+    except NbvError as err:
+        raise GraspMotionError(f"grasp motion infeasible at the {step} step: {err}") from err
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,9 @@ CONTROL_RATE = 30.0  # Hz, the paper's camera-rate controller
 # rad: the servos lag (kv + damping) / kp ~ 0.02 s behind a moving set-point, i.e. at most
 # ~0.05 rad at Franka's joint speed limits; a larger lead means the arm is blocked.
 MAX_SETPOINT_LEAD = 0.06
+# rad: MuJoCo's joint limits are soft, so a measured position (the usual first waypoint) can sit
+# this far past a bound; such waypoints are clipped onto the bound, farther ones refused.
+JOINT_LIMIT_SLACK = 1e-3
 
 
 class SimRobot(Robot):
@@ -114,8 +117,9 @@ class SimRobot(Robot):
         wps = np.asarray(waypoints, dtype=np.float64)
         if wps.ndim != 2 or wps.shape[1] != 7:
             raise InputError(f"joint waypoints must have shape (M, 7), got {wps.shape}")
-        if np.any(wps < panda.Q_MIN - 1e-6) or np.any(wps > panda.Q_MAX + 1e-6):
+        if np.any(wps < panda.Q_MIN - JOINT_LIMIT_SLACK) or np.any(wps > panda.Q_MAX + JOINT_LIMIT_SLACK):
             raise InputError("joint waypoints violate the Panda joint limits")
+        wps = np.clip(wps, panda.Q_MIN, panda.Q_MAX)
         path = time_joint_path(wps, panda.V_MAX, panda.A_MAX, panda.J_MAX, self.model.opt.timestep,
                                scale=speed_scale)
         for q in path[1:]:

@@ -1,0 +1,83 @@
+"""The camera's differential IK stays feasible at the joint bounds and holds still when it is not.
+
+Trial 291 of ``nbv-mj run --policy nbv --scene packed --seed 77`` died with daqp's "no solution":
+the open right finger sat 1 um past its 4 cm bound, mink's ``ConfigurationLimit`` asked it to
+step back while the finger's freezing held it still. The first test rebuilds that state.
+"""
+
+import mink
+import numpy as np
+import pytest
+
+from nbv_mj.planning.controller import ControllerConfig, StallMonitor
+from nbv_mj.robot import diff_ik
+from nbv_mj.robot.sim_robot import SimRobot
+from nbv_mj.sim import panda
+from nbv_mj.sim.scene import Scene
+from nbv_mj.sim.simulation import Simulation
+from sim_helpers import NoQP
+
+TWIST = np.array([-0.03, -0.03, -0.01, 0.09, -0.09, 0.05])  # about the twist of trial 291's last tick
+DT = 0.034
+
+
+@pytest.fixture
+def robot():
+    r = SimRobot(Simulation(Scene("yaml", 0, "test", (), tuple(panda.HOME)), {}))
+    yield r
+    r.camera.close()
+
+
+def _finger_past_its_bound(robot: SimRobot) -> np.ndarray:
+    q = robot.data.qpos.copy()
+    joint = robot.model.joint("right_finger_joint")
+    q[robot.model.jnt_qposadr[joint.id]] = joint.range[1] + 1.1e-6
+    return q
+
+
+def test_a_finger_a_hair_past_its_bound_leaves_the_qp_feasible(robot):
+    ik = robot.diff_ik
+    q = _finger_past_its_bound(robot)
+    v = ik.joint_velocities(q, TWIST, DT)
+    assert ik.infeasible_ticks == 0 and np.linalg.norm(v) > 0.01  # solved, and it moves
+    # The cause: the whole-model position limit and the finger's freezing contradict each other.
+    with pytest.raises(mink.NoSolutionFound):
+        mink.solve_ik(ik.configuration, [ik.task, ik.posture], DT, "daqp", damping=1e-4,
+                      limits=[mink.ConfigurationLimit(robot.model), *ik.limits[1:]], constraints=ik.constraints)
+
+
+def test_an_arm_joint_past_its_bound_may_stay_but_not_go_farther(robot):
+    q = robot.data.qpos.copy()
+    q[robot._qpos_ids[3]] = panda.Q_MIN[3] - 1e-4  # joint 4 (the elbow) pressed past its lower bound
+    twist = np.array([0.05, 0.0, 0.0, 0.0, 0.0, 0.0])
+    v = robot.diff_ik.joint_velocities(q, twist, DT)
+    assert robot.diff_ik.infeasible_ticks == 0
+    assert v[3] >= -1e-9
+
+
+def test_no_solution_holds_still_for_the_tick(robot, monkeypatch):
+    monkeypatch.setattr(diff_ik, "mink", NoQP())
+    q0 = robot.joint_state().position
+    v = robot.diff_ik.joint_velocities(robot.data.qpos, TWIST, DT)
+    assert np.all(v == 0.0) and robot.diff_ik.infeasible_ticks == 1
+    robot.command_camera_twist(TWIST, 0.5)  # never raises; the arm stays where it was
+    assert robot.diff_ik.infeasible_ticks == 16
+    np.testing.assert_allclose(robot.joint_state().position, q0, atol=2e-3)
+
+
+def test_the_stall_monitor_flags_a_held_camera_only():
+    cfg = ControllerConfig()
+    goal = np.array([0.5, 0.0, 0.5])
+    held, moving, arrived = StallMonitor(cfg), StallMonitor(cfg), StallMonitor(cfg)
+    start = np.array([0.3, 0.0, 0.5])
+    flags = {"held": [], "moving": [], "arrived": []}
+    for k in range(91):  # 3 s at 30 Hz
+        t = k / 30.0
+        flags["held"].append(held.stalled(t, start, goal))
+        flags["moving"].append(moving.stalled(t, start + [cfg.max_linear_velocity * 0.5 * t, 0, 0], goal))
+        flags["arrived"].append(arrived.stalled(t, goal + [0.004, 0, 0], goal))
+    assert any(flags["held"]) and flags["held"].index(True) == 30  # after stall_time
+    assert not any(flags["moving"])  # half the commanded speed is progress
+    assert not any(flags["arrived"])
+    fresh = StallMonitor(cfg)
+    assert not any(fresh.stalled(k / 30.0, start, goal + [0, 0.01 * k, 0]) for k in range(60))  # goal moves
