@@ -83,6 +83,10 @@ def run(policy: str = typer.Option("nbv", help="nbv, initial-view, top-view or t
         set_: list[str] = typer.Option(None, "--set", help="override a policy parameter: name=value"),
         checkpoint: str = typer.Option(None, help="VGN checkpoint (default: the shipped weights)"),
         force: bool = typer.Option(False, help="append to a results file of another config"),
+        retry_errors: bool = typer.Option(False, help="rerun only the trials of --out that raised an error "
+                                          "(their error records are replaced)"),
+        max_error_share: float = typer.Option(0.02, min=0.0, max=1.0, help="stop once more than this share "
+                                              "of the trials raised an error"),
         robot: str = typer.Option("sim", help="sim, or franka for the real robot (docs/hardware.md)"),
         host: str = typer.Option(None, help="franka: FCI host name or IP"),
         bbox: tuple[float, float, float, float, float, float] = typer.Option(
@@ -98,6 +102,7 @@ def run(policy: str = typer.Option("nbv", help="nbv, initial-view, top-view or t
 
     In simulation (the default) the trials are seeded scenes run in parallel workers. With
     ``--robot franka`` each trial is one episode on the real arm, after the operator confirms.
+    A simulated trial that raises is recorded with outcome ``error`` and the run goes on.
     """
     from nbv_mj.experiments.runner import RunSpec, run_trials
 
@@ -120,9 +125,18 @@ def run(policy: str = typer.Option("nbv", help="nbv, initial-view, top-view or t
         from nbv_mj.grasping.checkpoint import load_checkpoint
 
         load_checkpoint(checkpoint)  # fail before starting workers
-        run_trials(spec, trials, out, workers, force, recordings=recordings)
+        if retry_errors and not out.is_file():
+            raise NbvError(f"--retry-errors: results file {out} does not exist; give the --out of the run to retry")
+        tally = run_trials(spec, trials, out, workers, force, max_error_share, retry_errors, recordings)
     except NbvError as err:
         _fail(err)
+    if retry_errors:
+        typer.echo(f"retried {len(tally.retried)} error trials; results in {out}" if tally.retried
+                   else f"no error trials in {out}; nothing to retry")
+        return
+    if tally.errors:
+        typer.secho(f"warning: {tally.errors} trials in {out} raised an error (outcome 'error'); `nbv-mj report` "
+                    "lists them, --retry-errors reruns them", fg=typer.colors.YELLOW, err=True)
     typer.echo(f"results in {out}")
 
 

@@ -50,7 +50,7 @@ def test_same_trials_refuses_a_file_without_a_counterpart(tmp_path):
 def test_threshold_table_reads_the_settings_from_each_header_and_sorts_by_them(tmp_path):
     for name, sigma, threshold, sr in (("x", 1.0, 0.9, 0.25), ("y", 0.5, 0.9, 0.5), ("z", 1.0, 0.7, 0.75)):
         folder = tmp_path / name
-        _results(folder / "top-view.jsonl", [], {"quality_sigma": sigma, "detection_threshold": threshold})
+        _results(folder / "top-view.jsonl", [("succeeded", 1, 7.0)], {"quality_sigma": sigma, "detection_threshold": threshold})
         summary = {"top-view": {"n": 4, "sr": sr, "fr": 0.0, "ar": 1 - sr, "no_motion_plan": 1}}
         (folder / "summary.json").write_text(json.dumps(summary))
     out = _run("threshold_table.py", tmp_path / "x", tmp_path / "y", tmp_path / "z")
@@ -63,7 +63,7 @@ def test_threshold_table_reads_the_settings_from_each_header_and_sorts_by_them(t
 @pytest.mark.parametrize("missing", ["summary.json", "top-view.jsonl"])
 def test_threshold_table_names_an_incomplete_folder(tmp_path, missing):
     folder = tmp_path / "q"
-    _results(folder / "top-view.jsonl", [], {"quality_sigma": 1.0, "detection_threshold": 0.7})
+    _results(folder / "top-view.jsonl", [("succeeded", 1, 7.0)], {"quality_sigma": 1.0, "detection_threshold": 0.7})
     (folder / "summary.json").write_text("{}")
     (folder / missing).unlink()
     out = _run("threshold_table.py", folder)

@@ -41,7 +41,7 @@ def test_the_header_records_software_versions_and_a_resume_under_others_warns(tm
     from nbv_mj.experiments import results
 
     out = tmp_path / "r.jsonl"
-    ResultsWriter(out, {"policy": "nbv"})
+    ResultsWriter(out, {"policy": "nbv"}).write(_rec(0, "nbv", "succeeded", 1, 1.0, 2.0))
     header, _ = read_results(out)
     assert header["software"] == results.software_versions()
     assert set(header["software"]) == {"python", *results.RECORDED_DISTRIBUTIONS}
@@ -53,14 +53,14 @@ def test_the_header_records_software_versions_and_a_resume_under_others_warns(tm
     monkeypatch.setattr(results, "software_versions", lambda: newer)
     with pytest.warns(UserWarning, match=r"mujoco .* -> 99\.0"):
         w = ResultsWriter(out, {"policy": "nbv"})
-    w.write(_rec(0, "nbv", "succeeded", 1, 1.0, 2.0))
+    w.write(_rec(1, "nbv", "succeeded", 1, 1.0, 2.0))
     header, records = read_results(out)
-    assert header["software"]["mujoco"] != "99.0" and len(records) == 1  # the first header stays
+    assert header["software"]["mujoco"] != "99.0" and len(records) == 2  # the first header stays
 
 
 def test_resume_with_another_config_is_refused(tmp_path):
     out = tmp_path / "r.jsonl"
-    ResultsWriter(out, {"policy": "nbv", "config": {"window": 12}})
+    ResultsWriter(out, {"policy": "nbv", "config": {"window": 12}}).write(_rec(0, "nbv", "succeeded", 1, 1.0, 2.0))
     with pytest.raises(InputError, match="different run config"):
         ResultsWriter(out, {"policy": "nbv", "config": {"window": 8}})
     ResultsWriter(out, {"policy": "nbv", "config": {"window": 8}}, force=True)
@@ -74,7 +74,7 @@ def test_an_edited_scene_file_or_new_weights_are_another_run(tmp_path):
     spec = RunSpec("nbv", str(scene), None, 0, str(weights), {})
     assert len(spec.scene_sha256) == len(spec.checkpoint_sha256) == 64
     out = tmp_path / "r.jsonl"
-    ResultsWriter(out, asdict(spec))
+    ResultsWriter(out, asdict(spec)).write(_rec(0, "nbv", "succeeded", 1, 1.0, 2.0))
     ResultsWriter(out, asdict(RunSpec("nbv", str(scene), None, 0, str(weights), {})))  # same files: resume
     scene.write_text("objects: [x]\n")
     with pytest.raises(InputError, match="different run config"):
@@ -90,19 +90,21 @@ def test_report_reproduces_a_hand_computed_table(tmp_path):
     rows = [_rec(0, "nbv", "succeeded", 10, 4.0, 14.0), _rec(1, "nbv", "succeeded", 20, 6.0, 16.0),
             _rec(2, "nbv", "aborted", 30, 8.0, 8.0), _rec(3, "nbv", "failed", 20, 6.0, 18.0),
             _rec(4, "nbv", "no_motion_plan", 5, 1.0, 1.0),
+            {"trial": 5, "seed": 9, "policy": "nbv", "outcome": "error", "reason": "ValueError: boom"},
             _rec(0, "top-view", "succeeded", 1, 10.0, 20.0, update=20.0)]
     s = summarize(rows)
     nbv = s["nbv"]
-    assert nbv["n"] == 4 and nbv["no_motion_plan"] == 1
+    assert nbv["n"] == 4 and nbv["no_motion_plan"] == 1 and nbv["errors"] == 1  # errors counted apart
     assert (nbv["sr"], nbv["fr"], nbv["ar"]) == (0.5, 0.25, 0.25)
     assert nbv["views_mean"] == 20.0 and abs(nbv["views_std"] - 7.0710678) < 1e-6
     assert nbv["search_s_mean"] == 6.0 and nbv["total_s_mean"] == 14.0
     assert s["top-view"]["update_ms_median"] == 20.0
     table = markdown_table(s)
-    assert "| nbv | 4 | 50 | 25 | 25 | 1 | 20 ± 7 | 6.0 ± 1.4 | 14.0 ± 3.7 | 10.0 |" in table
+    assert "| nbv | 4 | 50 | 25 | 25 | 1 | 1 | 20 ± 7 | 6.0 ± 1.4 | 14.0 ± 3.7 | 10.0 |" in table
     out = tmp_path / "results.jsonl"
     out.write_text("\n".join(json.dumps(r) for r in rows) + "\n")
-    write_report([out], tmp_path / "report")
+    printed = write_report([out], tmp_path / "report")
+    assert printed.splitlines()[-1] == "error: nbv trial 5 (seed 9): ValueError: boom"
     for name in ("summary.json", "table.md", "compute_breakdown.png", "sr_search_time.png"):
         assert (tmp_path / "report" / name).stat().st_size > 0
 

@@ -9,19 +9,23 @@ from pathlib import Path
 import numpy as np
 
 from nbv_mj.errors import InputError
-from nbv_mj.experiments.results import read_results
+from nbv_mj.experiments.results import ERROR, read_results
 
 STAGES = ("tsdf", "vgn", "select", "views", "ig")
+TRIAL_KEYS = ("trial", "policy", "outcome")  # what every record of ``nbv-mj run`` holds
+LISTED_ERRORS = 10  # error trials printed per policy
 
 
 def summarize(records: list[dict]) -> dict[str, dict]:
-    """Per-policy metrics; SR/FR/AR exclude ``no_motion_plan`` trials, as in the paper."""
+    """Per-policy metrics; SR/FR/AR exclude ``no_motion_plan`` trials, as in the paper, and
+    ``error`` trials (that raised), which are counted apart."""
     by_policy: dict[str, list[dict]] = defaultdict(list)
     for r in records:
         by_policy[r["policy"]].append(r)
     summary = {}
     for policy, rows in sorted(by_policy.items()):
-        counted = [r for r in rows if r["outcome"] != "no_motion_plan"]
+        errors = [r for r in rows if r["outcome"] == ERROR]
+        counted = [r for r in rows if r["outcome"] not in ("no_motion_plan", ERROR)]
         n = len(counted)
         rate = lambda o: sum(r["outcome"] == o for r in counted) / n if n else 0.0  # noqa: E731
         stat = lambda k: (float(np.mean([r[k] for r in counted])) if n else 0.0,  # noqa: E731
@@ -30,7 +34,7 @@ def summarize(records: list[dict]) -> dict[str, dict]:
         totals = [r["update_ms"]["total"]["median"] for r in counted if "total" in r.get("update_ms", {})]
         summary[policy] = {
             "n": n, "sr": rate("succeeded"), "fr": rate("failed"), "ar": rate("aborted"),
-            "no_motion_plan": len(rows) - n,
+            "no_motion_plan": len(rows) - n - len(errors), "errors": len(errors),
             "views_mean": views[0], "views_std": views[1],
             "search_s_mean": search[0], "search_s_std": search[1],
             "total_s_mean": total[0], "total_s_std": total[1],
@@ -43,37 +47,63 @@ def summarize(records: list[dict]) -> dict[str, dict]:
 
 def markdown_table(summary: dict[str, dict]) -> str:
     """Table II layout: SR, FR, AR in percent; views and times as mean +- std."""
-    lines = ["| Policy | n | SR | FR | AR | no plan | Views | Search time (s) | Total time (s) | Update (ms) |",
-             "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    lines = ["| Policy | n | SR | FR | AR | no plan | errors | Views | Search time (s) | Total time (s) | "
+             "Update (ms) |",
+             "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for policy, s in summary.items():
         lines.append(
             f"| {policy} | {s['n']} | {100 * s['sr']:.0f} | {100 * s['fr']:.0f} | {100 * s['ar']:.0f} | "
-            f"{s['no_motion_plan']} | {s['views_mean']:.0f} ± {s['views_std']:.0f} | "
+            f"{s['no_motion_plan']} | {s.get('errors', 0)} | {s['views_mean']:.0f} ± {s['views_std']:.0f} | "
             f"{s['search_s_mean']:.1f} ± {s['search_s_std']:.1f} | {s['total_s_mean']:.1f} ± {s['total_s_std']:.1f} | "
             f"{s['update_ms_median']:.1f} |")
     return "\n".join(lines)
 
 
+def error_lines(records: list[dict]) -> list[str]:
+    """One line per error trial (the first ``LISTED_ERRORS`` of each policy): seed and exception."""
+    lines, listed = [], defaultdict(int)
+    for r in sorted((r for r in records if r["outcome"] == ERROR), key=lambda r: (r["policy"], r["trial"])):
+        listed[r["policy"]] += 1
+        if listed[r["policy"]] <= LISTED_ERRORS:
+            lines.append(f"error: {r['policy']} trial {r['trial']} (seed {r.get('seed')}): {r.get('reason', '')}")
+    for policy, n in listed.items():
+        if n > LISTED_ERRORS:
+            lines.append(f"error: {policy}: {n - LISTED_ERRORS} more error trials")
+    return lines
+
+
 def load_records(paths: list[Path]) -> list[dict]:
+    """The trial records of ``nbv-mj run`` results files; anything else is refused by name."""
     records = []
     for p in paths:
         if not Path(p).exists():
             raise InputError(f"results file {p} does not exist")
-        records += read_results(Path(p))[1]
+        rows = read_results(Path(p))[1]
+        foreign = next((i for i, r in enumerate(rows) if not all(k in r for k in TRIAL_KEYS)), None)
+        if foreign is not None:
+            raise InputError(f"{p} is not a results file of `nbv-mj run`: its record {foreign + 1} lacks "
+                             f"{[k for k in TRIAL_KEYS if k not in rows[foreign]]}; give the JSONL of a run")
+        records += rows
     if not records:
         raise InputError(f"no trial records in {[str(p) for p in paths]}")
     return records
 
 
 def write_report(paths: list[Path], out: Path) -> str:
-    """Write ``summary.json``, ``table.md`` and the two plots into ``out``; return the table."""
-    summary = summarize(load_records(paths))
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    """Write ``summary.json``, ``table.md`` and the two plots into ``out``; return the table,
+    followed by a line per error trial if there are any."""
+    records = load_records(paths)
+    summary = summarize(records)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    except OSError as err:
+        raise InputError(f"cannot write the report into {out}: {err.strerror or err}; choose a "
+                         "writable --out folder") from None
     table = markdown_table(summary)
     (out / "table.md").write_text(table + "\n")
     _plot(summary, out)
-    return table
+    return "\n".join([table, *error_lines(records)])
 
 
 def _plot(summary: dict[str, dict], out: Path) -> None:

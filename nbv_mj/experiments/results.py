@@ -5,6 +5,14 @@ Each line is written with a single ``write`` of the whole line followed by ``flu
 the next run overwrites. The first line of every file is a header with the run's config, so
 a resume with a different config is refused, and with the versions of the software that
 decides the outcomes (physics, kernels, network), so a resume under other versions warns.
+Nothing is written before the first trial is finished: a run refused or killed before then
+leaves no file (and no header-only file) behind.
+
+A trial that raised has a record too, with ``outcome: "error"``: a resume counts it as done.
+Retrying the errors (:meth:`ResultsWriter.drop_errors`) first replaces the file, atomically,
+by a copy without the error records, then appends the new records; so a file holds at most
+one record per trial at any time, and a retry killed half-way leaves the dropped trials to
+the next resume.
 """
 
 from __future__ import annotations
@@ -19,6 +27,7 @@ from pathlib import Path
 from nbv_mj.errors import InputError
 
 HEADER_KEY = "nbv_mj_results"
+ERROR = "error"  # the outcome of a trial that raised
 FORMAT_VERSION = 1
 # The distributions whose version can change a trial's outcome or timing.
 RECORDED_DISTRIBUTIONS = ("nbv_mj", "mujoco", "warp-lang", "torch", "numpy", "mink", "ruckig")
@@ -58,13 +67,18 @@ def read_results(path: Path) -> tuple[dict | None, list[dict]]:
 
 
 class ResultsWriter:
-    """Append trial records to ``path`` after checking the file belongs to the same run config."""
+    """Append trial records to ``path`` after checking the file belongs to the same run config.
+
+    The checks (config, versions, a writable path) run here and write nothing; the header goes
+    in with the first record.
+    """
 
     def __init__(self, path: Path, run_config: dict, force: bool = False) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        _check_writable(self.path)
         header, records = read_results(self.path)
         self.done = {int(r["trial"]) for r in records}
+        self.errors = {int(r["trial"]): r.get("seed") for r in records if r.get("outcome") == ERROR}
         run_config = json.loads(json.dumps(run_config))  # compare as stored (tuples become lists)
         software = software_versions()
         wanted = {HEADER_KEY: FORMAT_VERSION, "run": run_config, "software": software}
@@ -78,9 +92,8 @@ class ResultsWriter:
             warnings.warn(f"{self.path} was started under other software versions ({changed}); the "
                           "trials added now may not match the earlier ones. Use another --out file "
                           "to keep one set of versions per file", stacklevel=2)
-        self._truncate_torn_tail()
-        if header is None:
-            self._append(wanted)
+        self._pending_header = wanted if header is None else None
+        self._tail_checked = False
 
     def _truncate_torn_tail(self) -> None:
         if not self.path.exists():
@@ -93,13 +106,73 @@ class ResultsWriter:
 
     def _append(self, row: dict) -> None:
         line = (json.dumps(row, sort_keys=True) + "\n").encode()
-        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
         try:
-            os.write(fd, line)
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+            if not self._tail_checked:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                self._truncate_torn_tail()
+                self._tail_checked = True
+            fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+            try:
+                os.write(fd, line)
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+        except OSError as err:
+            raise InputError(f"cannot write the results file {self.path}: {err.strerror or err}; "
+                             "choose a writable --out") from None
 
     def write(self, record: dict) -> None:
+        if self._pending_header is not None:
+            self._append(self._pending_header)
+            self._pending_header = None
         self._append(record)
-        self.done.add(int(record["trial"]))
+        trial = int(record["trial"])
+        self.done.add(trial)
+        if record.get("outcome") == ERROR:
+            self.errors[trial] = record.get("seed")
+        else:
+            self.errors.pop(trial, None)
+
+    def drop_errors(self) -> list[int]:
+        """Remove the error records from the file (atomically: a copy replaces it) and from
+        :attr:`done`, so they run again; returns their trial indices, in order."""
+        dropped = sorted(self.errors)
+        if not dropped:
+            return []
+        keep = [line for line in self.path.read_text().split("\n") if line.strip() and _kept(line)]
+        tmp = self.path.with_name(self.path.name + ".retry.tmp")
+        try:
+            with open(tmp, "w") as f:
+                f.write("".join(line + "\n" for line in keep))
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, self.path)
+        except OSError as err:
+            raise InputError(f"cannot rewrite the results file {self.path}: {err.strerror or err}; "
+                             "choose a writable --out") from None
+        self._tail_checked = True  # the copy holds whole lines only
+        self.done -= set(dropped)
+        self.errors.clear()
+        return dropped
+
+
+def _kept(line: str) -> bool:
+    """A whole line that is not an error record (a torn last line is dropped with the errors)."""
+    try:
+        row = json.loads(line)
+    except json.JSONDecodeError:
+        return False
+    return row.get("outcome") != ERROR
+
+
+def _check_writable(path: Path) -> None:
+    """Refuse a results path that cannot be created or appended to, before anything is written."""
+    if path.is_dir():
+        raise InputError(f"results file {path} is a directory; give a .jsonl file path as --out")
+    existing = path if path.exists() else next(p for p in path.parents if p.exists())
+    if not existing.is_dir() and existing != path:
+        raise InputError(f"cannot create the results file {path}: {existing} is a file, not a "
+                         "directory; choose another --out")
+    if not os.access(existing, os.W_OK):
+        raise InputError(f"cannot write the results file {path}: {existing} is not writable; "
+                         "choose a writable --out")

@@ -3,16 +3,19 @@
 from __future__ import annotations
 
 import multiprocessing as mp
+import traceback
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from tqdm import tqdm
 
-from nbv_mj.errors import ConfigError
+from nbv_mj.errors import ConfigError, NbvError
 from nbv_mj.grasping.checkpoint import default_checkpoint_path
 from nbv_mj.paths import file_sha256
 from nbv_mj.policies.config import POLICIES, PolicyConfig
-from nbv_mj.experiments.results import ResultsWriter
+from nbv_mj.experiments.results import ERROR, ResultsWriter
+
+MAX_ERROR_SHARE = 0.02  # a run with more error trials than this share stops
 
 
 @dataclass(frozen=True)
@@ -61,6 +64,15 @@ def _init_worker(spec: RunSpec, recordings: dict[int, Path] | None = None) -> No
     _worker["vgn"] = VGN(spec.checkpoint, device=_worker["config"].device)
 
 
+def _start_worker(*args) -> None:
+    """The pool's initializer. A worker that cannot start keeps why, and each trial it gets
+    becomes an error record: an initializer that raises makes the pool restart it forever."""
+    try:
+        _init_worker(*args)
+    except Exception as err:  # noqa: BLE001 - reported through the trials' records
+        _worker["init_error"] = err
+
+
 def _tuples(config: dict) -> dict:
     return {k: tuple(v) if isinstance(v, list) else v for k, v in config.items()}
 
@@ -71,16 +83,27 @@ def trial_seed(run_seed: int, trial: int) -> int:
 
 
 def run_trial(trial: int) -> dict:
-    """Run one trial in this worker and return its JSONL record."""
+    """Run one trial in this worker and return its JSONL record.
+
+    A trial that raises is recorded, not fatal: its record has ``outcome: "error"``, the reason
+    ``"Type: message"`` and ``error`` with the exception's type, message and innermost frame, so
+    one bad scene or fault never ends a run.
+    """
     from nbv_mj.experiments.episode import run_episode, stage_summary
     from nbv_mj.sim.scenes import make_scene
 
     spec: RunSpec = _worker["spec"]
     seed = trial_seed(spec.seed, trial)
     record = {"trial": trial, "seed": seed, "policy": spec.policy, "scene": spec.scene, "config": spec.config}
-    scene, models = make_scene(spec.scene, seed, spec.objects)
-    with _recorder(trial) as recorder:
-        result = run_episode(scene, models, spec.policy, _worker["config"], _worker["vgn"], observer=recorder)
+    try:
+        if "init_error" in _worker:
+            raise _worker["init_error"]
+        scene, models = make_scene(spec.scene, seed, spec.objects)
+        with _recorder(trial) as recorder:
+            result = run_episode(scene, models, spec.policy, _worker["config"], _worker["vgn"], observer=recorder)
+    except Exception as err:  # noqa: BLE001 - any fault of one trial becomes its record
+        record.update(outcome=ERROR, reason=f"{type(err).__name__}: {err}", error=_describe(err))
+        return record
     record.update(target=result.target, outcome=result.outcome, reason=result.reason, views=result.views,
                   updates=result.updates, search_s=round(result.search_s, 4), total_s=round(result.total_s, 4),
                   update_ms=stage_summary(result))
@@ -99,26 +122,72 @@ def _recorder(trial: int):
     return RerunRecorder(path, name=f"trial {trial}")
 
 
+def _describe(err: Exception) -> dict[str, str]:
+    frames = traceback.extract_tb(err.__traceback__)
+    where = f"{frames[-1].filename}:{frames[-1].lineno} in {frames[-1].name}" if frames else ""
+    return {"type": type(err).__name__, "message": str(err), "where": where}
+
+
+@dataclass
+class RunTally:
+    """What one call of :func:`run_trials` did: trials run now, the error trials it retried, and
+    the error records ``out`` holds at the end."""
+
+    ran: int = 0
+    retried: list[int] = field(default_factory=list)
+    errors: int = 0
+
+
+def check_scene(spec: RunSpec) -> None:
+    """Build trial 0's scene once here, so an unknown scene or object set is refused before
+    anything is written or any worker starts (the workers would only record it as errors)."""
+    from nbv_mj.sim.scenes import make_scene
+
+    make_scene(spec.scene, trial_seed(spec.seed, 0), spec.objects)
+
+
 def run_trials(spec: RunSpec, trials: int, out: Path, workers: int = 1, force: bool = False,
-               recordings: dict[int, Path] | None = None) -> Path:
+               max_error_share: float = MAX_ERROR_SHARE, retry_errors: bool = False,
+               recordings: dict[int, Path] | None = None,
+               on_record: Callable[[dict], None] | None = None) -> RunTally:
     """Run trials 0..trials-1 that ``out`` does not hold yet; every finished one is on disk at once.
 
-    ``recordings`` maps trials to Rerun files to record them into (``--record``).
+    With ``retry_errors`` only the trials whose record is an error run again (their records are
+    dropped from ``out`` first). The run stops with an :class:`NbvError` as soon as more than
+    ``max_error_share`` of its trials (those asked for, or held by ``out`` if more) are errors.
+    ``recordings`` maps trials to Rerun files to record them into (``--record``); ``on_record``
+    sees each record once it is on disk (bench/bench_soak.py samples the worker's memory there).
     """
+    if not 0.0 <= max_error_share <= 1.0:
+        raise ConfigError(f"the error share limit must be in [0, 1], got {max_error_share}")
     writer = ResultsWriter(out, asdict(spec), force=force)
-    todo = [t for t in range(trials) if t not in writer.done]
-    done = len(writer.done)
+    check_scene(spec)
+    tally = RunTally()
+    if retry_errors:
+        tally.retried = writer.drop_errors()
+        todo = tally.retried
+    else:
+        todo = [t for t in range(trials) if t not in writer.done]
+    if not todo:
+        tally.errors = len(writer.errors)
+        return tally
+    total = max(trials, len(writer.done) + len(todo))
+    _check_error_share(writer.errors, total, max_error_share, out)  # a resume over the limit
     successes = 0
-    bar = tqdm(total=trials, initial=done, desc=f"{spec.policy} on {Path(spec.scene).name}", unit="trial")
+    bar = tqdm(total=total, initial=total - len(todo), desc=f"{spec.policy} on {Path(spec.scene).name}",
+               unit="trial")
     ctx = mp.get_context("spawn")
-    pool = ctx.Pool(max(1, workers), initializer=_init_worker, initargs=(spec, recordings))
+    pool = ctx.Pool(max(1, workers), initializer=_start_worker, initargs=(spec, recordings))
     try:
         for record in pool.imap_unordered(run_trial, todo):
             writer.write(record)
-            done += 1
+            if on_record is not None:
+                on_record(record)
+            tally.ran += 1
             successes += record["outcome"] == "succeeded"
             bar.update(1)
-            bar.set_postfix(SR=f"{successes / max(1, done - (trials - len(todo))):.2f}")
+            bar.set_postfix(SR=f"{successes / tally.ran:.2f}", errors=len(writer.errors))
+            _check_error_share(writer.errors, total, max_error_share, out)
         pool.close()
     except BaseException:
         pool.terminate()  # finished trials are already on disk; stop the rest now
@@ -126,4 +195,16 @@ def run_trials(spec: RunSpec, trials: int, out: Path, workers: int = 1, force: b
     finally:
         pool.join()
         bar.close()
-    return out
+    tally.errors = len(writer.errors)
+    return tally
+
+
+def _check_error_share(errors: dict[int, int], total: int, limit: float, out: Path) -> None:
+    """Stop the run once its error trials (trial -> seed) are more than ``limit`` of ``total``."""
+    if len(errors) <= limit * total:
+        return
+    first = ", ".join(f"{seed} (trial {t})" for t, seed in sorted(errors.items())[:5])
+    raise NbvError(f"{len(errors)} of {total} trials ({len(errors) / total:.1%}) raised an error, over the "
+                   f"limit of {limit:.1%} (--max-error-share); first failing seeds: {first}; their records "
+                   f"in {out} name the exception: fix its cause, then rerun the same command with "
+                   "--retry-errors")

@@ -1,0 +1,177 @@
+"""Faults end a trial, never a run: error records, the error share, --retry-errors, and the
+run/report inputs that must fail as one line before anything is written (issues 16 and 17)."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from nbv_mj.cli import app
+from nbv_mj.errors import InputError
+from nbv_mj.experiments.episode import run_episode
+from nbv_mj.experiments.results import ResultsWriter, read_results
+from nbv_mj.grasping.checkpoint import save_checkpoint
+from nbv_mj.grasping.detection import VGN
+from nbv_mj.grasping.network import VGNNet
+from nbv_mj.policies.config import PolicyConfig
+from nbv_mj.robot import diff_ik
+from nbv_mj.robot.grasp_execution import GraspMotionError, GraspPlan, execute_grasp
+from sim_helpers import NoQP, box_model, hand_scene, resting_box
+
+FAST = {"quality_threshold": 0.5, "detection_threshold": 0.5, "max_updates": 6, "window": 3, "policy_rate": 8.0}
+# A 15 cm box lying along x at the workspace's far edge: the scene settles (its centre is inside
+# the workspace) but the target box reaches past the workspace's 5 cm margin, as flat VGN
+# objects did in issue 16.
+OUTSIDE_SCENE = """object_set: test
+target: long_box
+objects:
+  - {name: long_box, model: test_00_box, position: [0.56, 0.0, 0.031], rpy: [0, 1.5708, 0]}
+"""
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    torch.manual_seed(0)
+    return save_checkpoint(tmp_path_factory.mktemp("vgn") / "untrained.pt", VGNNet())
+
+
+def _run_args(scene, out, ckpt, *extra):
+    args = ["run", "--policy", "initial-view", "--scene", str(scene), "--objects", "test", "--trials", "2", "--seed", "5",
+            "--workers", "1", "--out", str(out), "--checkpoint", str(ckpt), *extra]
+    for k, v in FAST.items():
+        args += ["--set", f"{k}={v}"]
+    return args
+
+
+def _lines(path):
+    return [json.loads(line) for line in path.read_text().splitlines()]
+
+
+def test_a_trial_that_raises_is_an_error_record_and_the_run_goes_on(tmp_path, checkpoint):
+    scene = tmp_path / "outside.yaml"
+    scene.write_text(OUTSIDE_SCENE)
+    out = tmp_path / "r.jsonl"
+    cli = CliRunner()
+    res = cli.invoke(app, _run_args(scene, out, checkpoint, "--max-error-share", "1"))
+    assert res.exit_code == 0, res.output
+    records = read_results(out)[1]
+    assert sorted(r["trial"] for r in records) == [0, 1]
+    for r in records:
+        assert r["outcome"] == "error" and r["seed"] == 5 * 1_000_003 + r["trial"]
+        assert r["error"]["type"] == "InputError" and "outside the workspace" in r["error"]["message"]
+        assert r["reason"].startswith("InputError: target long_box box")
+    report = cli.invoke(app, ["report", str(out), "--out", str(tmp_path / "rep")])
+    assert report.exit_code == 0, report.output
+    assert "error: initial-view trial 1 (seed 5000016): InputError" in report.output
+    # A retry supersedes the error records: still one record per trial, every line whole.
+    first = out.read_text()
+    res = cli.invoke(app, _run_args(scene, out, checkpoint, "--max-error-share", "1", "--retry-errors"))
+    assert res.exit_code == 0 and "retried 2 error trials" in res.output, res.output
+    lines = _lines(out)
+    assert len(lines) == 3 and "nbv_mj_results" in lines[0] and lines[0] == json.loads(first.splitlines()[0])
+    assert sorted(r["trial"] for r in lines[1:]) == [0, 1]
+    # Over the default 2 % share: one line naming the share and the first seeds; nothing runs.
+    res = cli.invoke(app, _run_args(scene, out, checkpoint, "--trials", "3"))
+    assert res.exit_code == 2
+    message = res.output.strip()
+    assert "\n" not in message and "Traceback" not in message
+    assert "2 of 3 trials (66.7%) raised an error" in message and "5000015 (trial 0), 5000016 (trial 1)" in message
+    assert len(_lines(out)) == 3
+
+
+def test_retry_errors_without_errors_is_a_note(tmp_path, checkpoint):
+    out = tmp_path / "r.jsonl"
+    ResultsWriter(out, {"policy": "initial-view"}).write({"trial": 0, "seed": 1, "policy": "initial-view",
+                                                          "outcome": "aborted"})
+    res = CliRunner().invoke(app, _run_args("packed", out, checkpoint, "--retry-errors", "--force"))
+    assert res.exit_code == 0, res.output
+    assert res.output.strip() == f"no error trials in {out}; nothing to retry"
+    missing = CliRunner().invoke(app, _run_args("packed", tmp_path / "none.jsonl", checkpoint, "--retry-errors"))
+    assert missing.exit_code == 2 and "does not exist" in missing.output
+
+
+def test_report_on_a_file_without_trial_records_is_one_line(tmp_path):
+    rounds = tmp_path / "clutter.rounds.jsonl"  # what `nbv-mj clutter` writes beside its summary
+    rounds.write_text(json.dumps({"round": 0, "attempts": 5, "successes": 3}) + "\n")
+    res = CliRunner().invoke(app, ["report", str(rounds), "--out", str(tmp_path / "rep")])
+    assert res.exit_code == 2
+    assert res.output.strip().count("\n") == 0 and "Traceback" not in res.output
+    assert "not a results file of `nbv-mj run`" in res.output and "'policy'" in res.output
+
+
+def test_an_unwritable_out_is_one_line_and_runs_nothing(tmp_path, checkpoint):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    res = CliRunner().invoke(app, _run_args("packed", blocker / "r.jsonl", checkpoint))
+    assert res.exit_code == 2 and "Traceback" not in res.output
+    assert "cannot create the results file" in res.output and res.output.strip().count("\n") == 0
+    with pytest.raises(InputError, match="is a directory"):
+        ResultsWriter(tmp_path, {})
+    rows = tmp_path / "r.jsonl"
+    rows.write_text(json.dumps({"trial": 0, "policy": "nbv", "outcome": "aborted", "views": 1, "search_s": 0.0,
+                                "total_s": 0.0}) + "\n")
+    res = CliRunner().invoke(app, ["report", str(rows), "--out", str(blocker / "report")])
+    assert res.exit_code == 2 and "cannot write the report" in res.output and "Traceback" not in res.output
+
+
+def test_a_run_refused_at_validation_leaves_no_file(tmp_path, checkpoint):
+    out = tmp_path / "r.jsonl"
+    args = _run_args("packed", out, checkpoint)
+    args[args.index("--objects") + 1] = "no_such_set"
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 2 and "no_such_set" in res.output and "Traceback" not in res.output
+    assert not out.exists()
+
+
+@pytest.fixture(scope="module")
+def untrained_vgn():
+    torch.manual_seed(0)
+    torch.set_num_threads(1)
+    return VGN.from_network(VGNNet())
+
+
+@pytest.fixture(scope="module")
+def lone_box(tmp_path_factory):
+    model = box_model(tmp_path_factory.mktemp("box"), "small", (0.04, 0.05, 0.05))
+    scene = hand_scene((resting_box("target", model, 0.52, 0.0),))
+    return scene.__class__(**{**scene.__dict__, "target": "target"}), {"small": model}
+
+
+def test_an_episode_whose_controller_is_infeasible_ends_with_a_reason(lone_box, untrained_vgn, monkeypatch):
+    monkeypatch.setattr(diff_ik, "mink", NoQP())
+    scene, models = lone_box
+    result = run_episode(scene, models, "top-view", PolicyConfig(**FAST), untrained_vgn)
+    assert result.outcome == "aborted" and result.reason == "top view unreachable"
+    assert 1.0 <= result.search_s < 2.0  # dropped after the stall time, not at the 60 s limit
+
+
+class _RefusingRobot:
+    """A robot whose joint motions the controller refuses after the first ``allowed``."""
+
+    def __init__(self, allowed: int):
+        self.allowed = allowed
+
+    def joint_state(self):
+        from nbv_mj.robot.interface import JointState
+
+        return JointState(np.zeros(7), np.zeros(7), 0.0)
+
+    def open_gripper(self, width):
+        pass
+
+    def grasp(self, force):
+        return 0.03
+
+    def execute_joint_trajectory(self, waypoints, speed_scale=1.0):
+        if self.allowed == 0:
+            raise InputError("ruckig could not time the segment")
+        self.allowed -= 1
+
+
+@pytest.mark.parametrize("allowed, step", [(0, "pre-grasp"), (1, "approach"), (2, "lift")])
+def test_an_infeasible_grasp_motion_step_is_named(allowed, step):
+    plan = GraspPlan(np.zeros(7), np.zeros((5, 7)), np.zeros(7))
+    with pytest.raises(GraspMotionError, match=f"at the {step} step: ruckig could not time"):
+        execute_grasp(_RefusingRobot(allowed), plan, 0.05)
