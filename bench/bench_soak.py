@@ -93,8 +93,8 @@ def main() -> None:
     per_run = max(1, args.trials // (len(policies) * len(seeds)))
     context = {**machine(), "workers": args.workers, "trials_per_run": per_run}
     rows, t0 = [], time.perf_counter()
-    for policy in policies:
-        for seed in seeds:
+    for seed in seeds:  # seed by seed, so a soak stopped early has run every policy alike
+        for policy in policies:
             row = soak_run(policy, seed, per_run, args.workers, args.out)
             rows.append(row)
             if not args.json:
