@@ -5,7 +5,7 @@ and, for every grasp whose approach the simulator's :class:`ApproachChecker` ref
 the robot body and the scene body in contact and the deepest penetration at each approach step.
 
     MUJOCO_GL=egl .venv/bin/python scripts/approach_contacts.py --policy top-view \\
-        --scene assets/scenes/b_occluded.yaml --trials 3
+        --scene assets/scenes/generated/b_occluded.yaml --trials 3
 """
 
 from __future__ import annotations

@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
-# Paper Table III in simulation: scripts/compare_policies.sh on each fixed scene of
-# assets/scenes/ (small pose randomization per trial). Resumable.
+# Paper Table III in simulation: scripts/compare_policies.sh on each fixed scene (small pose
+# randomization per trial). Resumable. The scenes are assets/scenes/*.yaml (VGN's objects, read
+# from the shared folder), or the generated-object versions with
+# SCENES=assets/scenes/generated. PROTOCOL as there (a fixed scene is posed as written: the
+# protocol sets the camera and the policy, not the scene; its objects are the file's).
 # Usage: scripts/fixed_scenes.sh [TRIALS=20] [WORKERS=2] [OUT_DIR=docs/results/scenes]
 set -euo pipefail
-for scene in assets/scenes/*.yaml; do
+for scene in "${SCENES:-assets/scenes}"/*.yaml; do
   scripts/compare_policies.sh "$scene" "${1:-20}" "${2:-2}" "${3:-docs/results/scenes}/$(basename "$scene" .yaml)"
 done

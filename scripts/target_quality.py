@@ -11,7 +11,7 @@ solution (``grasp``, ``pre-grasp``, ``approach``, ``branch`` or ``lift``; ``-`` 
 plan), and how far the camera of the last fused frame was from the box centre.
 
     MUJOCO_GL=egl .venv/bin/python scripts/target_quality.py --policy top-trajectory \
-        --scene assets/scenes/d_bowl_on_side.yaml --trials 5
+        --scene assets/scenes/generated/d_bowl_on_side.yaml --trials 5
 """
 
 from __future__ import annotations

@@ -20,13 +20,13 @@ from nbv_mj.errors import InputError, NbvError
 from nbv_mj.paths import asset_path
 from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.generators import SceneConfig, generate_packed, generate_pile, place_packed
-from nbv_mj.sim.objects import load_object_set
+from nbv_mj.sim.objects import load_object_set, shared_objects_root
 from nbv_mj.sim.scenes import make_scene
 from nbv_mj.sim.simulation import Simulation
 from nbv_mj.sim.targets import visible_pixels
 from nbv_mj.sim.workspace import WORKSPACE, Workspace
 
-FAVOURABLE = str(asset_path("scenes", "a_favourable.yaml"))
+FAVOURABLE = str(asset_path("scenes", "generated", "a_favourable.yaml"))  # no VGN folder needed
 
 
 @pytest.fixture(scope="module")
@@ -193,10 +193,19 @@ def test_scene_command_reports_bad_input_without_a_traceback(tmp_path):
     assert "Traceback" not in result.output
 
 
-@pytest.mark.parametrize("name, visible_fraction", [
-    ("a_favourable", (0.95, 1.0)), ("b_occluded", (0.0, 0.4)), ("c_occluded", (0.0, 0.65)),
-    ("d_bowl_on_side", (0.95, 1.0))])
-def test_hardware_scenes_settle_with_the_target_in_view(name, visible_fraction):
+# VGN's objects (the paper's sets) are read from the shared folder; CI has it, others may not.
+_needs_vgn = pytest.mark.skipif(not (shared_objects_root() / "vgn" / "packed").is_dir(),
+                                reason="needs VGN's object sets under $NBV_MJ_SHARED_OBJECTS/vgn")
+
+
+@pytest.mark.parametrize("name, visible_fraction, on_side", [
+    pytest.param("a_favourable", (0.95, 1.0), None, marks=_needs_vgn),
+    pytest.param("b_occluded", (0.0, 0.4), None, marks=_needs_vgn),
+    pytest.param("c_occluded", (0.0, 0.7), None, marks=_needs_vgn),
+    pytest.param("d_cup_on_side", (0.95, 1.0), "mug", marks=_needs_vgn),
+    ("generated/a_favourable", (0.95, 1.0), None), ("generated/b_occluded", (0.0, 0.4), None),
+    ("generated/c_occluded", (0.0, 0.7), None), ("generated/d_bowl_on_side", (0.95, 1.0), "bowl")])
+def test_hardware_scenes_settle_with_the_target_in_view(name, visible_fraction, on_side):
     for seed in (0, 1):
         scene, models = make_scene(str(asset_path("scenes", f"{name}.yaml")), seed)
         sim = Simulation(scene, models)
@@ -209,9 +218,9 @@ def test_hardware_scenes_settle_with_the_target_in_view(name, visible_fraction):
         assert shown >= 100
         fraction = shown / _pixels(Simulation(target_only, models))[scene.target]
         assert visible_fraction[0] <= fraction <= visible_fraction[1], (name, seed, fraction)
-        if name == "d_bowl_on_side":  # the bowl still lies on its side: its axis is horizontal
+        if on_side is not None:  # the vessel still lies on its side: its axis (z) is horizontal
             R = np.empty(9)
-            mujoco.mju_quat2Mat(R, sim.object_pose("bowl")[1])
+            mujoco.mju_quat2Mat(R, sim.object_pose(on_side)[1])
             assert abs(R[8]) < np.sin(np.deg2rad(15))
 
 

@@ -1,14 +1,14 @@
-# Paper hardware scene (c): a short can right behind a wide, tall box (as seen from the robot),
-# with a bowl and a blob beside it and a cup behind; the home view sees only part of the can,
-# the rest is hidden until the camera moves around the box. Can and box form one group, so
-# every randomized trial keeps the can behind the box; the low objects beside it leave the hand
-# room to close across the can.
-object_set: test
-target: target_can
+# Paper hardware scene (c): a short box (the candy box at scale 0.8, 10 cm) right behind the wide
+# 17 cm popcorn box (as seen from the robot), with low boxes beside it and a can behind; the home
+# view sees about 60 % of it, the rest is hidden until the camera moves around the box. It can
+# be taken from the top. Target and occluder form one group, so every randomized trial keeps the
+# target behind it. VGN's packed/test objects; generated-object version: generated/c_occluded.yaml.
+object_set: vgn:packed/test
+target: target
 randomize: {position: 0.01, yaw: 0.1}
 objects:
-  - {name: target_can, model: test_03_can, position: [0.525, 0.02, 0.002], group: behind}
-  - {name: wide_box, model: test_08_box, position: [0.45, 0.02, 0.002], group: behind}
-  - {name: bowl, model: test_14_bowl, position: [0.55, -0.085, 0.002]}
-  - {name: blob, model: test_15_blob, position: [0.56, 0.125, 0.002], rpy: [0, 0, 2.0]}
-  - {name: cup, model: test_12_cup, position: [0.64, -0.08, 0.002]}
+  - {name: target, model: KoalaCandy_800_tex, scale: 0.8, position: [0.524, 0.02, 0.053], group: behind}
+  - {name: wide_box, model: pop_secret_butter, position: [0.45, 0.02, 0.087], group: behind}
+  - {name: vanilla, model: BakingVanilla_800_tex, scale: 0.8, position: [0.55, -0.085, 0.040]}
+  - {name: cake, model: SoftCakeOrange_800_tex, scale: 0.8, position: [0.56, 0.125, 0.043], rpy: [0, 0, 0.3]}
+  - {name: can, model: master_chef_can, scale: 0.8, position: [0.64, -0.06, 0.058]}
