@@ -13,12 +13,12 @@ from nbv_mj.errors import InputError
 from nbv_mj.experiments.episode import run_episode
 from nbv_mj.experiments.results import ResultsWriter, read_results
 from nbv_mj.grasping.checkpoint import save_checkpoint
-from nbv_mj.grasping.detection import VGN
 from nbv_mj.grasping.network import VGNNet
 from nbv_mj.policies.config import PolicyConfig
 from nbv_mj.robot import diff_ik
 from nbv_mj.robot.grasp_execution import GraspMotionError, GraspPlan, execute_grasp
-from sim_helpers import NoQP, box_model, hand_scene, resting_box
+from sim_helpers import NoQP
+from test_policies import two_boxes, untrained_vgn  # noqa: F401 - fixtures
 
 FAST = {"quality_threshold": 0.5, "detection_threshold": 0.5, "max_updates": 6, "window": 3, "policy_rate": 8.0}
 # A 15 cm box lying along x at the workspace's far edge: the scene settles (its centre is inside
@@ -125,23 +125,9 @@ def test_a_run_refused_at_validation_leaves_no_file(tmp_path, checkpoint):
     assert not out.exists()
 
 
-@pytest.fixture(scope="module")
-def untrained_vgn():
-    torch.manual_seed(0)
-    torch.set_num_threads(1)
-    return VGN.from_network(VGNNet())
-
-
-@pytest.fixture(scope="module")
-def lone_box(tmp_path_factory):
-    model = box_model(tmp_path_factory.mktemp("box"), "small", (0.04, 0.05, 0.05))
-    scene = hand_scene((resting_box("target", model, 0.52, 0.0),))
-    return scene.__class__(**{**scene.__dict__, "target": "target"}), {"small": model}
-
-
-def test_an_episode_whose_controller_is_infeasible_ends_with_a_reason(lone_box, untrained_vgn, monkeypatch):
+def test_an_episode_whose_controller_is_infeasible_ends_with_a_reason(two_boxes, untrained_vgn, monkeypatch):
     monkeypatch.setattr(diff_ik, "mink", NoQP())
-    scene, models = lone_box
+    scene, models = two_boxes
     result = run_episode(scene, models, "top-view", PolicyConfig(**FAST), untrained_vgn)
     assert result.outcome == "aborted" and result.reason == "top view unreachable"
     assert 1.0 <= result.search_s < 2.0  # dropped after the stall time, not at the 60 s limit
