@@ -67,6 +67,17 @@ def objects(out: Path = typer.Option(Path("assets/objects"), help="output folder
     generate_object_set(out, seed, n_train, n_test)
 
 
+def _protocol_settings(protocol: str, overrides: list[str] | None, objects: str | None, scene: str):
+    """The protocol's policy config with ``--set`` applied, and its default object set (a scene
+    file names its own)."""
+    from nbv_mj.experiments.protocol import REFERENCE_OBJECTS, policy_config
+    from nbv_mj.sim.scenes import SCENE_KINDS
+
+    config = policy_config(protocol, overrides)
+    generated = protocol == "reference" and scene in SCENE_KINDS
+    return config, objects or (REFERENCE_OBJECTS if generated else None)
+
+
 def _policy_config(overrides: list[str] | None):
     from nbv_mj.policies.config import PolicyConfig
 
@@ -82,6 +93,9 @@ def run(policy: str = typer.Option("nbv", help="nbv, initial-view, top-view or t
         out: Path = typer.Option(Path("out/results.jsonl"), help="JSONL results file (resumed if it exists)"),
         set_: list[str] = typer.Option(None, "--set", help="override a policy parameter: name=value"),
         checkpoint: str = typer.Option(None, help="VGN checkpoint (default: the shipped weights)"),
+        protocol: str = typer.Option("reference", help="reference (the authors' code: filtered scenes, "
+                                     "their camera and stop tests; objects default vgn:packed/test) or "
+                                     "unfiltered (ours); docs/protocol.md"),
         force: bool = typer.Option(False, help="append to a results file of another config"),
         retry_errors: bool = typer.Option(False, help="rerun only the trials of --out that raised an error "
                                           "(their error records are replaced)"),
@@ -119,7 +133,8 @@ def run(policy: str = typer.Option("nbv", help="nbv, initial-view, top-view or t
             return
         if robot != "sim":
             raise NbvError(f"unknown --robot {robot!r}; use sim or franka")
-        spec = RunSpec(policy, scene, objects, seed, checkpoint, config.to_dict())
+        config, objects = _protocol_settings(protocol, set_, objects, scene)
+        spec = RunSpec(policy, scene, objects, seed, checkpoint, config.to_dict(), protocol)
         if not (scene in ("packed", "pile") or Path(scene).is_file()):
             raise NbvError(f"unknown scene {scene!r}: use packed, pile or an existing .yaml file")
         from nbv_mj.grasping.checkpoint import load_checkpoint
@@ -205,13 +220,15 @@ def sweep(param: str = typer.Option("window", help="policy parameter to sweep"),
           seed: int = typer.Option(0), workers: int = typer.Option(1, min=1),
           out: Path = typer.Option(Path("out/sweep")),
           set_: list[str] = typer.Option(None, "--set", help="fixed overrides: name=value"),
-          checkpoint: str = typer.Option(None)) -> None:
+          checkpoint: str = typer.Option(None),
+          protocol: str = typer.Option("reference", help="reference or unfiltered (docs/protocol.md)")) -> None:
     """Sweep one parameter (paper Fig. 5): SR and search time against its value."""
     from nbv_mj.experiments.sweep import run_sweep
 
     try:
-        rows = run_sweep(param, [v.strip() for v in values.split(",") if v.strip()], _policy_config(set_), scene,
-                         objects, trials, seed, workers, out, policy, checkpoint)
+        config, objects = _protocol_settings(protocol, set_, objects, scene)
+        rows = run_sweep(param, [v.strip() for v in values.split(",") if v.strip()], config, scene,
+                         objects, trials, seed, workers, out, policy, checkpoint, protocol)
     except NbvError as err:
         _fail(err)
     for value, r in rows.items():

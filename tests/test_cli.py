@@ -15,12 +15,14 @@ def test_sweep_runs_each_value_and_plots(tmp_path):
     torch.manual_seed(0)
     ckpt = save_checkpoint(tmp_path / "untrained.pt", VGNNet())
     out = tmp_path / "sweep"
-    res = CliRunner().invoke(app, ["sweep", "--param", "window", "--values", "2,3", "--policy", "initial-view",
-                                   "--trials", "1", "--objects", "test", "--out", str(out),
+    res = CliRunner().invoke(app, ["sweep", "--protocol", "unfiltered", "--param", "window", "--values", "2,3",
+                                   "--policy", "initial-view", "--trials", "1", "--objects", "test", "--out", str(out),
                                    "--checkpoint", str(ckpt)])
     assert res.exit_code == 0, res.output
     summary = json.loads((out / "sweep.json").read_text())
     assert summary["param"] == "window" and set(summary["results"]) == {"2", "3"}
+    assert (summary["protocol"], summary["objects"]) == ("unfiltered", "test")
+    assert summary["results"]["2"]["acceptance_rate"] == 1.0 and not summary["results"]["2"]["filtered"]
     assert (out / "sweep.png").stat().st_size > 0
     assert (out / "window=2.jsonl").exists() and (out / "window=3.jsonl").exists()
 
@@ -46,8 +48,8 @@ def test_a_resume_under_other_library_versions_warns_in_one_line(tmp_path, monke
 
     torch.manual_seed(0)
     ckpt = save_checkpoint(tmp_path / "untrained.pt", VGNNet())
-    args = ["run", "--policy", "initial-view", "--trials", "1", "--objects", "test", "--checkpoint", str(ckpt),
-            "--out", str(tmp_path / "r.jsonl")]
+    args = ["run", "--protocol", "unfiltered", "--policy", "initial-view", "--trials", "1", "--objects", "test",
+            "--checkpoint", str(ckpt), "--out", str(tmp_path / "r.jsonl")]
     first = CliRunner().invoke(app, args)
     assert first.exit_code == 0, first.output
     assert "warning" not in first.output

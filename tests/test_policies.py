@@ -82,8 +82,8 @@ def test_run_cli_writes_and_resumes(tmp_path):
     torch.manual_seed(0)
     ckpt = save_checkpoint(tmp_path / "untrained.pt", VGNNet())
     out = tmp_path / "r.jsonl"
-    args = ["run", "--policy", "initial-view", "--scene", "packed", "--objects", "test", "--trials", "2",
-            "--seed", "3", "--workers", "1", "--out", str(out), "--checkpoint", str(ckpt),
+    args = ["run", "--protocol", "unfiltered", "--policy", "initial-view", "--scene", "packed", "--objects", "test",
+            "--trials", "2", "--seed", "3", "--workers", "1", "--out", str(out), "--checkpoint", str(ckpt),
             "--set", "quality_threshold=0.5", "--set", "detection_threshold=0.5"]
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 0, res.output

@@ -8,6 +8,7 @@ from functools import lru_cache
 import numpy as np
 
 from nbv_mj.geometry import invert
+from nbv_mj.experiments.protocol import CameraSettings
 from nbv_mj.grasping.detection import VGN
 from nbv_mj.planning.controller import ControllerConfig, StallMonitor, camera_twist
 from nbv_mj.policies.config import PolicyConfig
@@ -65,12 +66,13 @@ def stage_summary(result: EpisodeResult) -> dict[str, dict[str, float]]:
 
 def run_episode(scene: Scene, models: dict[str, ObjectModel], policy_name: str, config: PolicyConfig,
                 vgn: VGN, grasp_config: GraspExecutionConfig = GraspExecutionConfig(),
-                observer: EpisodeObserver | None = None) -> EpisodeResult:
+                observer: EpisodeObserver | None = None, camera: CameraSettings = CameraSettings()) -> EpisodeResult:
     """Run one trial in simulation and classify its outcome (paper Sec. IV).
 
     ``observer`` (default none) sees the start, every update and the end, e.g. to record them.
+    ``camera``: the wrist camera's intrinsics and depth quantum (the protocol's).
     """
-    sim = Simulation(scene, models)
+    sim = Simulation(scene, models, camera.intrinsics)
     robot = SimRobot(sim, control_rate=config.control_rate)
     try:
         target = scene.target or select_target(sim, robot.camera).name
@@ -83,7 +85,7 @@ def run_episode(scene: Scene, models: dict[str, ObjectModel], policy_name: str, 
         t0 = robot.time()
         if observer is not None:
             observer.started(robot, policy)
-        decision = search(robot, policy, config, result, observer)
+        decision = search(robot, policy, config, result, observer, camera)
         result.search_s = robot.time() - t0
         result.views, result.updates = policy.views, policy.updates
         if decision.action == "grasp":
@@ -100,7 +102,7 @@ def run_episode(scene: Scene, models: dict[str, ObjectModel], policy_name: str, 
 
 
 def search(robot: Robot, policy, config: PolicyConfig, result: EpisodeResult,
-           observer: EpisodeObserver | None = None) -> Decision:
+           observer: EpisodeObserver | None = None, camera: CameraSettings = CameraSettings()) -> Decision:
     """The closed loop: a policy update per period, the camera controller in between; a view the
     camera stalls on is dropped and the next update replans."""
     ctrl = ControllerConfig(max_linear_velocity=config.linear_velocity, rate=config.control_rate)
@@ -108,7 +110,7 @@ def search(robot: Robot, policy, config: PolicyConfig, result: EpisodeResult,
     period, tick = 1.0 / config.policy_rate, 1.0 / config.control_rate
     t_start = robot.time()
     while True:
-        frame = robot.depth_frame()
+        frame = camera.quantised(robot.depth_frame())
         decision = policy.update(frame, robot.joint_state().position)
         if observer is not None:
             observer.updated(frame, policy, decision)

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from nbv_mj.errors import InputError
+from nbv_mj.experiments.protocol import protocol_summary
 from nbv_mj.experiments.results import ERROR, read_results
 
 STAGES = ("tsdf", "vgn", "select", "views", "ig")
@@ -41,6 +42,7 @@ def summarize(records: list[dict]) -> dict[str, dict]:
             "update_ms_median": float(np.median(totals)) if totals else 0.0,
             "stage_ms_median": {s: float(np.median([r["update_ms"][s]["median"] for r in counted
                                                     if s in r.get("update_ms", {})] or [0.0])) for s in STAGES},
+            **protocol_summary(rows),
         }
     return summary
 
@@ -56,6 +58,9 @@ def markdown_table(summary: dict[str, dict]) -> str:
             f"{s['no_motion_plan']} | {s.get('errors', 0)} | {s['views_mean']:.0f} ± {s['views_std']:.0f} | "
             f"{s['search_s_mean']:.1f} ± {s['search_s_std']:.1f} | {s['total_s_mean']:.1f} ± {s['total_s_std']:.1f} | "
             f"{s['update_ms_median']:.1f} |")
+    lines += [f"\n{policy}: protocol {s['protocol']}, objects {s['objects']}, "
+              + (f"accepted scenes {100 * s['acceptance_rate']:.1f} % of those drawn" if s["filtered"]
+                 else "every scene posed (no validity check)") for policy, s in summary.items() if "protocol" in s]
     return "\n".join(lines)
 
 

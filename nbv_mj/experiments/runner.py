@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import traceback
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -13,6 +14,7 @@ from nbv_mj.errors import ConfigError, NbvError
 from nbv_mj.grasping.checkpoint import default_checkpoint_path
 from nbv_mj.paths import file_sha256
 from nbv_mj.policies.config import POLICIES, PolicyConfig
+from nbv_mj.experiments.protocol import DEFAULT_PROTOCOL, AcceptanceCounter, SceneDrawError, check_protocol
 from nbv_mj.experiments.results import ERROR, ResultsWriter
 
 MAX_ERROR_SHARE = 0.02  # a run with more error trials than this share stops
@@ -32,12 +34,14 @@ class RunSpec:
     seed: int
     checkpoint: str | None
     config: dict
+    protocol: str = DEFAULT_PROTOCOL  # docs/protocol.md; ``config`` must be the protocol's
     scene_sha256: str = field(default="", init=False)
     checkpoint_sha256: str = field(default="", init=False)
 
     def __post_init__(self) -> None:
         if self.policy not in POLICIES:
             raise ConfigError(f"unknown policy {self.policy!r}; choose one of {list(POLICIES)}")
+        check_protocol(self.protocol)
         scene_file = Path(self.scene)
         if scene_file.suffix in (".yaml", ".yml") and scene_file.is_file():
             object.__setattr__(self, "scene_sha256", file_sha256(scene_file))
@@ -62,6 +66,7 @@ def _init_worker(spec: RunSpec, recordings: dict[int, Path] | None = None) -> No
     _worker["recordings"] = recordings or {}  # trial -> Rerun file (--record)
     _worker["config"] = PolicyConfig(**_tuples(spec.config))
     _worker["vgn"] = VGN(spec.checkpoint, device=_worker["config"].device)
+    _worker["acceptance"] = AcceptanceCounter()
 
 
 def _start_worker(*args) -> None:
@@ -90,17 +95,26 @@ def run_trial(trial: int) -> dict:
     one bad scene or fault never ends a run.
     """
     from nbv_mj.experiments.episode import run_episode, stage_summary
-    from nbv_mj.sim.scenes import make_scene
+    from nbv_mj.experiments.protocol import camera_settings, draw_reference_scene
 
     spec: RunSpec = _worker["spec"]
     seed = trial_seed(spec.seed, trial)
     record = {"trial": trial, "seed": seed, "policy": spec.policy, "scene": spec.scene, "config": spec.config}
+    record.update(protocol=spec.protocol, objects=spec.objects)
     try:
         if "init_error" in _worker:
             raise _worker["init_error"]
-        scene, models = make_scene(spec.scene, seed, spec.objects)
+        if spec.protocol == "reference" and spec.scene == "packed":
+            scene, models, draws = draw_reference_scene(seed, spec.objects, _worker["vgn"], _worker["acceptance"])
+            record["draws"] = draws  # accepted / drawn scenes: 1 / draws
+        else:
+            scene, models = _make_scene(spec, seed)
+        record["objects"] = scene.object_set  # a scene file's own set when --objects is not given
         with _recorder(trial) as recorder:
-            result = run_episode(scene, models, spec.policy, _worker["config"], _worker["vgn"], observer=recorder)
+            result = run_episode(scene, models, spec.policy, _worker["config"], _worker["vgn"],
+                                 camera=camera_settings(spec.protocol), observer=recorder)
+    except SceneDrawError:
+        raise  # the detector accepts (almost) no scene: every further trial would fail the same way
     except Exception as err:  # noqa: BLE001 - any fault of one trial becomes its record
         record.update(outcome=ERROR, reason=f"{type(err).__name__}: {err}", error=_describe(err))
         return record
@@ -141,9 +155,19 @@ class RunTally:
 def check_scene(spec: RunSpec) -> None:
     """Build trial 0's scene once here, so an unknown scene or object set is refused before
     anything is written or any worker starts (the workers would only record it as errors)."""
+    from nbv_mj.experiments.protocol import check_objects, check_scene_source
+
+    check_scene_source(spec.protocol, spec.scene)
+    if spec.protocol == "reference" and spec.scene == "packed":
+        check_objects(spec.objects)  # its scenes are drawn with the detector, in the workers
+    else:
+        _make_scene(spec, trial_seed(spec.seed, 0))
+
+
+def _make_scene(spec: RunSpec, seed: int):
     from nbv_mj.sim.scenes import make_scene
 
-    make_scene(spec.scene, trial_seed(spec.seed, 0), spec.objects)
+    return make_scene(spec.scene, seed, spec.objects)
 
 
 def run_trials(spec: RunSpec, trials: int, out: Path, workers: int = 1, force: bool = False,

@@ -6,6 +6,7 @@ import json
 import math
 from pathlib import Path
 
+from nbv_mj.experiments.protocol import DEFAULT_PROTOCOL
 from nbv_mj.experiments.report import load_records, summarize
 from nbv_mj.experiments.runner import RunSpec, run_trials
 from nbv_mj.policies.config import PolicyConfig
@@ -13,17 +14,21 @@ from nbv_mj.policies.config import PolicyConfig
 
 def run_sweep(param: str, values: list[str], base: PolicyConfig, scene: str, objects: str | None, trials: int,
               seed: int, workers: int, out_dir: Path, policy: str = "nbv",
-              checkpoint: str | None = None) -> dict[str, dict]:
-    """Run ``trials`` per value into ``out_dir/PARAM=VALUE.jsonl``; write ``sweep.json`` and ``sweep.png``."""
+              checkpoint: str | None = None, protocol: str = DEFAULT_PROTOCOL) -> dict[str, dict]:
+    """Run ``trials`` per value into ``out_dir/PARAM=VALUE.jsonl``; write ``sweep.json`` and ``sweep.png``.
+
+    ``base`` must be ``protocol``'s policy config (:func:`nbv_mj.experiments.protocol.policy_config`).
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = {}
     for value in values:
         config = base.with_overrides([f"{param}={value}"])
         path = out_dir / f"{param}={value}.jsonl"
-        spec = RunSpec(policy, scene, objects, seed, checkpoint, config.to_dict())
+        spec = RunSpec(policy, scene, objects, seed, checkpoint, config.to_dict(), protocol)
         run_trials(spec, trials, path, workers)
         rows[value] = summarize(load_records([path]))[policy]
-    (out_dir / "sweep.json").write_text(json.dumps({"param": param, "results": rows}, indent=2) + "\n")
+    (out_dir / "sweep.json").write_text(json.dumps({"param": param, "protocol": protocol, "objects": objects,
+                                                    "results": rows}, indent=2) + "\n")
     _plot(param, rows, out_dir / "sweep.png")
     return rows
 
