@@ -191,13 +191,16 @@ def test_an_interrupted_run_resumes_where_it_stopped(box_data, box_val_data, tmp
         train([box_data], tmp_path / "never.pt", cfg, resume=True)
 
 
-def test_narrow_band_training_and_a_mismatched_init(box_data, tmp_path):
+def test_narrow_band_training_and_an_init_of_the_other_mapping(box_data, tmp_path):
     cfg = TrainConfig(epochs=1, batch_size=4, device="cpu", input_mapping="narrow_band")
     result = train([box_data], tmp_path / "band.pt", cfg, log=lambda line: None)
     net, meta = load_checkpoint(result.checkpoint)
     assert net.input_mapping == "narrow_band" and meta["config"]["input_mapping"] == "narrow_band"
-    with pytest.raises(ConfigError, match="narrow_band"):
-        initial_network(TrainConfig(init_checkpoint=str(result.checkpoint)), torch.device("cpu"))
+    # Fine-tuning a narrow-band network on the observed input keeps its weights, not its mapping.
+    start = initial_network(TrainConfig(init_checkpoint=str(result.checkpoint)), torch.device("cpu"))
+    assert start.input_mapping == "observed"
+    for name, value in net.state_dict().items():
+        torch.testing.assert_close(start.state_dict()[name], value, msg=name)
     with pytest.raises(InputError, match="input mapping"):
         TrainConfig(input_mapping="raw")
 

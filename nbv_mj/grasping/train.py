@@ -162,13 +162,11 @@ def head_outputs(fast: FoldedVGN, batch: dict[str, Tensor], quality_sigma: float
 def initial_network(config: TrainConfig, device: torch.device) -> VGNNet:
     """The network training starts from: ``config.init_checkpoint``'s weights, or a fresh
     initialisation (seeded by the caller's ``torch.manual_seed``)."""
-    if config.init_checkpoint is None:
-        return VGNNet(config.input_mapping).to(device)
-    net, _ = load_checkpoint(config.init_checkpoint, device=device)
-    if net.input_mapping != config.input_mapping:
-        raise ConfigError(f"init checkpoint {config.init_checkpoint} was trained on the "
-                          f"{net.input_mapping!r} input, not {config.input_mapping!r}; pass the same "
-                          "input mapping")
+    net = VGNNet(config.input_mapping).to(device)
+    if config.init_checkpoint is not None:
+        # The weights may come from a network of the other input mapping: fine-tuning adapts them.
+        init, _ = load_checkpoint(config.init_checkpoint, device=device)
+        net.load_state_dict(init.state_dict())
     return net
 
 
