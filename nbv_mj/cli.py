@@ -14,6 +14,7 @@ from nbv_mj.errors import NbvError  # noqa: E402
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Closed-loop next-best-view grasping in MuJoCo.")
+RAY_HELP = "run the tasks on a Ray cluster: the head's HOST:PORT, or auto (docs/cluster.md)"
 
 
 def _fail(err: Exception) -> None:
@@ -90,6 +91,7 @@ def run(policy: str = typer.Option("nbv", help="nbv, initial-view, top-view or t
         objects: str = typer.Option(None, help="object set or folder (default: the test split)"),
         trials: int = typer.Option(10, min=1), seed: int = typer.Option(0),
         workers: int = typer.Option(1, min=1, help="parallel worker processes"),
+        ray: str = typer.Option(None, help=RAY_HELP),
         out: Path = typer.Option(Path("out/results.jsonl"), help="JSONL results file (resumed if it exists)"),
         set_: list[str] = typer.Option(None, "--set", help="override a policy parameter: name=value"),
         checkpoint: str = typer.Option(None, help="VGN checkpoint (default: the shipped weights)"),
@@ -140,9 +142,13 @@ def run(policy: str = typer.Option("nbv", help="nbv, initial-view, top-view or t
         from nbv_mj.grasping.checkpoint import load_checkpoint
 
         load_checkpoint(checkpoint)  # fail before starting workers
+        from nbv_mj.cluster import prepare
+
+        prepare(ray, record)  # join the cluster before anything is written
         if retry_errors and not out.is_file():
             raise NbvError(f"--retry-errors: results file {out} does not exist; give the --out of the run to retry")
-        tally = run_trials(spec, trials, out, workers, force, max_error_share, retry_errors, recordings)
+        tally = run_trials(spec, trials, out, workers, force, max_error_share, retry_errors, recordings,
+                           ray=ray)
     except NbvError as err:
         _fail(err)
     if retry_errors:
@@ -218,6 +224,7 @@ def sweep(param: str = typer.Option("window", help="policy parameter to sweep"),
           policy: str = typer.Option("nbv"), scene: str = typer.Option("packed"),
           objects: str = typer.Option(None), trials: int = typer.Option(20, min=1),
           seed: int = typer.Option(0), workers: int = typer.Option(1, min=1),
+          ray: str = typer.Option(None, help=RAY_HELP),
           out: Path = typer.Option(Path("out/sweep")),
           set_: list[str] = typer.Option(None, "--set", help="fixed overrides: name=value"),
           checkpoint: str = typer.Option(None),
@@ -227,8 +234,11 @@ def sweep(param: str = typer.Option("window", help="policy parameter to sweep"),
 
     try:
         config, objects = _protocol_settings(protocol, set_, objects, scene)
+        from nbv_mj.cluster import prepare
+
+        prepare(ray)
         rows = run_sweep(param, [v.strip() for v in values.split(",") if v.strip()], config, scene,
-                         objects, trials, seed, workers, out, policy, checkpoint, protocol)
+                         objects, trials, seed, workers, out, policy, checkpoint, protocol, ray)
     except NbvError as err:
         _fail(err)
     for value, r in rows.items():
@@ -250,9 +260,6 @@ def demo(seed: int = typer.Option(0), out: Path = typer.Option(Path("out/demo"))
         typer.echo(run_demo(seed, out, scene, objects, policy, _policy_config(set_), checkpoint, record, video))
     except NbvError as err:
         _fail(err)
-
-
-RAY_HELP = "run the tasks on a Ray cluster: the head's HOST:PORT, or auto (docs/cluster.md)"
 
 
 @app.command()

@@ -15,6 +15,7 @@ A worker that cannot set itself up (no EGL, no package) stops the job with an er
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import re
@@ -261,6 +262,60 @@ def _one_torch_thread() -> None:
     torch.set_num_threads(1)  # one core per worker, as the local pools do
 
 
+_LOCAL_TOKEN: dict[str, str] = {}
+
+
+@contextlib.contextmanager
+def local_cluster(cpus: int = 2, timeout: float = 60.0) -> Iterator[str]:
+    """A Ray head on 127.0.0.1 with ``cpus`` worker slots, for tests and benches; its address.
+
+    It runs with its own token (Ray's token authentication) and is stopped on exit: the head,
+    started with ``--block``, stops the processes it started; what is left of its process
+    group is killed.
+    """
+    import secrets
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    require_ray()
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    # One token per process: Ray's driver reads it once, so every local cluster here shares it.
+    before = os.environ.get("RAY_AUTH_TOKEN")
+    os.environ["RAY_AUTH_TOKEN"] = _LOCAL_TOKEN.setdefault("token", secrets.token_hex(32))
+    head = subprocess.Popen([str(Path(sys.executable).with_name("ray")), "start", "--head", "--block",
+                             "--node-ip-address", "127.0.0.1", "--port", str(port), "--num-cpus", str(cpus),
+                             "--include-dashboard", "false", "--disable-usage-stats"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        end = time.monotonic() + timeout
+        while True:
+            if head.poll() is not None or time.monotonic() > end:
+                raise ClusterError("the local Ray head did not start (see /tmp/ray/session_latest/logs)")
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                time.sleep(0.5)
+        time.sleep(2.0)  # the raylet registers just after the GCS opens its port
+        yield f"127.0.0.1:{port}"
+    finally:
+        head.send_signal(signal.SIGTERM)
+        try:
+            head.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            pass
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(head.pid, signal.SIGKILL)
+        if before is None:
+            os.environ.pop("RAY_AUTH_TOKEN", None)
+        else:
+            os.environ["RAY_AUTH_TOKEN"] = before
+
+
 # --------------------------------------------------------------------------------- nbv-mj run
 
 _RUN: dict = {}
@@ -315,6 +370,28 @@ def map_trials(address: str, spec, trials: list[int]) -> Iterator[dict]:
         yield {"trial": out.item, "seed": trial_seed(spec.seed, out.item), "policy": spec.policy,
                "scene": spec.scene, "config": spec.config, "protocol": spec.protocol, "objects": spec.objects,
                "outcome": ERROR, "reason": out.reason, "error": {"type": kind, "message": message, "where": "ray"}}
+
+
+class TrialPool:
+    """What ``run_trials`` needs of a ``multiprocessing.Pool``, with the trials on the cluster."""
+
+    def __init__(self, address: str, spec) -> None:
+        self.address, self.spec, self._records = address, spec, None
+
+    def imap_unordered(self, run_trial: Callable[[int], dict], trials: list[int]) -> Iterator[dict]:
+        """The records of ``trials``; ``run_trial`` is the runner's, which each worker calls."""
+        self._records = map_trials(self.address, self.spec, trials)
+        return self._records
+
+    def close(self) -> None:
+        pass
+
+    def terminate(self) -> None:
+        if self._records is not None:
+            self._records.close()  # the job's workers stop
+
+    def join(self) -> None:
+        pass
 
 
 def _setup_run(local: dict[str, str], spec, inputs: tuple[str, str, str, str | None]) -> None:

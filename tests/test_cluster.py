@@ -4,29 +4,25 @@ Ray is not installed, except the check that ``--ray`` then names the install com
 
 from __future__ import annotations
 
+import json
 import os
-import secrets
 import signal
 import socket
-import subprocess
 import sys
 import threading
 import time
-from dataclasses import replace
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 import pytest
+from test_datagen import _config, box_set  # noqa: F401 - the fixture
 from typer.testing import CliRunner
 
 from nbv_mj.cli import app
 from nbv_mj.grasping.datagen import run_datagen
 from nbv_mj.grasping.dataset import read_shard, shard_paths
-from test_datagen import _config, box_set  # noqa: F401 - the fixture
-
-RAY = Path(sys.executable).with_name("ray")
 
 
 def test_ray_option_without_ray_names_the_install_command(monkeypatch, tmp_path):
@@ -41,43 +37,10 @@ def test_ray_option_without_ray_names_the_install_command(monkeypatch, tmp_path)
 def cluster():
     """A Ray head on 127.0.0.1 with two CPUs (two worker processes); its address."""
     pytest.importorskip("ray")
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    token = secrets.token_hex(32)  # Ray's token authentication, as docs/cluster.md sets it up
-    os.environ["RAY_AUTH_TOKEN"] = token
-    head = subprocess.Popen([str(RAY), "start", "--head", "--block", "--node-ip-address", "127.0.0.1",
-                             "--port", str(port), "--num-cpus", "2", "--include-dashboard", "false",
-                             "--disable-usage-stats"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True, env={**os.environ, "RAY_AUTH_TOKEN": token})
-    address = f"127.0.0.1:{port}"
-    try:
-        _wait_for_port(port, head)
+    from nbv_mj.cluster import local_cluster
+
+    with local_cluster(cpus=2) as address:
         yield address
-    finally:
-        head.send_signal(signal.SIGTERM)  # --block: the head stops the processes it started
-        try:
-            head.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            pass
-        try:
-            os.killpg(head.pid, signal.SIGKILL)  # anything of this cluster that is left
-        except ProcessLookupError:
-            pass
-        os.environ.pop("RAY_AUTH_TOKEN", None)
-
-
-def _wait_for_port(port: int, head: subprocess.Popen, timeout: float = 60.0) -> None:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        assert head.poll() is None, "ray start --head exited"
-        try:
-            socket.create_connection(("127.0.0.1", port), timeout=1).close()
-            time.sleep(2.0)  # the raylet registers just after the GCS opens its port
-            return
-        except OSError:
-            time.sleep(0.5)
-    raise TimeoutError("the Ray head did not start")
 
 
 def _scenes(out: Path) -> dict[int, dict[str, np.ndarray]]:
@@ -169,6 +132,21 @@ def test_a_task_that_raises_is_a_failure_with_its_reason_and_runs_once(cluster, 
     assert len(failures) == 1 and failures[0].item == 3 and failures[0].reason == "ValueError: three is refused"
 
 
+def _crash_on_two(x: int) -> int:
+    if x == 2:
+        os._exit(1)  # the worker process dies, as on a segfault
+    return x
+
+
+def test_a_task_that_kills_its_worker_every_time_fails_after_bounded_tries(cluster, by_value):
+    from nbv_mj.cluster import MAX_TRIES, TaskFailure, imap_unordered
+
+    out = list(imap_unordered(cluster, _nothing, (), _crash_on_two, range(5)))
+    assert sorted(o for o in out if not isinstance(o, TaskFailure)) == [0, 1, 3, 4]
+    (failure,) = [o for o in out if isinstance(o, TaskFailure)]
+    assert failure.item == 2 and failure.reason.startswith(f"WorkerDied: its worker died {MAX_TRIES} times")
+
+
 def _egl_setup(local: dict) -> None:
     pass
 
@@ -204,8 +182,6 @@ def test_an_unreachable_address_is_one_line_within_30_s(tmp_path):
 
 
 def test_clutter_rounds_on_the_cluster_match_local(cluster, tmp_path):
-    import json
-
     from nbv_mj.grasping.clutter import ClutterConfig, run_clutter
 
     config = ClutterConfig(rounds=2, quality_threshold=0.7)
@@ -218,3 +194,79 @@ def test_clutter_rounds_on_the_cluster_match_local(cluster, tmp_path):
         return {row["round"]: row for row in map(json.loads, lines)}
 
     assert rows("ray") == rows("local") and len(rows("ray")) == 2
+
+
+TIMINGS = ("search_s", "total_s", "update_ms")  # wall clock: the only fields that differ by machine
+
+
+def test_trials_on_the_cluster_match_local_and_survive_a_killed_worker(cluster, tmp_path):
+    from nbv_mj.experiments.protocol import policy_config
+    from nbv_mj.experiments.results import read_results
+    from nbv_mj.experiments.runner import RunSpec, run_trials
+
+    fast = ["max_updates=4", "window=3", "policy_rate=8.0"]
+    spec = RunSpec("initial-view", "packed", "test", 7, None, policy_config("unfiltered", fast).to_dict(),
+                   "unfiltered")
+    run_trials(spec, 4, tmp_path / "local.jsonl", workers=1)
+    killer = _kill_a_busy_worker(after=0.5)
+    tally = run_trials(spec, 4, tmp_path / "ray.jsonl", ray=cluster)
+    killer.join(timeout=5)
+    assert killer.killed, "no worker was killed"
+    assert tally.ran == 4
+
+    def records(name: str) -> dict[int, dict]:
+        lines = [json.loads(line) for line in (tmp_path / name).read_text().splitlines()]
+        trials = [r for r in lines if "trial" in r]
+        assert len(trials) == len({r["trial"] for r in trials}), "a trial is in the file twice"
+        return {r["trial"]: {k: v for k, v in r.items() if k not in TIMINGS} for r in trials}
+
+    assert records("ray.jsonl") == records("local.jsonl") and sorted(records("ray.jsonl")) == [0, 1, 2, 3]
+    assert run_trials(spec, 4, tmp_path / "ray.jsonl", ray=cluster).ran == 0  # resume: all there
+    _, kept = read_results(tmp_path / "ray.jsonl")
+    assert sorted(r["trial"] for r in kept) == [0, 1, 2, 3]
+
+
+def _busy_worker_seen(timeout: float = 60.0) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        for pid in os.listdir("/proc"):
+            try:
+                if Path(f"/proc/{pid}/cmdline").read_bytes().startswith(b"ray::_Worker.run"):
+                    return True
+            except (OSError, ValueError):
+                continue
+        time.sleep(0.05)
+    return False
+
+
+def test_ctrl_c_on_the_driver_leaves_a_resumable_dataset(cluster, box_set, tmp_path):  # noqa: F811
+    import subprocess
+
+    from nbv_mj.grasping.datagen import DatagenConfig
+
+    out = tmp_path / "ray"
+    cli = [str(Path(sys.executable).with_name("nbv-mj")), "datagen", "--objects", str(box_set), "--grasps", "48",
+           "--grasps-per-scene", "6", "--seed", "3", "--out", str(out), "--ray", cluster]
+    driver = subprocess.Popen(cli, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    assert _busy_worker_seen()
+    time.sleep(1.0)
+    driver.send_signal(signal.SIGINT)
+    stdout, stderr = driver.communicate(timeout=60)
+    assert driver.returncode == 0, stderr
+    assert "'interrupted': True" in stdout
+    resumed = subprocess.run(cli, capture_output=True, text=True, timeout=120, check=False)
+    assert resumed.returncode == 0, resumed.stderr
+    run_datagen(DatagenConfig(objects=str(box_set), grasps=48, grasps_per_scene=6, seed=3, workers=1,
+                              out=str(tmp_path / "local"), progress=False))
+    a, b = _scenes(tmp_path / "local"), _scenes(out)
+    assert sorted(b) == sorted(a) == list(range(8))
+    assert all(np.array_equal(a[i][k], b[i][k]) for i in a for k in a[i])
+
+
+def test_record_with_ray_is_refused_before_anything_is_written(tmp_path):
+    pytest.importorskip("ray")
+    out = tmp_path / "run.jsonl"
+    res = CliRunner().invoke(app, ["run", "--policy", "initial-view", "--objects", "test", "--protocol", "unfiltered",
+                                   "--trials", "1", "--out", str(out), "--ray", "auto",
+                                   "--record", str(tmp_path / "t.rrd")])
+    assert res.exit_code == 2 and "record without --ray" in res.output and not out.exists()

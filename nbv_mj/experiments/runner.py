@@ -173,7 +173,7 @@ def _make_scene(spec: RunSpec, seed: int):
 def run_trials(spec: RunSpec, trials: int, out: Path, workers: int = 1, force: bool = False,
                max_error_share: float = MAX_ERROR_SHARE, retry_errors: bool = False,
                recordings: dict[int, Path] | None = None,
-               on_record: Callable[[dict], None] | None = None) -> RunTally:
+               on_record: Callable[[dict], None] | None = None, ray: str | None = None) -> RunTally:
     """Run trials 0..trials-1 that ``out`` does not hold yet; every finished one is on disk at once.
 
     With ``retry_errors`` only the trials whose record is an error run again (their records are
@@ -181,6 +181,7 @@ def run_trials(spec: RunSpec, trials: int, out: Path, workers: int = 1, force: b
     ``max_error_share`` of its trials (those asked for, or held by ``out`` if more) are errors.
     ``recordings`` maps trials to Rerun files to record them into (``--record``); ``on_record``
     sees each record once it is on disk (bench/bench_soak.py samples the worker's memory there).
+    With ``ray`` (a cluster address, docs/cluster.md) the trials run on the cluster's workers.
     """
     if not 0.0 <= max_error_share <= 1.0:
         raise ConfigError(f"the error share limit must be in [0, 1], got {max_error_share}")
@@ -200,8 +201,13 @@ def run_trials(spec: RunSpec, trials: int, out: Path, workers: int = 1, force: b
     successes = 0
     bar = tqdm(total=total, initial=total - len(todo), desc=f"{spec.policy} on {Path(spec.scene).name}",
                unit="trial")
-    ctx = mp.get_context("spawn")
-    pool = ctx.Pool(max(1, workers), initializer=_start_worker, initargs=(spec, recordings))
+    if ray is not None:
+        from nbv_mj.cluster import TrialPool
+
+        pool = TrialPool(ray, spec)
+    else:
+        pool = mp.get_context("spawn").Pool(max(1, workers), initializer=_start_worker,
+                                            initargs=(spec, recordings))
     try:
         for record in pool.imap_unordered(run_trial, todo):
             writer.write(record)

@@ -14,10 +14,12 @@ from nbv_mj.policies.config import PolicyConfig
 
 def run_sweep(param: str, values: list[str], base: PolicyConfig, scene: str, objects: str | None, trials: int,
               seed: int, workers: int, out_dir: Path, policy: str = "nbv",
-              checkpoint: str | None = None, protocol: str = DEFAULT_PROTOCOL) -> dict[str, dict]:
+              checkpoint: str | None = None, protocol: str = DEFAULT_PROTOCOL,
+              ray: str | None = None) -> dict[str, dict]:
     """Run ``trials`` per value into ``out_dir/PARAM=VALUE.jsonl``; write ``sweep.json`` and ``sweep.png``.
 
     ``base`` must be ``protocol``'s policy config (:func:`nbv_mj.experiments.protocol.policy_config`).
+    With ``ray`` (a cluster address, docs/cluster.md) the trials run on the cluster's workers.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = {}
@@ -25,7 +27,7 @@ def run_sweep(param: str, values: list[str], base: PolicyConfig, scene: str, obj
         config = base.with_overrides([f"{param}={value}"])
         path = out_dir / f"{param}={value}.jsonl"
         spec = RunSpec(policy, scene, objects, seed, checkpoint, config.to_dict(), protocol)
-        run_trials(spec, trials, path, workers)
+        run_trials(spec, trials, path, workers, ray=ray)
         rows[value] = summarize(load_records([path]))[policy]
     (out_dir / "sweep.json").write_text(json.dumps({"param": param, "protocol": protocol, "objects": objects,
                                                     "results": rows}, indent=2) + "\n")
