@@ -336,8 +336,9 @@ def object_folder(objects: str) -> tuple[Path, str]:
     return Path(base).expanduser(), suffix
 
 
-def _run_inputs(spec) -> tuple[Path, str, Path]:
-    """The object folder (with its ``@part`` suffix) and the weights a run's workers load."""
+def _run_inputs(spec) -> tuple[str, Path, str, Path]:
+    """The object set a run's scenes are built from (``--objects``, else a scene file's own, else
+    ``test``), its folder and ``@part`` suffix, and the weights the workers load."""
     from nbv_mj.grasping.checkpoint import default_checkpoint_path
     from nbv_mj.sim.scene_yaml import load_scene_yaml
 
@@ -346,7 +347,7 @@ def _run_inputs(spec) -> tuple[Path, str, Path]:
         scene_file = spec.scene.endswith((".yaml", ".yml"))
         objects = load_scene_yaml(spec.scene, spec.seed).object_set if scene_file else "test"
     folder, suffix = object_folder(objects)
-    return folder.resolve(), suffix, Path(spec.checkpoint or default_checkpoint_path()).resolve()
+    return objects, folder.resolve(), suffix, Path(spec.checkpoint or default_checkpoint_path()).resolve()
 
 
 def map_trials(address: str, spec, trials: list[int]) -> Iterator[dict]:
@@ -356,10 +357,10 @@ def map_trials(address: str, spec, trials: list[int]) -> Iterator[dict]:
     from nbv_mj.experiments.results import ERROR
     from nbv_mj.experiments.runner import trial_seed
 
-    folder, suffix, weights = _run_inputs(spec)
+    objects, folder, suffix, weights = _run_inputs(spec)
     scene = Path(spec.scene).resolve() if Path(spec.scene).is_file() else None
     files = [folder, weights] + ([scene] if scene else [])
-    inputs = (str(folder), suffix, str(weights), str(scene) if scene else None)
+    inputs = (objects, str(folder), suffix, str(weights), str(scene) if scene else None)
     for out in imap_unordered(address, _setup_run, (spec, inputs), _run_trial, trials, files):
         if not isinstance(out, TaskFailure):
             yield out
@@ -394,21 +395,25 @@ class TrialPool:
         pass
 
 
-def _setup_run(local: dict[str, str], spec, inputs: tuple[str, str, str, str | None]) -> None:
+def _setup_run(local: dict[str, str], spec, inputs: tuple[str, str, str, str, str | None]) -> None:
     """This worker's run: ``spec`` with the object folder, weights and scene file of ``local``."""
     from nbv_mj.experiments import runner
 
-    folder, suffix, weights, scene = inputs
+    objects, folder, suffix, weights, scene = inputs
     here = runner.RunSpec(spec.policy, local[scene] if scene else spec.scene, local[folder] + suffix, spec.seed,
                           local[weights], spec.config, spec.protocol)
     runner._init_worker(here)
-    _RUN["names"] = {"scene": spec.scene, "objects": spec.objects}  # what the records say, as locally
+    _RUN.update(scene=spec.scene, objects=objects, local_objects=here.objects)
 
 
 def _run_trial(trial: int) -> dict:
+    """The runner's record, naming the scene and object set as a local run does (not the copies)."""
     from nbv_mj.experiments import runner
 
-    return {**runner.run_trial(trial), **_RUN["names"]}
+    record = {**runner.run_trial(trial), "scene": _RUN["scene"]}
+    if record["objects"] == _RUN["local_objects"]:
+        record["objects"] = _RUN["objects"]
+    return record
 
 
 # --------------------------------------------------------------------------------- datagen

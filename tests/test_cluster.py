@@ -270,3 +270,25 @@ def test_record_with_ray_is_refused_before_anything_is_written(tmp_path):
                                    "--trials", "1", "--out", str(out), "--ray", "auto",
                                    "--record", str(tmp_path / "t.rrd")])
     assert res.exit_code == 2 and "record without --ray" in res.output and not out.exists()
+
+
+def test_a_scene_file_run_on_the_cluster_names_its_files_as_locally(cluster, tmp_path):
+    from nbv_mj.experiments.protocol import policy_config
+    from nbv_mj.experiments.runner import RunSpec, run_trials
+    from nbv_mj.paths import asset_path
+    from nbv_mj.sim.objects import shared_objects_root
+
+    if not (shared_objects_root() / "vgn").is_dir():
+        pytest.skip("VGN's objects are not in the shared folder")
+    scene = str(asset_path("scenes", "a_favourable.yaml"))  # names its own set, vgn:packed/test
+    config = policy_config("unfiltered", ["max_updates=2", "window=2", "policy_rate=8.0"]).to_dict()
+    spec = RunSpec("initial-view", scene, None, 3, None, config, "unfiltered")
+    run_trials(spec, 1, tmp_path / "local.jsonl")
+    run_trials(spec, 1, tmp_path / "ray.jsonl", ray=cluster)
+
+    def record(name: str) -> dict:
+        (line,) = [json.loads(x) for x in (tmp_path / name).read_text().splitlines() if '"trial"' in x]
+        return {k: v for k, v in line.items() if k not in TIMINGS}
+
+    assert record("ray.jsonl") == record("local.jsonl")
+    assert record("ray.jsonl")["objects"] == "vgn:packed/test" and record("ray.jsonl")["scene"] == scene
