@@ -55,22 +55,28 @@ def _scenes(out: Path) -> dict[int, dict[str, np.ndarray]]:
     return scenes
 
 
+def _busy_worker(timeout: float = 60.0) -> int | None:
+    """The pid of the first Ray worker seen running a task (its title ``ray::_Worker.run``)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        for pid in os.listdir("/proc"):
+            try:
+                if Path(f"/proc/{pid}/cmdline").read_bytes().startswith(b"ray::_Worker.run"):
+                    return int(pid)
+            except (OSError, ValueError):
+                continue
+        time.sleep(0.05)
+    return None
+
+
 def _kill_a_busy_worker(after: float = 0.0) -> threading.Thread:
-    """A thread that SIGKILLs the first Ray worker it sees running a task (``ray::_Worker.run``)."""
+    """A thread that SIGKILLs a Ray worker ``after`` seconds into a task."""
     def kill() -> None:
-        end = time.monotonic() + 60
-        while time.monotonic() < end:
-            for pid in os.listdir("/proc"):
-                try:
-                    title = Path(f"/proc/{pid}/cmdline").read_bytes()
-                except (OSError, ValueError):
-                    continue
-                if title.startswith(b"ray::_Worker.run"):
-                    time.sleep(after)
-                    os.kill(int(pid), signal.SIGKILL)
-                    killed.append(int(pid))
-                    return
-            time.sleep(0.05)
+        pid = _busy_worker()
+        if pid is not None:
+            time.sleep(after)
+            os.kill(pid, signal.SIGKILL)
+            killed.append(pid)
 
     killed: list[int] = []
     thread = threading.Thread(target=kill, daemon=True)
@@ -226,19 +232,6 @@ def test_trials_on_the_cluster_match_local_and_survive_a_killed_worker(cluster, 
     assert sorted(r["trial"] for r in kept) == [0, 1, 2, 3]
 
 
-def _busy_worker_seen(timeout: float = 60.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        for pid in os.listdir("/proc"):
-            try:
-                if Path(f"/proc/{pid}/cmdline").read_bytes().startswith(b"ray::_Worker.run"):
-                    return True
-            except (OSError, ValueError):
-                continue
-        time.sleep(0.05)
-    return False
-
-
 def test_ctrl_c_on_the_driver_leaves_a_resumable_dataset(cluster, box_set, tmp_path):  # noqa: F811
     import subprocess
 
@@ -248,7 +241,7 @@ def test_ctrl_c_on_the_driver_leaves_a_resumable_dataset(cluster, box_set, tmp_p
     cli = [str(Path(sys.executable).with_name("nbv-mj")), "datagen", "--objects", str(box_set), "--grasps", "48",
            "--grasps-per-scene", "6", "--seed", "3", "--out", str(out), "--ray", cluster]
     driver = subprocess.Popen(cli, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    assert _busy_worker_seen()
+    assert _busy_worker() is not None
     time.sleep(1.0)
     driver.send_signal(signal.SIGINT)
     stdout, stderr = driver.communicate(timeout=60)
