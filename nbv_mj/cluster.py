@@ -2,8 +2,8 @@
 
 :func:`imap_unordered` has the shape of the local pools: a setup that runs once per worker
 process, then one function call per task, results in completion order. Each worker is an actor
-holding one CPU; it lives for the whole job, so its Warp kernel cache, its loaded network and
-its one torch thread are set up once. The files a job reads (object meshes, weights, scene
+holding one CPU; it lives for the whole job, so its Warp kernels (loaded from the node's
+kernel cache), its loaded network and its one torch thread are set up once. The files a job reads (object meshes, weights, scene
 files) travel in the object store and are unpacked under the worker's temp folder, so no path
 needs to exist on the workers. The results file stays the driver's: callers write what this
 yields, as they do for local pools.
@@ -231,6 +231,7 @@ class _Worker:
     def __init__(self, job: tuple) -> None:
         setup, setup_args, shipment = job
         check_worker()
+        warm_kernels()
         local = unpack(shipment, Path(tempfile.gettempdir()) / "nbv_mj-cluster")
         setup(local, *setup_args)
 
@@ -254,6 +255,21 @@ def check_worker() -> None:
     except Exception as err:  # noqa: BLE001 - any failure here means no headless rendering
         raise ClusterError(f"{where} cannot render with MuJoCo (MUJOCO_GL={os.environ['MUJOCO_GL']}: "
                            f"{type(err).__name__}: {err}); install EGL there (e.g. libegl1)") from None
+
+
+def warm_kernels() -> None:
+    """Load the Warp kernels into this worker from its node's kernel cache, building them first
+    where the cache lacks them: under a lock, so a node's workers never race to build them."""
+    import fcntl
+
+    import warp as wp
+
+    from nbv_mj.kernels import information_gain, tsdf
+
+    with open(Path(tempfile.gettempdir()) / "nbv_mj-warp.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        for module in (tsdf, information_gain):
+            wp.load_module(module, device="cpu")
 
 
 def _one_torch_thread() -> None:
@@ -443,14 +459,8 @@ def _localize(model, local: dict[str, str]):
 
 
 def _setup_datagen(local: dict[str, str], config, models: list) -> None:
-    import fcntl
-
     from nbv_mj.grasping import datagen
 
-    if config.tsdf_backend == "warp":  # build the kernel once per node; the others load it
-        with open(Path(tempfile.gettempdir()) / "nbv_mj-warp.lock", "w") as lock:
-            fcntl.flock(lock, fcntl.LOCK_EX)
-            datagen._warm_kernels()
     datagen._init_worker(config, [_localize(m, local) for m in models])
 
 
