@@ -32,7 +32,7 @@ from nbv_mj.errors import ConfigError, InputError, NbvError
 
 INSTALL_HINT = 'pip install -e ".[cluster]"'
 MAX_TRIES = 3  # runs of one task whose worker died, before it is recorded as failed
-CONNECT_TIMEOUT_S = 10.0
+CONNECT_TIMEOUT_S = 5.0  # the TCP check; Ray's own connect gives up after about 20 s more
 
 
 class ClusterError(NbvError):
@@ -84,12 +84,26 @@ def connect(address: str) -> bool:
     check_address(address)
     env = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     try:
-        ray.init(address=address, runtime_env={"env_vars": env}, log_to_driver=False,
-                 logging_level="ERROR", configure_logging=True)
+        with _quiet_stderr():  # Ray's C++ client logs each retry: the error below is the one line
+            ray.init(address=address, runtime_env={"env_vars": env}, log_to_driver=False,
+                     logging_level="ERROR", configure_logging=True)
     except (ConnectionError, RuntimeError, ValueError) as err:
         raise ClusterError(f"--ray {address}: cannot join the cluster ({_first_line(err)}); start one "
                            "with `ray start --head` (docs/cluster.md)") from None
     return True
+
+
+@contextlib.contextmanager
+def _quiet_stderr() -> Iterator[None]:
+    """Send this process's file descriptor 2 (C++ libraries log there) to /dev/null meanwhile."""
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 def pack(paths: Iterable[Path]) -> dict[str, dict[str, bytes]]:

@@ -285,3 +285,19 @@ def test_a_scene_file_run_on_the_cluster_names_its_files_as_locally(cluster, tmp
 
     assert record("ray.jsonl") == record("local.jsonl")
     assert record("ray.jsonl")["objects"] == "vgn:packed/test" and record("ray.jsonl")["scene"] == scene
+
+
+def test_sweep_through_the_cli_on_the_cluster(cluster, tmp_path):
+    import ray
+
+    out = tmp_path / "sweep"
+    try:
+        res = CliRunner().invoke(app, ["sweep", "--param", "window", "--values", "2", "--policy", "initial-view",
+                                       "--protocol", "unfiltered", "--objects", "test", "--trials", "2",
+                                       "--set", "max_updates=2", "--out", str(out), "--ray", cluster])
+    finally:
+        ray.shutdown()  # the CLI joined the cluster in this process
+    assert res.exit_code == 0, res.output
+    lines = [json.loads(x) for x in (out / "window=2.jsonl").read_text().splitlines()]
+    assert sorted(r["trial"] for r in lines if "trial" in r) == [0, 1]
+    assert json.loads((out / "sweep.json").read_text())["results"]["2"]["n"] == 2
