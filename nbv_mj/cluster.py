@@ -2,10 +2,10 @@
 
 :func:`imap_unordered` has the shape of the local pools: a setup that runs once per worker
 process, then one function call per task, results in completion order. Each worker is an actor
-holding one CPU; it lives for the whole job, so its Warp kernels (loaded from the node's
-kernel cache), its loaded network and its one torch thread are set up once. The files a job reads (object meshes, weights, scene
-files) travel in the object store and are unpacked under the worker's temp folder, so no path
-needs to exist on the workers. The results file stays the driver's: callers write what this
+holding one CPU; it lives for the whole job, so its Warp kernels (loaded from the node's kernel
+cache), its loaded network and its one torch thread are set up once. The files a job reads
+(object meshes, weights, scene files) travel in the object store and are unpacked under the
+worker's temp folder, so no path needs to exist on the workers. The results file stays the driver's: callers write what this
 yields, as they do for local pools.
 
 Faults: a task whose worker dies is run again on a fresh worker, at most ``MAX_TRIES`` times
@@ -156,7 +156,16 @@ def imap_unordered(address: str, setup: Callable[..., None], setup_args: tuple, 
             every worker lost.
     """
     ray = require_ray()
-    from ray.exceptions import RayActorError, RayError, RayTaskError
+    from ray.exceptions import (
+        NodeDiedError,
+        OutOfMemoryError,
+        RayActorError,
+        RayError,
+        RayTaskError,
+        WorkerCrashedError,
+    )
+
+    worker_lost = (RayActorError, WorkerCrashedError, OutOfMemoryError, NodeDiedError)
 
     queue = deque(items)
     if not queue:
@@ -183,8 +192,8 @@ def imap_unordered(address: str, setup: Callable[..., None], setup_args: tuple, 
             actor, item = pending.pop(ref)
             try:
                 result = ray.get(ref)
-            except RayActorError as err:
-                if err.actor_init_failed:
+            except worker_lost as err:
+                if getattr(err, "actor_init_failed", False):
                     raise ClusterError(f"--ray {address}: {_setup_reason(err)}") from None
                 ray.kill(actor)
                 actors.remove(actor)
@@ -236,7 +245,8 @@ def _setup_reason(err: Exception) -> str:
     if reason.startswith(own):  # check_worker's error names the worker and the fix already
         return reason.removeprefix(own)
     worker = f"the worker pid {where[1]} on {where[2]}" if where else "a worker"
-    return f"{worker} cannot set up: {reason}; install nbv_mj and MuJoCo's EGL there ({INSTALL_HINT})"
+    missing = "ModuleNotFoundError" in reason or "ImportError" in reason
+    return f"{worker} cannot set up: {reason}" + (f"; install nbv_mj there ({INSTALL_HINT})" if missing else "")
 
 
 class _Worker:
@@ -251,9 +261,6 @@ class _Worker:
 
     def run(self, work: Callable[[Any], Any], item: Any) -> Any:
         return work(item)
-
-    def pid(self) -> int:
-        return os.getpid()
 
 
 def check_worker() -> None:
