@@ -5,8 +5,8 @@ process, then one function call per task, results in completion order. Each work
 holding one CPU; it lives for the whole job, so its Warp kernels (loaded from the node's kernel
 cache), its loaded network and its one torch thread are set up once. The files a job reads
 (object meshes, weights, scene files) travel in the object store and are unpacked under the
-worker's temp folder, so no path needs to exist on the workers. The results file stays the driver's: callers write what this
-yields, as they do for local pools.
+worker's temp folder, so no path needs to exist on the workers. The results file stays the
+driver's: callers write what this yields, as they do for local pools.
 
 Faults: a task whose worker dies is run again on a fresh worker, at most ``MAX_TRIES`` times
 in all; a task that raises is yielded as a :class:`TaskFailure` with its reason, never rerun.
