@@ -337,7 +337,8 @@ def calibrate(checkpoint: str = typer.Option("shipped", help="VGN checkpoint, or
     except NbvError as err:
         _fail(err)
     at = table["above"]["0.9"]
-    precision = "-" if at["precision"] is None else f"{100 * at['precision']:.1f} %"
+    precision = "-" if at["precision"] is None else \
+        f"{100 * at['precision']:.1f} % ({100 * at['precision_balanced']:.1f} % balanced)"
     typer.echo(f"{table['grasps']} grasps ({100 * table['base_rate']:.1f} % succeed); scored >= 0.9: "
                f"{100 * at['share']:.1f} %, precision {precision}; {out}/reliability.png")
 

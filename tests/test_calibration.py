@@ -23,8 +23,12 @@ def test_the_table_bins_predictions_against_outcomes():
     assert top["count"] == 4 and top["success_rate"] == 0.75
     assert top["predicted"] == pytest.approx(np.mean([0.95, 0.92, 0.91, 0.99]))
     assert table["bins"][2]["count"] == 0 and table["bins"][2]["success_rate"] is None
-    assert table["above"]["0.9"] == {"count": 4, "share": 0.5, "precision": 0.75}
+    assert table["above"]["0.9"] == {"count": 4, "share": 0.5, "precision": 0.75, "precision_balanced": 0.75}
+    assert table["accuracy_at_0.5"] == 0.75
     assert table["above"]["0.7"]["count"] == 5 and table["above"]["0.7"]["precision"] == 0.6
+    rare = reliability_table(np.array([0.95, 0.95, 0.1, 0.1, 0.1]), np.array([1, 0, 0, 0, 0]))
+    assert rare["above"]["0.9"]["precision"] == 0.5  # 1 of 4 negatives passes: balanced 1 / 1.25
+    assert rare["above"]["0.9"]["precision_balanced"] == pytest.approx(1 / 1.25)
     with pytest.raises(InputError, match="no labelled grasps"):
         reliability_table(np.zeros(0), np.zeros(0))
 

@@ -56,13 +56,18 @@ def reliability_table(quality: np.ndarray, label: np.ndarray, bins: int = 10) ->
                      "predicted": float(quality[inside].mean()) if n else None,
                      "success_rate": float(label[inside].mean()) if n else None})
     above = {}
+    positives, negatives = max(int(label.sum()), 1), max(int((label == 0).sum()), 1)
     for t in THRESHOLDS:
         chosen = quality >= t
         n = int(chosen.sum())
+        tp, fp = int(label[chosen].sum()), int(n - label[chosen].sum())
+        # As if positives and negatives were equally many, as in training's balanced batches.
+        balanced = tp / positives / (tp / positives + fp / negatives) if n else None
         above[f"{t:g}"] = {"count": n, "share": n / len(quality),
-                           "precision": float(label[chosen].mean()) if n else None}
+                           "precision": tp / n if n else None, "precision_balanced": balanced}
+    accuracy = float(((quality > 0.5) == (label > 0.5)).mean())
     return {"grasps": len(quality), "positives": int(label.sum()), "base_rate": float(label.mean()),
-            "bins": rows, "above": above}
+            "accuracy_at_0.5": accuracy, "bins": rows, "above": above}
 
 
 def plot_reliability(table: dict, path: Path, title: str) -> None:
