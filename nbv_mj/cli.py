@@ -323,6 +323,21 @@ def train(data: list[Path] = typer.Option(..., "--data", help="dataset folders (
         _fail(err)
     typer.echo(f"checkpoint {result.checkpoint}; curves {result.curves_png}")
 @app.command()
+def data(dirs: list[Path] = typer.Argument(..., help="dataset folders written by nbv-mj datagen")) -> None:
+    """Scenes, grasps and positives per object set over dataset folders (their manifests' counts)."""
+    from nbv_mj.grasping.dataset import dataset_counts
+
+    try:
+        rows = dataset_counts(dirs)
+    except NbvError as err:
+        _fail(err)
+    typer.echo("| objects | scene | folders | scenes | grasps | positives |\n| --- | --- | ---: | ---: | ---: | ---: |")
+    for r in rows:
+        typer.echo(f"| {r['objects']} | {r['scene']} | {len(r['dirs'])} | {r['scenes']:,} | {r['grasps']:,} | "
+                   f"{r['positives']:,} ({100 * r['positive_rate']:.1f} %) |")
+
+
+@app.command()
 def calibrate(checkpoint: str = typer.Option("shipped", help="VGN checkpoint, or 'shipped'"),
               data: list[Path] = typer.Option(..., "--data", help="dataset folders of held-out objects "
                                               "(repeatable; datagen --objects SET@heldout)"),

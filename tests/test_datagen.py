@@ -13,6 +13,9 @@ import numpy as np
 import pytest
 import trimesh
 
+from typer.testing import CliRunner
+
+from nbv_mj.cli import app
 from nbv_mj.errors import ConfigError, InputError
 from nbv_mj.geometry import make_pose
 from nbv_mj.grasping.datagen import (
@@ -214,6 +217,10 @@ def test_a_changed_parameter_is_refused_and_the_manifest_counts_the_data(box_set
     assert run_datagen(config)["scenes_done_before"] == 1
     [row, total] = dataset_counts([out])
     assert row["objects"] == str(box_set) and row["grasps"] == total["grasps"] == counts["grasps"]
+    shown = CliRunner().invoke(app, ["data", str(out)])
+    assert shown.exit_code == 0 and f"| {box_set} | packed | 1 | 1 | {counts['grasps']:,} |" in shown.output
+    missing = CliRunner().invoke(app, ["data", str(tmp_path / "none")])
+    assert missing.exit_code != 0 and "has no manifest.json" in missing.output
 
 
 def test_policy_like_view_paths_look_at_an_object(box_set):
