@@ -12,7 +12,6 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 import pytest
 import trimesh
-
 from typer.testing import CliRunner
 
 from nbv_mj.cli import app
