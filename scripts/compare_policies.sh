@@ -3,7 +3,8 @@
 # on packed scenes, one row block of its Table III on a fixed scene file. Each run is resumable
 # (re-running skips finished trials); the wall time of each policy goes to $OUT_DIR/timing.txt.
 # PROTOCOL (default reference; or unfiltered, docs/protocol.md), OBJECTS (default: the
-# protocol's, vgn:packed/test under reference) and SEED (default 0) come from the environment.
+# protocol's, vgn:packed/test under reference), SEED (default 0) and CHECKPOINT (default: the
+# shipped weights) come from the environment.
 # Usage: scripts/compare_policies.sh SCENE TRIALS WORKERS OUT_DIR, e.g.
 #   scripts/compare_policies.sh packed 400 2 docs/results/table2_reference
 #   PROTOCOL=unfiltered OBJECTS=vgn:packed/test scripts/compare_policies.sh packed 400 2 docs/results/table2_unfiltered
@@ -15,13 +16,14 @@ fi
 SCENE=$1 TRIALS=$2 WORKERS=$3 OUT_DIR=$4
 NBV=${NBV:-.venv/bin/nbv-mj}
 PROTOCOL=${PROTOCOL:-reference}
-OBJECTS_ARGS=()
-if [ -n "${OBJECTS:-}" ]; then OBJECTS_ARGS=(--objects "$OBJECTS"); fi
+RUN_ARGS=()
+if [ -n "${OBJECTS:-}" ]; then RUN_ARGS=(--objects "$OBJECTS"); fi
+if [ -n "${CHECKPOINT:-}" ]; then RUN_ARGS+=(--checkpoint "$CHECKPOINT"); fi
 export MUJOCO_GL=${MUJOCO_GL:-egl}
 mkdir -p "$OUT_DIR"
 for policy in initial-view top-view top-trajectory nbv; do
   start=$(date +%s)
-  "$NBV" run --protocol "$PROTOCOL" "${OBJECTS_ARGS[@]}" --policy "$policy" --scene "$SCENE" --trials "$TRIALS" \
+  "$NBV" run --protocol "$PROTOCOL" "${RUN_ARGS[@]}" --policy "$policy" --scene "$SCENE" --trials "$TRIALS" \
     --seed "${SEED:-0}" --workers "$WORKERS" --out "$OUT_DIR/$policy.jsonl"
   echo "$policy $TRIALS trials, $WORKERS workers, protocol $PROTOCOL: $(( $(date +%s) - start )) s on $(nproc) cores" \
     | tee -a "$OUT_DIR/timing.txt"
