@@ -363,13 +363,16 @@ def clutter(scene: str = typer.Option("packed", help="packed or pile"),
             rounds: int = typer.Option(100, min=1), objects: str = typer.Option("test"),
             seed: int = typer.Option(0), views: int = typer.Option(1, min=1, help="views fused per grasp"),
             threshold: float = typer.Option(0.9, min=0.0, max=1.0, help="VGN quality threshold"),
-            checkpoint: str = typer.Option(None),
+            checkpoint: str = typer.Option(None, help="VGN checkpoint, or 'shipped' (the default)"),
             out: Path = typer.Option(Path("out/clutter.json")),
             ray: str = typer.Option(None, help=RAY_HELP)) -> None:
     """VGN's clutter-removal benchmark with the free-floating hand: GSR and DR."""
     from nbv_mj.cluster import prepare
+    from nbv_mj.grasping.checkpoint import SHIPPED
     from nbv_mj.grasping.clutter import ClutterConfig, run_clutter
 
+    if checkpoint == SHIPPED:
+        checkpoint = None  # the shipped weights, as without --checkpoint
     try:
         prepare(ray)
         summary = run_clutter(ClutterConfig(scene=scene, objects=objects, rounds=rounds, seed=seed, views=views,

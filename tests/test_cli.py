@@ -29,9 +29,11 @@ def test_sweep_runs_each_value_and_plots(tmp_path):
 
 def test_clutter_writes_its_summary(tmp_path):
     out = tmp_path / "clutter.json"
-    res = CliRunner().invoke(app, ["clutter", "--rounds", "1", "--threshold", "0.7", "--out", str(out)])
+    res = CliRunner().invoke(app, ["clutter", "--rounds", "1", "--threshold", "0.7", "--checkpoint", "shipped",
+                                   "--out", str(out)])
     assert res.exit_code == 0, res.output
     summary = json.loads(out.read_text())
+    assert summary["config"]["checkpoint"] is None  # 'shipped' names the default weights
     assert {"scene", "rounds", "gsr", "dr", "attempts"} <= set(summary)
     assert summary["rounds"] == 1 and 0.0 <= summary["gsr"] <= 1.0 and 0.0 <= summary["dr"] <= 1.0
 
