@@ -20,10 +20,10 @@ import torch
 from nbv_mj.errors import InputError
 from nbv_mj.grasping.checkpoint import load_checkpoint
 from nbv_mj.grasping.dataset import GraspDataset, load_shards
+from nbv_mj.grasping.detection import DetectionConfig
 from nbv_mj.grasping.network import FoldedVGN
 from nbv_mj.grasping.train import head_outputs
 
-DETECTION_SIGMA = 1.0  # detection's smoothing of the quality (DetectionConfig's default)
 THRESHOLDS = (0.5, 0.7, 0.8, 0.9)
 
 
@@ -36,7 +36,7 @@ def predicted_quality(checkpoint: str | os.PathLike, data: Sequence[str | os.Pat
     qualities, labels = [], []
     with torch.inference_mode():
         for batch in dataset.batches(batch_size, device, shuffle=False):
-            raw = head_outputs(fast, batch, DETECTION_SIGMA)
+            raw = head_outputs(fast, batch, DetectionConfig().sigma)
             qualities.append(torch.sigmoid(raw[:, 0]).cpu().numpy())
             labels.append(batch["label"].cpu().numpy())
     return np.concatenate(qualities), np.concatenate(labels)
