@@ -73,6 +73,12 @@ def transform_points(pose: npt.ArrayLike, points: npt.ArrayLike) -> np.ndarray:
     return p @ T[:3, :3].T + T[:3, 3]
 
 
+def on_sphere(centre: npt.ArrayLike, radius: float, theta: float, phi: float) -> np.ndarray:
+    """The point at polar angle ``theta`` (from +z, radians) and azimuth ``phi`` on a sphere."""
+    return np.asarray(centre, dtype=np.float64) + radius * np.array(
+        [np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
+
+
 def look_at(eye: npt.ArrayLike, target: npt.ArrayLike, up: npt.ArrayLike = (0.0, 0.0, 1.0)) -> np.ndarray:
     """Camera pose (optical frame) at ``eye`` whose z axis points at ``target``.
 

@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from nbv_mj.errors import ConfigError, InputError, NbvError
-from nbv_mj.geometry import Intrinsics, look_at, make_pose
+from nbv_mj.geometry import Intrinsics, look_at, make_pose, on_sphere
 from nbv_mj.grasping.detection import VGN, DetectionConfig
 from nbv_mj.kernels.tsdf import TSDFVolume
 from nbv_mj.policies.config import PolicyConfig
@@ -82,8 +82,7 @@ class ValidityCheck:
         """(4, 4, 4) camera poses (optical frame, world) looking at the workspace's floor centre."""
         centre = np.array([*WORKSPACE.centre[:2], WORKSPACE.lower[2]])
         theta = np.radians(self.polar_deg)
-        eyes = [centre + self.radius * np.array([np.sin(theta) * np.cos(p), np.sin(theta) * np.sin(p),
-                                                 np.cos(theta)]) for p in np.radians(self.azimuths_deg)]
+        eyes = [on_sphere(centre, self.radius, theta, p) for p in np.radians(self.azimuths_deg)]
         return np.stack([look_at(eye, centre) for eye in eyes])
 
 

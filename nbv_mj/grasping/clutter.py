@@ -16,7 +16,7 @@ import numpy as np
 from tqdm import tqdm
 
 from nbv_mj.errors import InputError, NbvError
-from nbv_mj.geometry import Intrinsics, look_at, make_pose
+from nbv_mj.geometry import Intrinsics, look_at, make_pose, on_sphere
 from nbv_mj.grasping.datagen import CAMERA, camera_hook, fuse_views
 from nbv_mj.grasping.detection import VGN, DetectionConfig
 from nbv_mj.grasping.grasp_trial import GraspWorld, TrialConfig
@@ -50,8 +50,7 @@ def clutter_views(config: ClutterConfig) -> np.ndarray:
     centre[2] = 0.0
     theta = np.deg2rad(config.view_polar_deg)
     phis = np.pi + np.linspace(-np.pi / 3, np.pi / 3, config.views) if config.views > 1 else [np.pi]
-    eyes = [centre + config.view_distance * np.array([np.sin(theta) * np.cos(p), np.sin(theta) * np.sin(p),
-                                                      np.cos(theta)]) for p in phis]
+    eyes = [on_sphere(centre, config.view_distance, theta, p) for p in phis]
     return np.array([look_at(e, centre) for e in eyes])
 
 

@@ -42,7 +42,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from nbv_mj.errors import ConfigError, InputError, NbvError
-from nbv_mj.geometry import Intrinsics, invert, look_at, make_pose
+from nbv_mj.geometry import Intrinsics, invert, look_at, make_pose, on_sphere
 from nbv_mj.grasping.grasp_trial import GraspWorld, Outcome, TrialConfig
 from nbv_mj.sim import panda
 from nbv_mj.sim.camera import DepthCamera
@@ -245,12 +245,6 @@ def camera_hook(intrinsics: Intrinsics):
     return add
 
 
-def _on_sphere(centre: np.ndarray, radius: float, polar_deg: float, azimuth: float) -> np.ndarray:
-    theta = np.radians(polar_deg)
-    return centre + radius * np.array([np.sin(theta) * np.cos(azimuth),
-                                       np.sin(theta) * np.sin(azimuth), np.cos(theta)])
-
-
 def sample_views(rng: np.random.Generator, config: DatagenConfig,
                  object_positions: np.ndarray) -> np.ndarray:
     """(V, 4, 4) camera poses (optical frame, world) of one scene.
@@ -271,11 +265,12 @@ def sample_views(rng: np.random.Generator, config: DatagenConfig,
         poses = []
         for k in range(count):
             polar = side * k / max(count - 1, 1) if top else side
-            poses.append(look_at(_on_sphere(centre, radius, polar, azimuth + k * step), centre))
+            poses.append(look_at(on_sphere(centre, radius, np.radians(polar), azimuth + k * step), centre))
         return np.stack(poses)
     centre = WORKSPACE.centre
-    poses = [look_at(_on_sphere(centre, rng.uniform(*config.view_distance), rng.uniform(*config.view_polar),
-                                rng.uniform(0.0, 2.0 * np.pi)), centre) for _ in range(count)]
+    poses = [look_at(on_sphere(centre, rng.uniform(*config.view_distance),
+                               np.radians(rng.uniform(*config.view_polar)), rng.uniform(0.0, 2.0 * np.pi)),
+                     centre) for _ in range(count)]
     return np.stack(poses)
 
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from nbv_mj.geometry import look_at
+from nbv_mj.geometry import look_at, on_sphere
 
 
 @dataclass(frozen=True)
@@ -28,8 +28,7 @@ class ViewSphere:
         Image "up" points along +z for tilted views; at the pole it points along +x (away from
         the robot), which is continuous with views approached from the robot's side.
         """
-        eye = self.centre + self.radius * np.array([np.sin(theta) * np.cos(phi),
-                                                    np.sin(theta) * np.sin(phi), np.cos(theta)])
+        eye = on_sphere(self.centre, self.radius, theta, phi)
         up = (1.0, 0.0, 0.0) if theta < 1e-6 else (0.0, 0.0, 1.0)
         return look_at(eye, self.centre, up)
 
