@@ -42,7 +42,7 @@ NOTES = ("target", "samples", "job_startup_s", "load_before", "load_after")
 
 def datagen_rate(scenes: int, workers: int, ray: str | None) -> float:
     """Grasps per wall second of one ``run_datagen`` into a temporary folder."""
-    from nbv_mj.grasping.datagen import DatagenConfig, run_datagen
+    from nbv_mj.training.datagen import DatagenConfig, run_datagen
 
     with tempfile.TemporaryDirectory() as out:
         config = DatagenConfig(grasps=scenes * 120, workers=workers, out=out, progress=False, ray=ray)

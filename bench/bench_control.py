@@ -32,9 +32,9 @@ from nbv_mj.experiments.episode import robot_only_ik  # noqa: E402
 from nbv_mj.geometry import invert, make_pose  # noqa: E402
 from nbv_mj.planning.views import ViewSphere  # noqa: E402
 from nbv_mj.robot.ik import PoseIK  # noqa: E402
-from nbv_mj.robot.sim_robot import SimRobot  # noqa: E402
+from nbv_mj.sim.robot import SimRobot  # noqa: E402
 from nbv_mj.robot.trajectory import time_joint_path  # noqa: E402
-from nbv_mj.sim import panda  # noqa: E402
+from nbv_mj.robot import panda  # noqa: E402
 from nbv_mj.sim.generators import generate_packed  # noqa: E402
 from nbv_mj.sim.objects import load_object_set  # noqa: E402
 from nbv_mj.sim.simulation import Simulation  # noqa: E402

@@ -7,7 +7,7 @@ With ``--vgn`` each kind also runs on VGN's meshes (``vgn:packed/train`` and
 ``vgn:pile/train``, rows named ``datagen_<kind>_vgn_...``) next to the baseline on
 ``--objects``, in the same run, with the ratio of their grasps per CPU second.
 
-Each kind runs ``--scenes`` scenes of the default :class:`~nbv_mj.grasping.datagen.DatagenConfig`
+Each kind runs ``--scenes`` scenes of the default :class:`~nbv_mj.training.datagen.DatagenConfig`
 in this process (one core) and reports, per kind:
 
 - ``datagen_<kind>_grasps_per_cpu_s``: labelled grasps per CPU second of this process, i.e. per
@@ -41,8 +41,8 @@ NOTES = ("scenes", "grasps", "objects", "workers", "tsdf")
 
 def bench_kind(kind: str, objects: str, scenes: int, workers: int, tsdf: str,
                label: str | None = None) -> list[dict]:
-    from nbv_mj.grasping.datagen import DatagenConfig, generate_scene, run_datagen
-    from nbv_mj.grasping.grasp_trial import Outcome
+    from nbv_mj.training.datagen import DatagenConfig, generate_scene, run_datagen
+    from nbv_mj.training.grasp_trial import Outcome
     from nbv_mj.sim.objects import load_object_set
 
     models = load_object_set(objects)

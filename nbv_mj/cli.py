@@ -274,7 +274,7 @@ def datagen(scene: str = typer.Option("packed", help="packed or pile"),
             ray: str = typer.Option(None, help=RAY_HELP)) -> None:
     """Self-supervised VGN grasp data in MuJoCo: scenes, fused TSDFs, labelled grasp trials."""
     from nbv_mj.cluster import prepare
-    from nbv_mj.grasping.datagen import DatagenConfig, run_datagen
+    from nbv_mj.training.datagen import DatagenConfig, run_datagen
 
     try:
         config = DatagenConfig(scene=scene, objects=objects, grasps=grasps, out=str(out), workers=workers,
@@ -309,9 +309,9 @@ def train(data: list[Path] = typer.Option(..., "--data", help="dataset folders (
     Datagen grids have the table at the grid floor; the policy's grid floor lies 5 cm (6.7
     voxels) below the target, so the default upward shift covers both.
     """
-    from nbv_mj.grasping.dataset import AugmentConfig
-    from nbv_mj.grasping.train import TrainConfig
-    from nbv_mj.grasping.train import train as train_vgn
+    from nbv_mj.training.dataset import AugmentConfig
+    from nbv_mj.training.train import TrainConfig
+    from nbv_mj.training.train import train as train_vgn
 
     try:
         config = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, device=device, seed=seed,
@@ -325,7 +325,7 @@ def train(data: list[Path] = typer.Option(..., "--data", help="dataset folders (
 @app.command()
 def data(dirs: list[Path] = typer.Argument(..., help="dataset folders written by nbv-mj datagen")) -> None:
     """Scenes, grasps and positives per object set over dataset folders (their manifests' counts)."""
-    from nbv_mj.grasping.dataset import dataset_counts
+    from nbv_mj.training.dataset import dataset_counts
 
     try:
         rows = dataset_counts(dirs)
@@ -344,7 +344,7 @@ def calibrate(checkpoint: str = typer.Option("shipped", help="VGN checkpoint, or
               out: Path = typer.Option(Path("out/calibration"), help="output folder"),
               device: str = typer.Option("cpu", help="cpu, cuda or auto")) -> None:
     """VGN's reliability on labelled grasps: predicted against measured success, precision at 0.9."""
-    from nbv_mj.grasping.calibration import calibrate as run_calibration
+    from nbv_mj.training.calibration import calibrate as run_calibration
     from nbv_mj.grasping.checkpoint import checkpoint_file
 
     try:
@@ -369,7 +369,7 @@ def clutter(scene: str = typer.Option("packed", help="packed or pile"),
     """VGN's clutter-removal benchmark with the free-floating hand: GSR and DR."""
     from nbv_mj.cluster import prepare
     from nbv_mj.grasping.checkpoint import SHIPPED
-    from nbv_mj.grasping.clutter import ClutterConfig, run_clutter
+    from nbv_mj.training.clutter import ClutterConfig, run_clutter
 
     if checkpoint == SHIPPED:
         checkpoint = None  # the shipped weights, as without --checkpoint

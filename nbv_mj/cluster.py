@@ -480,13 +480,13 @@ def _localize(model, local: dict[str, str]):
 
 
 def _setup_datagen(local: dict[str, str], config, models: list) -> None:
-    from nbv_mj.grasping import datagen
+    from nbv_mj.training import datagen
 
     datagen._init_worker(config, [_localize(m, local) for m in models])
 
 
 def _datagen_scene(scene_id: int):
-    from nbv_mj.grasping import datagen
+    from nbv_mj.training import datagen
 
     return datagen._work(scene_id)
 
@@ -519,7 +519,7 @@ def _setup_clutter(local: dict[str, str], config, models: list, weights: str) ->
 
 
 def _clutter_round(r: int) -> tuple[int, dict | None]:
-    from nbv_mj.grasping.clutter import clutter_round
+    from nbv_mj.training.clutter import clutter_round
 
     return r, clutter_round(r, _CLUTTER["models"], _CLUTTER["vgn"], _CLUTTER["config"])
 

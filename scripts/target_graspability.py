@@ -33,15 +33,15 @@ from nbv_mj.errors import InputError
 from nbv_mj.experiments.runner import trial_seed
 from nbv_mj.geometry import look_at
 from nbv_mj.grasping.checkpoint import checkpoint_file
-from nbv_mj.grasping.datagen import CAMERA, DatagenConfig, camera_hook, fuse_views, label_candidates
+from nbv_mj.training.datagen import CAMERA, DatagenConfig, camera_hook, fuse_views, label_candidates
 from nbv_mj.grasping.detection import VGN, DetectionConfig
-from nbv_mj.grasping.grasp_trial import GraspWorld, Outcome
+from nbv_mj.training.grasp_trial import GraspWorld, Outcome
 from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.scenes import make_scene
 from nbv_mj.sim.simulation import Simulation
 from nbv_mj.sim.targets import TargetChoice, select_target
-from nbv_mj.sim.workspace import WORKSPACE
-from nbv_mj.robot.sim_robot import SimRobot
+from nbv_mj.workspace import WORKSPACE
+from nbv_mj.sim.robot import SimRobot
 
 BOX_GROWTH = 0.01  # m: candidate points may lie this far outside the target's box
 

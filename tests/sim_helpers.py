@@ -8,7 +8,7 @@ import mink
 import numpy as np
 import trimesh
 
-from nbv_mj.sim import panda
+from nbv_mj.robot import panda
 from nbv_mj.sim.objects import ObjectModel, mass_summary, write_obj
 from nbv_mj.sim.scene import PlacedObject, Scene
 

@@ -21,8 +21,8 @@ from test_datagen import _config, box_set  # noqa: F401 - the fixture
 from typer.testing import CliRunner
 
 from nbv_mj.cli import app
-from nbv_mj.grasping.datagen import run_datagen
-from nbv_mj.grasping.dataset import read_shard, shard_paths
+from nbv_mj.training.datagen import run_datagen
+from nbv_mj.training.dataset import read_shard, shard_paths
 
 
 def test_ray_option_without_ray_names_the_install_command(monkeypatch, tmp_path):
@@ -188,7 +188,7 @@ def test_an_unreachable_address_is_one_line_within_30_s(tmp_path):
 
 
 def test_clutter_rounds_on_the_cluster_match_local(cluster, tmp_path):
-    from nbv_mj.grasping.clutter import ClutterConfig, run_clutter
+    from nbv_mj.training.clutter import ClutterConfig, run_clutter
 
     config = ClutterConfig(rounds=2, quality_threshold=0.7)
     local = run_clutter(config, tmp_path / "local.json")
@@ -235,7 +235,7 @@ def test_trials_on_the_cluster_match_local_and_survive_a_killed_worker(cluster, 
 def test_ctrl_c_on_the_driver_leaves_a_resumable_dataset(cluster, box_set, tmp_path):  # noqa: F811
     import subprocess
 
-    from nbv_mj.grasping.datagen import DatagenConfig
+    from nbv_mj.training.datagen import DatagenConfig
 
     out = tmp_path / "ray"
     cli = [str(Path(sys.executable).with_name("nbv-mj")), "datagen", "--objects", str(box_set), "--grasps", "48",

@@ -8,8 +8,8 @@ from nbv_mj.errors import InputError
 from nbv_mj.geometry import rotation_angle
 from nbv_mj.planning.controller import ControllerConfig, camera_twist, rotation_vector
 from nbv_mj.planning.views import ViewSphere
-from nbv_mj.robot.sim_robot import SimRobot
-from nbv_mj.sim import panda
+from nbv_mj.sim.robot import SimRobot
+from nbv_mj.robot import panda
 from nbv_mj.sim.scene import Scene
 from nbv_mj.sim.simulation import Simulation
 

@@ -14,7 +14,7 @@ from nbv_mj.robot.grasp_execution import (
     judge_grasp,
     plan_grasp,
 )
-from nbv_mj.robot.sim_robot import SimRobot
+from nbv_mj.sim.robot import SimRobot
 from nbv_mj.sim.simulation import ApproachChecker, Simulation
 
 BOX_SIZE = (0.05, 0.035, 0.08)  # the short side (y) is the one the fingers close across

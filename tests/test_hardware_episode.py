@@ -11,7 +11,7 @@ from nbv_mj.experiments.hardware_episode import run_hardware_episode
 from nbv_mj.grasping.detection import VGN
 from nbv_mj.grasping.network import VGNNet
 from nbv_mj.hardware import CameraConfig, HardwareConfig, make_franka_robot
-from nbv_mj.hardware.testing import (
+from nbv_mj.testing.hardware_peers import (
     FrankySim,
     SoftwareDepthCamera,
     franky_sim_unavailable,

@@ -44,7 +44,7 @@ from nbv_mj.hardware.safety import (
     limit_camera_twist,
     point_velocity,
 )
-from nbv_mj.hardware.testing import (
+from nbv_mj.testing.hardware_peers import (
     FrankySim,
     SoftwareDepthCamera,
     franky_sim_unavailable,

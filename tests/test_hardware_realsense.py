@@ -14,7 +14,7 @@ from nbv_mj.errors import InputError
 from nbv_mj.geometry import Intrinsics, make_pose, rotation_angle
 from nbv_mj.hardware import CameraConfig, CameraTimeout, SafetyStop, check_camera_resolution
 from nbv_mj.hardware.sync import PoseBuffer, interpolate_pose
-from nbv_mj.hardware.testing import SoftwareDepthCamera, realsense_unavailable, time_limit
+from nbv_mj.testing.hardware_peers import SoftwareDepthCamera, realsense_unavailable, time_limit
 
 RS_SKIP = realsense_unavailable()
 needs_rs = pytest.mark.skipif(RS_SKIP is not None, reason=RS_SKIP or "")

@@ -7,7 +7,7 @@ from nbv_mj.experiments.episode import robot_only_ik
 from nbv_mj.geometry import invert, make_pose, rotation_angle
 from nbv_mj.planning.views import ViewSphere
 from nbv_mj.robot.trajectory import time_joint_path
-from nbv_mj.sim import panda
+from nbv_mj.robot import panda
 
 
 def _fk(model, q):

@@ -14,7 +14,7 @@ from nbv_mj.kernels.tsdf import TSDFVolume
 from nbv_mj.planning.views import ViewSphere
 from nbv_mj.policies.config import PolicyConfig
 from nbv_mj.policies.perception import task_frame
-from nbv_mj.robot.sim_robot import SimRobot
+from nbv_mj.sim.robot import SimRobot
 from nbv_mj.sim.scenes import make_scene
 from nbv_mj.sim.simulation import Simulation
 from nbv_mj.sim.targets import select_target

@@ -8,7 +8,8 @@ import pytest
 
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import invert, make_pose, rotation_angle
-from nbv_mj.sim import panda, world
+from nbv_mj.robot import panda
+from nbv_mj.sim import world
 
 
 def dh_flange_pose(q: np.ndarray) -> np.ndarray:

@@ -111,7 +111,7 @@ def test_nbv_keeps_only_reachable_views_rolling_those_it_must(untrained_vgn):
     from nbv_mj.experiments.episode import robot_only_ik
     from nbv_mj.geometry import invert
     from nbv_mj.policies.policy import NextBestViewPolicy
-    from nbv_mj.sim import panda
+    from nbv_mj.robot import panda
 
     ik = robot_only_ik()
     policy = NextBestViewPolicy(PolicyConfig(), untrained_vgn, ik)
@@ -133,7 +133,7 @@ def test_nbv_gain_follows_ig_count(untrained_vgn):
     from nbv_mj.experiments.episode import robot_only_ik
     from nbv_mj.geometry import Intrinsics, invert
     from nbv_mj.policies.policy import NextBestViewPolicy
-    from nbv_mj.sim import panda
+    from nbv_mj.robot import panda
 
     ik = robot_only_ik()
     T_tcp_cam = invert(panda.T_HAND_TCP) @ panda.T_HAND_CAM

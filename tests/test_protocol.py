@@ -24,7 +24,7 @@ from nbv_mj.grasping.checkpoint import save_checkpoint
 from nbv_mj.grasping.detection import VGN
 from nbv_mj.grasping.network import VGNNet
 from nbv_mj.sim.generators import ReferenceSceneConfig, generate_reference
-from nbv_mj.sim.workspace import WORKSPACE
+from nbv_mj.workspace import WORKSPACE
 
 REFERENCE_ARM = ReferenceSceneConfig().arm_home
 

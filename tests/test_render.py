@@ -9,7 +9,8 @@ from scipy import ndimage
 
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import Intrinsics, look_at, transform_points
-from nbv_mj.sim import panda, world
+from nbv_mj.robot import panda
+from nbv_mj.sim import world
 from nbv_mj.sim.camera import DepthCamera
 
 BOX_CENTRE = np.array([0.5, 0.02, 0.06])

@@ -24,7 +24,7 @@ from nbv_mj.sim.objects import load_object_set, shared_objects_root
 from nbv_mj.sim.scenes import make_scene
 from nbv_mj.sim.simulation import Simulation
 from nbv_mj.sim.targets import visible_pixels
-from nbv_mj.sim.workspace import WORKSPACE, Workspace
+from nbv_mj.workspace import WORKSPACE, Workspace
 
 FAVOURABLE = str(asset_path("scenes", "generated", "a_favourable.yaml"))  # no VGN folder needed
 

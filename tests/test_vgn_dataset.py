@@ -10,7 +10,7 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from nbv_mj.errors import InputError
-from nbv_mj.grasping.dataset import (
+from nbv_mj.training.dataset import (
     AugmentConfig,
     GraspDataset,
     ShardWriter,

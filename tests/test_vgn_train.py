@@ -11,10 +11,10 @@ from scipy.spatial.transform import Rotation
 
 from nbv_mj.errors import ConfigError, InputError
 from nbv_mj.grasping.checkpoint import load_checkpoint
-from nbv_mj.grasping.dataset import ShardWriter
+from nbv_mj.training.dataset import ShardWriter
 from nbv_mj.grasping.detection import VGN, smooth_quality
 from nbv_mj.grasping.network import FoldedVGN, VGNNet
-from nbv_mj.grasping.train import (
+from nbv_mj.training.train import (
     TrainConfig,
     head_outputs,
     initial_network,

@@ -21,13 +21,13 @@ from nbv_mj.robot.grasp_execution import (
 )
 from nbv_mj.robot.ik import PoseIK
 from nbv_mj.robot.interface import Robot
-from nbv_mj.robot.sim_robot import SimRobot
-from nbv_mj.sim import panda
+from nbv_mj.sim.robot import SimRobot
+from nbv_mj.robot import panda
 from nbv_mj.sim.objects import ObjectModel
 from nbv_mj.sim.scene import Scene
 from nbv_mj.sim.simulation import ApproachChecker, Simulation
 from nbv_mj.sim.targets import select_target
-from nbv_mj.sim.workspace import WORKSPACE
+from nbv_mj.workspace import WORKSPACE
 from nbv_mj.viz.observer import EpisodeObserver
 
 OUTCOMES = ("succeeded", "failed", "aborted", "no_motion_plan")

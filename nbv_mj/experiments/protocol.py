@@ -30,7 +30,7 @@ from nbv_mj.sim.objects import ObjectModel, load_object_set
 from nbv_mj.sim.scene import Scene
 from nbv_mj.sim.simulation import Simulation
 from nbv_mj.sim.targets import select_target
-from nbv_mj.sim.workspace import WORKSPACE
+from nbv_mj.workspace import WORKSPACE
 
 PROTOCOLS = ("reference", "unfiltered")
 DEFAULT_PROTOCOL = "reference"
@@ -118,7 +118,7 @@ _CHECK_CAMERA = "validity_camera"
 
 
 def _camera_hook(intrinsics: Intrinsics):
-    from nbv_mj.sim import panda
+    from nbv_mj.robot import panda
 
     def add(spec: mujoco.MjSpec) -> None:
         panda.set_camera_intrinsics(spec.worldbody.add_camera(name=_CHECK_CAMERA), intrinsics)

@@ -10,7 +10,7 @@ import numpy as np
 from nbv_mj.errors import ConfigError, InputError
 from nbv_mj.geometry import check_rigid, make_pose
 from nbv_mj.hardware.safety import JOINT_LIMITS, SafetyConfig
-from nbv_mj.sim.workspace import WORKSPACE, Workspace
+from nbv_mj.workspace import WORKSPACE, Workspace
 
 # Franka's end-effector frame closes its fingers along its y axis; nbv_mj's TCP closes along
 # x with the same approach axis z, hence a quarter turn about z.

@@ -19,7 +19,7 @@ import yaml
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import Intrinsics
 from nbv_mj.hardware.errors import UnsafeCommand
-from nbv_mj.sim.workspace import WORKSPACE, Workspace
+from nbv_mj.workspace import WORKSPACE, Workspace
 
 
 # Joint position limits [rad] from Franka's datasheets (Panda and FR3 differ).

@@ -19,7 +19,7 @@ import numpy as np
 
 from nbv_mj.errors import ConfigError
 from nbv_mj.geometry import invert
-from nbv_mj.sim import panda
+from nbv_mj.robot import panda
 
 
 @lru_cache(maxsize=4)

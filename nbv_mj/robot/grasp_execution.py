@@ -18,7 +18,7 @@ from nbv_mj.errors import NbvError
 from nbv_mj.geometry import check_rigid, make_pose
 from nbv_mj.robot.ik import PoseIK
 from nbv_mj.robot.interface import Robot
-from nbv_mj.sim.panda import MAX_WIDTH
+from nbv_mj.robot.panda import MAX_WIDTH
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ import numpy as np
 
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import Intrinsics
-from nbv_mj.sim.panda import CAMERA, apply_camera_intrinsics
+from nbv_mj.robot.panda import CAMERA, apply_camera_intrinsics
 
 # Geom groups that are rendered: 0-2 (robot, objects, table). Groups 3-5 hold collision-only
 # geoms and helper volumes (e.g. the workspace box) that a depth sensor must not see.

@@ -16,11 +16,11 @@ import mujoco
 import numpy as np
 
 from nbv_mj.errors import InputError, NbvError
-from nbv_mj.sim import panda
+from nbv_mj.robot import panda
 from nbv_mj.sim.objects import ObjectModel
 from nbv_mj.sim.scene import PlacedObject, Scene
 from nbv_mj.sim.simulation import Simulation
-from nbv_mj.sim.workspace import WORKSPACE, Workspace
+from nbv_mj.workspace import WORKSPACE, Workspace
 
 HOLLOW_CATEGORIES = ("cup", "mug", "bowl")
 

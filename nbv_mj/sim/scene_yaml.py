@@ -26,9 +26,9 @@ import numpy as np
 import yaml
 
 from nbv_mj.errors import InputError
-from nbv_mj.sim import panda
+from nbv_mj.robot import panda
 from nbv_mj.sim.scene import PlacedObject, Scene
-from nbv_mj.sim.workspace import WORKSPACE, Workspace
+from nbv_mj.workspace import WORKSPACE, Workspace
 
 _TOP_KEYS = {"object_set", "arm_q", "target", "randomize", "objects"}
 _OBJECT_KEYS = {"name", "model", "position", "rpy", "scale", "group"}

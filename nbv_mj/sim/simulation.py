@@ -3,7 +3,7 @@ truth.
 
 Ground truth here (object poses, bounding boxes, contacts) is what the simulator knows and the
 policy does not; the policy sees the world only through
-:class:`nbv_mj.robot.sim_robot.SimRobot`.
+:class:`nbv_mj.sim.robot.SimRobot`.
 """
 
 from __future__ import annotations
@@ -16,10 +16,10 @@ import numpy as np
 
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import Intrinsics
-from nbv_mj.sim import panda
+from nbv_mj.robot import panda
 from nbv_mj.sim.objects import ObjectModel, add_object
 from nbv_mj.sim.scene import PlacedObject, Scene
-from nbv_mj.sim.workspace import WORKSPACE, Workspace
+from nbv_mj.workspace import WORKSPACE, Workspace
 from nbv_mj.sim.world import TABLE_GEOM, build_world
 
 ROBOT_ROOT_BODY = "link0"  # the Panda base link; every robot body descends from it

@@ -21,8 +21,8 @@ import numpy.typing as npt
 
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import Intrinsics, check_rigid, invert
-from nbv_mj.sim import panda
-from nbv_mj.sim.workspace import WORKSPACE
+from nbv_mj.robot import panda
+from nbv_mj.workspace import WORKSPACE
 
 SpecHook = Callable[[mujoco.MjSpec], Any]
 

@@ -27,7 +27,7 @@ done <<< "$SPECS"
 wait
 for f in /root/datagen_*.log; do echo "== $f"; tail -c 400 "$f"; echo; done
 python3 -c "
-from nbv_mj.grasping.dataset import dataset_counts
+from nbv_mj.training.dataset import dataset_counts
 import glob, json
 for r in dataset_counts(sorted(glob.glob('/root/data/*/'))):
     print(json.dumps({k: v for k, v in r.items() if k != 'dirs'}))"

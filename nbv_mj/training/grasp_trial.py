@@ -33,7 +33,7 @@ import numpy.typing as npt
 
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import Intrinsics, make_pose
-from nbv_mj.sim import panda
+from nbv_mj.robot import panda
 from nbv_mj.sim.objects import ObjectModel, add_object
 from nbv_mj.sim.scene import Scene
 from nbv_mj.sim.world import (

@@ -15,7 +15,7 @@ from nbv_mj.geometry import Intrinsics, invert
 from nbv_mj.robot.diff_ik import DifferentialIK, twist_of_site
 from nbv_mj.robot.interface import DepthFrame, JointState, Robot
 from nbv_mj.robot.trajectory import time_joint_path
-from nbv_mj.sim import panda
+from nbv_mj.robot import panda
 from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.simulation import Simulation
 

@@ -4,7 +4,7 @@ Per scene (one task for a worker process):
 
 1. **Scene**: a seeded packed or pile scene from the project's generators (built and settled
    in the arm's world), rebuilt with the same settled object poses in the free-hand world
-   (:class:`~nbv_mj.grasping.grasp_trial.GraspWorld`), compiled once.
+   (:class:`~nbv_mj.training.grasp_trial.GraspWorld`), compiled once.
 2. **TSDF**: 1 to 6 depth views (random count) from a free camera, fused with the kernels'
    :class:`~nbv_mj.kernels.tsdf.TSDFVolume` over the workspace cube (task frame = its min
    corner, N = 40, l = 0.3 m), or with :class:`NumpyTSDF`, the same rule in numpy for machines
@@ -18,7 +18,7 @@ Per scene (one task for a worker process):
 4. **Labels**: each candidate is one trial from the scene's rest state
    (:meth:`GraspWorld.trial`): collision-free approach, close with force, lift.
 
-Scenes go to incremental shards through :class:`~nbv_mj.grasping.dataset.ShardWriter` (task
+Scenes go to incremental shards through :class:`~nbv_mj.training.dataset.ShardWriter` (task
 frame positions in metres, ``R_task_tcp`` as an xyzw quaternion, final width, label). Scene
 ``i`` of a run depends only on the run seed, ``i`` and the parameters, so a resumed run skips
 the scenes already stored and a changed parameter set is refused by the writer.
@@ -43,12 +43,12 @@ from scipy.spatial.transform import Rotation
 
 from nbv_mj.errors import ConfigError, InputError, NbvError
 from nbv_mj.geometry import Intrinsics, invert, look_at, make_pose, on_sphere
-from nbv_mj.grasping.grasp_trial import GraspWorld, Outcome, TrialConfig
-from nbv_mj.sim import panda
+from nbv_mj.training.grasp_trial import GraspWorld, Outcome, TrialConfig
+from nbv_mj.robot import panda
 from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.generators import SceneConfig, generate_packed, generate_pile
 from nbv_mj.sim.objects import ObjectModel, load_object_set
-from nbv_mj.sim.workspace import WORKSPACE
+from nbv_mj.workspace import WORKSPACE
 
 SCENE_KINDS = ("packed", "pile")
 CAMERA = "datagen_camera"
@@ -539,7 +539,7 @@ def run_datagen(config: DatagenConfig) -> dict:
     from tqdm import tqdm
 
     # Imported here: the dataset module pulls in torch, which the workers never need.
-    from nbv_mj.grasping.dataset import ShardWriter
+    from nbv_mj.training.dataset import ShardWriter
 
     models = load_object_set(config.objects)
     if not models:

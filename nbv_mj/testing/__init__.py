@@ -1,0 +1,1 @@
+"""Fixtures shipped for tests: simulated peers of the Franka and RealSense drivers."""
