@@ -107,6 +107,69 @@ def rotation_angle(R_a: npt.ArrayLike, R_b: npt.ArrayLike) -> float:
 
 
 @dataclass(frozen=True)
+class Box:
+    """Axis-aligned box, ``lower`` and ``upper`` corners in metres (the base frame, as a rule).
+
+    The workspace cube, the target boxes' bounds and the hardware's camera and TCP safety
+    boxes are all of this kind.
+    """
+
+    lower: tuple[float, float, float]
+    upper: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        lo = np.asarray(self.lower, dtype=np.float64)
+        hi = np.asarray(self.upper, dtype=np.float64)
+        if lo.shape != (3,) or hi.shape != (3,):
+            raise InputError(f"box corners must be 3-vectors, got {self.lower} and {self.upper}")
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            raise InputError(f"box corners must be finite, got {self.lower} and {self.upper}")
+        if not np.all(lo < hi):
+            raise InputError(f"box needs lower < upper on every axis, got lower={lo.tolist()} "
+                             f"upper={hi.tolist()}")
+        object.__setattr__(self, "lower", tuple(float(v) for v in lo))
+        object.__setattr__(self, "upper", tuple(float(v) for v in hi))
+
+    @property
+    def size(self) -> float:
+        """Edge length of a cube box (the workspace); raises for a box that is not a cube."""
+        edges = np.subtract(self.upper, self.lower)
+        if np.ptp(edges) > 1e-9:
+            raise InputError(f"box {list(self.lower)}..{list(self.upper)} is not a cube (edges "
+                             f"{edges.round(4).tolist()} m); it has no single size")
+        return float(edges[0])
+
+    @property
+    def centre(self) -> np.ndarray:
+        return (np.asarray(self.lower) + np.asarray(self.upper)) / 2.0
+
+    def contains(self, points: npt.ArrayLike, margin: float = 0.0) -> bool:
+        """Whether every (..., 3) point lies inside the box grown by ``margin`` metres on every side."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        return bool(np.all(p >= np.asarray(self.lower) - margin)
+                    and np.all(p <= np.asarray(self.upper) + margin))
+
+    def check_bbox(self, bbox_min: npt.ArrayLike, bbox_max: npt.ArrayLike, margin: float = 0.05,
+                   name: str = "bbox") -> tuple[np.ndarray, np.ndarray]:
+        """Validate a target box: finite, non-empty, and inside this box (the workspace) plus ``margin``."""
+        lo = np.asarray(bbox_min, dtype=np.float64).reshape(-1)
+        hi = np.asarray(bbox_max, dtype=np.float64).reshape(-1)
+        if lo.shape != (3,) or hi.shape != (3,):
+            raise InputError(f"{name} corners must be 3-vectors, got {lo.shape} and {hi.shape}")
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            raise InputError(f"{name} contains NaN or inf: min={lo.tolist()} max={hi.tolist()}")
+        if np.any(hi - lo <= 1e-4):
+            raise InputError(f"{name} is empty or inverted (max must exceed min on every axis): "
+                             f"min={lo.round(4).tolist()} max={hi.round(4).tolist()}")
+        if not (self.contains(lo, margin) and self.contains(hi, margin)):
+            raise InputError(f"{name} min={lo.round(3).tolist()} max={hi.round(3).tolist()} lies "
+                             f"outside the workspace {list(self.lower)}..{list(self.upper)} "
+                             f"(margin {margin} m); "
+                             "give the box in the robot base frame, in metres")
+        return lo, hi
+
+
+@dataclass(frozen=True)
 class Intrinsics:
     """Pinhole intrinsics of a depth camera, in pixels, with clipping planes in metres.
 

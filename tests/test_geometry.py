@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from nbv_mj.errors import InputError
-from nbv_mj.geometry import Intrinsics, check_depth, check_rigid, check_rigid_batch, invert, look_at
+from nbv_mj.geometry import Box, Intrinsics, check_depth, check_rigid, check_rigid_batch, invert, look_at
 
 
 def test_look_at_points_optical_axis_at_target():
@@ -67,3 +67,49 @@ def test_depth_checks():
         check_depth(np.zeros((4, 4, 1), dtype=np.float32))
     with pytest.raises(InputError, match="negative"):
         check_depth(-good)
+
+
+@pytest.mark.parametrize("lower, upper, match", [
+    ((0.0, 0.0), (1.0, 1.0, 1.0), "3-vectors"),
+    ((0.0, np.nan, 0.0), (1.0, 1.0, 1.0), "finite"),
+    ((0.0, 0.0, 1.0), (1.0, 1.0, 1.0), "lower < upper"),
+])
+def test_invalid_boxes_are_rejected(lower, upper, match):
+    with pytest.raises(InputError, match=match):
+        Box(lower, upper)
+
+
+def test_box_contains_points_with_a_margin():
+    box = Box((0.0, 0.0, 0.0), (1.0, 2.0, 1.0))
+    assert box.lower == (0.0, 0.0, 0.0) and all(isinstance(v, float) for v in box.upper)
+    assert box.contains([1.0, 2.0, 0.0])  # the boundary is inside
+    assert box.contains([[0.5, 1.0, 0.5], [0.1, 0.1, 0.1]])
+    assert not box.contains([[0.5, 1.0, 0.5], [1.01, 0.1, 0.1]])  # every point must be inside
+    assert box.contains([1.01, 0.1, 0.1], margin=0.02)
+    assert not box.contains([0.5, 0.5, -0.02], margin=0.01)
+    assert np.allclose(box.centre, [0.5, 1.0, 0.5])
+
+
+def test_only_a_cube_has_a_size():
+    assert Box((0.35, -0.15, 0.0), (0.65, 0.15, 0.3)).size == 0.65 - 0.35
+    with pytest.raises(InputError, match="not a cube"):
+        Box((0.0, 0.0, 0.0), (1.0, 2.0, 1.0)).size
+
+
+@pytest.mark.parametrize("lo, hi, match", [
+    ([0.5, 0.0], [0.6, 0.1, 0.1], "3-vectors"),
+    ([0.5, 0.0, np.inf], [0.6, 0.1, 0.1], "NaN or inf"),
+    ([0.5, 0.0, 0.1], [0.6, 0.1, 0.1], "empty or inverted"),
+    ([0.9, 0.0, 0.0], [1.0, 0.1, 0.1], "outside the workspace"),
+])
+def test_check_bbox_rejects_bad_target_boxes(lo, hi, match):
+    with pytest.raises(InputError, match=match):
+        Box((0.35, -0.15, 0.0), (0.65, 0.15, 0.3)).check_bbox(lo, hi)
+
+
+def test_check_bbox_allows_the_margin():
+    box = Box((0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
+    lo, hi = box.check_bbox([-0.04, 0.0, 0.0], [0.5, 0.5, 0.5])
+    assert lo.shape == hi.shape == (3,)
+    with pytest.raises(InputError, match="outside"):
+        box.check_bbox([-0.04, 0.0, 0.0], [0.5, 0.5, 0.5], margin=0.01)

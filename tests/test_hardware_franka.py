@@ -20,7 +20,7 @@ import yaml
 from scipy.spatial.transform import Rotation
 
 from nbv_mj.errors import ConfigError, InputError
-from nbv_mj.geometry import check_rigid, invert, make_pose, rotation_angle
+from nbv_mj.geometry import Box, check_rigid, invert, make_pose, rotation_angle
 from nbv_mj.hardware import (
     CameraConfig,
     CameraTimeout,
@@ -37,7 +37,6 @@ from nbv_mj.hardware.config import DEFAULT_T_EE_TCP
 from nbv_mj.hardware.franka import FrankaArm
 from nbv_mj.hardware.safety import (
     JOINT_LIMITS,
-    Box,
     box_scale,
     camera_twist_to_ee,
     check_joint_waypoints,

@@ -17,6 +17,7 @@ from typer.testing import CliRunner
 
 from nbv_mj.cli import app
 from nbv_mj.errors import InputError, NbvError
+from nbv_mj.geometry import Box
 from nbv_mj.paths import asset_path
 from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.generators import SceneConfig, generate_packed, generate_pile, place_packed
@@ -24,7 +25,7 @@ from nbv_mj.sim.objects import load_object_set, shared_objects_root
 from nbv_mj.sim.scenes import make_scene
 from nbv_mj.sim.simulation import Simulation
 from nbv_mj.sim.targets import visible_pixels
-from nbv_mj.workspace import WORKSPACE, Workspace
+from nbv_mj.workspace import WORKSPACE
 
 FAVOURABLE = str(asset_path("scenes", "generated", "a_favourable.yaml"))  # no VGN folder needed
 
@@ -90,7 +91,7 @@ def test_yaml_scene_settles_on_the_table(models):
     assert all(abs(o.position[2]) < 0.003 for o in scene.objects)  # fell the 2 mm, at rest
 
 
-TINY = Workspace((0.45, -0.02, 0.0), (0.49, 0.02, 0.3))
+TINY = Box((0.45, -0.02, 0.0), (0.49, 0.02, 0.3))
 
 
 @pytest.mark.parametrize("generate, config, workspace", [
@@ -115,7 +116,7 @@ def test_pile_of_objects_that_always_roll_away_fails(tmp_path):
     ball = _ball_model(tmp_path)
     config = SceneConfig(max_attempts=2, settle_time=1.0)
     with pytest.raises(NbvError, match="2 attempts"):
-        generate_pile([ball], 0, "balls", config, Workspace((0.5, -0.03, 0.0), (0.6, 0.07, 0.3)))
+        generate_pile([ball], 0, "balls", config, Box((0.5, -0.03, 0.0), (0.6, 0.07, 0.3)))
 
 
 @pytest.mark.parametrize("kind, objects, match", [
@@ -240,17 +241,6 @@ def _ball_model(folder):
     p = mass_summary([mesh], 0.05)
     return ObjectModel("ball", None, (path,), 0.05, tuple(p["com"]), tuple(p["inertia"]),
                        tuple(p["aabb_min"]), tuple(p["aabb_max"]), float(p["radius_xy"]))
-
-
-@pytest.mark.parametrize("lo, hi, match", [
-    ([0.9, 0.0, 0.0], [1.0, 0.1, 0.1], "outside the workspace"),
-    ([0.5, 0.0, 0.1], [0.5, 0.1, 0.0], "empty or inverted"),
-    ([0.5, np.nan, 0.0], [0.6, 0.1, 0.1], "NaN"),
-    ([0.5, 0.0], [0.6, 0.1], "3-vectors"),
-])
-def test_target_boxes_outside_the_workspace_are_refused(lo, hi, match):
-    with pytest.raises(InputError, match=match):
-        WORKSPACE.check_bbox(lo, hi, name="target box")
 
 
 # ------------------------------------------------------------------- large hollow objects

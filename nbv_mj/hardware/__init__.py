@@ -8,10 +8,10 @@ from nbv_mj.hardware.calibration import HandEyeCalibration, load_hand_eye, save_
 from nbv_mj.hardware.config import CameraConfig, GripperConfig, HardwareConfig
 from nbv_mj.hardware.errors import CameraTimeout, HardwareError, Interrupted, SafetyStop, UnsafeCommand
 from nbv_mj.hardware.robot import FrankaRobot, make_franka_robot
-from nbv_mj.hardware.safety import Box, SafetyConfig, check_camera_resolution, parse_bbox
+from nbv_mj.hardware.safety import SafetyConfig, check_camera_resolution, parse_bbox
 
 __all__ = [
-    "Box", "CameraConfig", "CameraTimeout", "FrankaRobot", "GripperConfig", "HandEyeCalibration",
+    "CameraConfig", "CameraTimeout", "FrankaRobot", "GripperConfig", "HandEyeCalibration",
     "HardwareConfig", "HardwareError", "Interrupted", "SafetyConfig", "SafetyStop", "UnsafeCommand",
     "check_camera_resolution", "load_hand_eye", "make_franka_robot", "parse_bbox", "save_hand_eye",
 ]

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 
 from nbv_mj.errors import ConfigError, InputError
-from nbv_mj.geometry import check_rigid, make_pose
+from nbv_mj.geometry import Box, check_rigid, make_pose
 from nbv_mj.hardware.safety import JOINT_LIMITS, SafetyConfig
-from nbv_mj.workspace import WORKSPACE, Workspace
+from nbv_mj.workspace import WORKSPACE
 
 # Franka's end-effector frame closes its fingers along its y axis; nbv_mj's TCP closes along
 # x with the same approach axis z, hence a quarter turn about z.
@@ -92,7 +92,7 @@ class HardwareConfig:
     dry_run: bool = False
     confirm_motion: bool = True
     arm: str = "panda"
-    workspace: Workspace = WORKSPACE
+    workspace: Box = WORKSPACE
     ig_downsample: float | None = 10.0
     realtime: bool = True
     allow_example_calibration: bool = False

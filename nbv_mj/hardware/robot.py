@@ -42,6 +42,7 @@ log = logging.getLogger(__name__)
 
 POSE_BUFFER_SECONDS = 2.0
 WAIT_STEP = 0.005  # s between watchdog checks while a motion runs
+BOX_TOLERANCE = 1e-9  # m: a path sample on a safety box's face, up to rounding, is inside
 
 
 class FrankaRobot(Robot):
@@ -224,7 +225,7 @@ class FrankaRobot(Robot):
         for name, box_name, T_flange_x in checks:
             box = getattr(self.cfg.safety, box_name)
             points = (flanges @ T_flange_x)[:, :3, 3]
-            outside = [k for k, p in enumerate(points) if not box.contains(p)]
+            outside = [k for k, p in enumerate(points) if not box.contains(p, margin=BOX_TOLERANCE)]
             if outside:
                 p = points[outside[0]]
                 raise UnsafeCommand(

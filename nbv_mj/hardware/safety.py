@@ -17,9 +17,9 @@ import numpy.typing as npt
 import yaml
 
 from nbv_mj.errors import InputError
-from nbv_mj.geometry import Intrinsics
+from nbv_mj.geometry import Box, Intrinsics
 from nbv_mj.hardware.errors import UnsafeCommand
-from nbv_mj.workspace import WORKSPACE, Workspace
+from nbv_mj.workspace import WORKSPACE
 
 
 # Joint position limits [rad] from Franka's datasheets (Panda and FR3 differ).
@@ -29,32 +29,6 @@ JOINT_LIMITS: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
     "fr3": ((-2.7437, -1.7837, -2.9007, -3.0421, -2.8065, 0.5445, -3.0159),
             (2.7437, 1.7837, 2.9007, -0.1518, 2.8065, 4.5169, 3.0159)),
 }
-
-
-@dataclass(frozen=True)
-class Box:
-    """Axis-aligned box in the base frame, ``lower`` and ``upper`` corners in metres."""
-
-    lower: tuple[float, float, float]
-    upper: tuple[float, float, float]
-
-    def __post_init__(self) -> None:
-        lo = np.asarray(self.lower, dtype=np.float64)
-        hi = np.asarray(self.upper, dtype=np.float64)
-        if lo.shape != (3,) or hi.shape != (3,):
-            raise InputError(f"box corners must be 3-vectors, got {self.lower} and {self.upper}")
-        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
-            raise InputError(f"box corners must be finite, got {self.lower} and {self.upper}")
-        if not np.all(lo < hi):
-            raise InputError(f"box needs lower < upper on every axis, got lower={lo.tolist()} "
-                             f"upper={hi.tolist()}")
-        object.__setattr__(self, "lower", tuple(float(v) for v in lo))
-        object.__setattr__(self, "upper", tuple(float(v) for v in hi))
-
-    def contains(self, points: npt.ArrayLike, tol: float = 1e-9) -> bool:
-        """Whether every (..., 3) point lies inside the box (boundary included)."""
-        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        return bool(np.all(p >= np.asarray(self.lower) - tol) and np.all(p <= np.asarray(self.upper) + tol))
 
 
 @dataclass(frozen=True)
@@ -198,13 +172,13 @@ def interpolate_waypoints(start: np.ndarray, waypoints: np.ndarray, step: float 
 
 
 def parse_bbox(values: Sequence[float] | None = None, path: str | Path | None = None,
-               workspace: Workspace = WORKSPACE) -> tuple[np.ndarray, np.ndarray]:
+               workspace: Box = WORKSPACE) -> tuple[np.ndarray, np.ndarray]:
     """The target bbox (base frame) from ``--bbox`` numbers or a ``--bbox-file``, checked against the workspace.
 
     Args:
         values: ``XMIN YMIN ZMIN XMAX YMAX ZMAX`` in metres.
         path: YAML/JSON holding ``{min: [x, y, z], max: [x, y, z]}`` or the six numbers as a list.
-        workspace: The TSDF workspace the box must lie in (``Workspace.check_bbox``).
+        workspace: The TSDF workspace the box must lie in (``Box.check_bbox``).
 
     Returns:
         (bbox_min, bbox_max) as 3-vectors.

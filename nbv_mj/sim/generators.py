@@ -16,11 +16,12 @@ import mujoco
 import numpy as np
 
 from nbv_mj.errors import InputError, NbvError
+from nbv_mj.geometry import Box
 from nbv_mj.robot import panda
 from nbv_mj.sim.objects import ObjectModel
 from nbv_mj.sim.scene import PlacedObject, Scene
 from nbv_mj.sim.simulation import Simulation
-from nbv_mj.workspace import WORKSPACE, Workspace
+from nbv_mj.workspace import WORKSPACE
 
 HOLLOW_CATEGORIES = ("cup", "mug", "bowl")
 
@@ -104,7 +105,7 @@ def _random_quat(rng: np.random.Generator) -> tuple[float, float, float, float]:
     return tuple((q if q[0] >= 0 else -q).tolist())
 
 
-def _fitting_models(models: Sequence[ObjectModel], config: SceneConfig, workspace: Workspace,
+def _fitting_models(models: Sequence[ObjectModel], config: SceneConfig, workspace: Box,
                     kind: str) -> list[ObjectModel]:
     """The models that fit the workspace footprint at their smallest scale; refuse if none does."""
     if not models:
@@ -128,7 +129,7 @@ def _fitting_models(models: Sequence[ObjectModel], config: SceneConfig, workspac
 
 
 def generate_packed(models: Sequence[ObjectModel], seed: int, object_set: str = "train",
-                    config: SceneConfig = SceneConfig(), workspace: Workspace = WORKSPACE) -> Scene:
+                    config: SceneConfig = SceneConfig(), workspace: Box = WORKSPACE) -> Scene:
     """VGN's packed protocol: upright objects with random yaw and scale, footprints apart
     (no initial contact), dropped 2 mm onto the table and settled.
 
@@ -154,7 +155,7 @@ def generate_packed(models: Sequence[ObjectModel], seed: int, object_set: str = 
 
 def place_packed(models: Sequence[ObjectModel], rng: np.random.Generator,
                  config: SceneConfig = SceneConfig(),
-                 workspace: Workspace = WORKSPACE) -> tuple[PlacedObject, ...]:
+                 workspace: Box = WORKSPACE) -> tuple[PlacedObject, ...]:
     """One draw of VGN's packed placement, before any physics: ``min_objects`` to
     ``max_objects`` upright objects whose footprints lie in the workspace and keep
     ``config.clearance`` from each other; objects that find no free spot are left out."""
@@ -172,7 +173,7 @@ def place_packed(models: Sequence[ObjectModel], rng: np.random.Generator,
 
 def _place_upright(model: ObjectModel, name: str, rng: np.random.Generator,
                    footprints: list[np.ndarray], config: SceneConfig,
-                   workspace: Workspace) -> tuple[PlacedObject, np.ndarray] | None:
+                   workspace: Box) -> tuple[PlacedObject, np.ndarray] | None:
     """A random upright placement whose footprint (the rotated xy bounds, a rectangle) lies in
     the workspace and clears every earlier footprint; None after ``placement_tries`` draws."""
     scale = config.draw_scale(model, rng)
@@ -209,7 +210,7 @@ def _rectangles_apart(a: np.ndarray, b: np.ndarray, gap: float) -> bool:
 
 
 def generate_pile(models: Sequence[ObjectModel], seed: int, object_set: str = "train",
-                  config: SceneConfig = SceneConfig(), workspace: Workspace = WORKSPACE) -> Scene:
+                  config: SceneConfig = SceneConfig(), workspace: Box = WORKSPACE) -> Scene:
     """VGN's pile protocol: objects with random orientations dropped into a box on the
     workspace, settled, then the box is removed and the pile settles again.
 
@@ -247,7 +248,7 @@ def generate_pile(models: Sequence[ObjectModel], seed: int, object_set: str = "t
                    "objects")
 
 
-def _pile_box_hook(workspace: Workspace, height: float):
+def _pile_box_hook(workspace: Box, height: float):
     def add(spec: mujoco.MjSpec) -> None:
         lo, hi = np.asarray(workspace.lower), np.asarray(workspace.upper)
         c, half, t = (lo + hi) / 2, (hi - lo) / 2, 0.005
@@ -262,7 +263,7 @@ def _pile_box_hook(workspace: Workspace, height: float):
 
 
 def settle_scene(scene: Scene, models: dict[str, ObjectModel], config: SceneConfig = SceneConfig(),
-                 workspace: Workspace = WORKSPACE, source: str = "scene") -> Scene:
+                 workspace: Box = WORKSPACE, source: str = "scene") -> Scene:
     """Settle an explicit scene (e.g. from YAML) and return it with the settled poses.
 
     Raises:
@@ -289,7 +290,7 @@ def settle_scene(scene: Scene, models: dict[str, ObjectModel], config: SceneConf
 
 
 def _settle_and_check(scene: Scene, models: dict[str, ObjectModel], config: SceneConfig,
-                      workspace: Workspace) -> Scene | None:
+                      workspace: Box) -> Scene | None:
     """Settle the physics; None if an object kept moving or ended outside the workspace."""
     sim = Simulation(scene, models)
     if not sim.settle(config.settle_time):
@@ -321,7 +322,7 @@ _PARKED = 10.0  # m: objects not placed yet wait this far away, out of every con
 
 def generate_reference(models: Sequence[ObjectModel], seed: int, object_set: str = "test",
                        config: ReferenceSceneConfig = ReferenceSceneConfig(),
-                       workspace: Workspace = WORKSPACE) -> Scene:
+                       workspace: Box = WORKSPACE) -> Scene:
     """The authors' random scene: ``config.objects`` upright objects with random model, scale and
     yaw, centred in the central part of the workspace, each at most ``placement_tries`` times
     until it touches nothing (the arm included); no settling. The models and scales are drawn

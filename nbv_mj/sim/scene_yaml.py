@@ -26,9 +26,10 @@ import numpy as np
 import yaml
 
 from nbv_mj.errors import InputError
+from nbv_mj.geometry import Box
 from nbv_mj.robot import panda
 from nbv_mj.sim.scene import PlacedObject, Scene
-from nbv_mj.workspace import WORKSPACE, Workspace
+from nbv_mj.workspace import WORKSPACE
 
 _TOP_KEYS = {"object_set", "arm_q", "target", "randomize", "objects"}
 _OBJECT_KEYS = {"name", "model", "position", "rpy", "scale", "group"}
@@ -76,7 +77,7 @@ def _yaw_matrix(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def load_scene_yaml(path: str | Path, seed: int = 0, workspace: Workspace = WORKSPACE) -> Scene:
+def load_scene_yaml(path: str | Path, seed: int = 0, workspace: Box = WORKSPACE) -> Scene:
     """Parse and validate a YAML scene; ``seed`` drives its optional randomization."""
     p = str(path)
     try:

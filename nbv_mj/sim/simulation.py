@@ -15,11 +15,11 @@ import mujoco
 import numpy as np
 
 from nbv_mj.errors import InputError
-from nbv_mj.geometry import Intrinsics
+from nbv_mj.geometry import Box, Intrinsics
 from nbv_mj.robot import panda
 from nbv_mj.sim.objects import ObjectModel, add_object
 from nbv_mj.sim.scene import PlacedObject, Scene
-from nbv_mj.workspace import WORKSPACE, Workspace
+from nbv_mj.workspace import WORKSPACE
 from nbv_mj.sim.world import TABLE_GEOM, build_world
 
 ROBOT_ROOT_BODY = "link0"  # the Panda base link; every robot body descends from it
@@ -85,7 +85,7 @@ class Simulation:
         speeds = np.linalg.norm(v.reshape(-1, 2, 3), axis=2).max(axis=0)
         return float(speeds[0]), float(speeds[1])
 
-    def objects_outside(self, workspace: Workspace = WORKSPACE) -> list[str]:
+    def objects_outside(self, workspace: Box = WORKSPACE) -> list[str]:
         """Objects whose bounding-box centre left the workspace or that sank below the table."""
         out = []
         for name in self.object_body_ids:
