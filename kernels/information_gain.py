@@ -1,10 +1,10 @@
 """Rear-side information gain (paper eq. 2) for a batch of candidate views, in one Warp launch.
 
 For view x, ``G_x`` counts the voxels that lie inside the target box and hold an observed
-negative value: hidden voxels behind already-seen surfaces, which the view would reveal. With
-``per_ray`` it is eq. 2 as written, a sum over the rays of the voxels each ray traverses, so a
-voxel counts once per ray that reaches it; without, each voxel counts once per view (unique
-voxels). The exact rule, shared with ``kernels.reference``:
+negative value: hidden voxels behind already-seen surfaces, which the view would reveal. Each
+voxel counts once per view (unique voxels; eq. 2 as written sums over the rays, which was
+measured to change nothing: docs/results/README.md). The exact rule, shared with
+``kernels.reference``:
 
 - **Rays.** One ray per pixel of the camera downsampled by ``downsample``
   (``Intrinsics.downsampled``), from the optical centre through the pixel centre. With
@@ -24,8 +24,7 @@ voxels). The exact rule, shared with ``kernels.reference``:
   stops early once it can no longer reach the box, which cannot change any count.
 
 Uniqueness uses a per-view mark buffer over the box's voxels: the first ray to mark a voxel
-(``atomic_add`` returning 0) adds one to its view's gain, so no reduction pass is needed; per
-ray, every counted voxel adds one and only sets its mark (for ``return_masks``). All
+(``atomic_add`` returning 0) adds one to its view's gain, so no reduction pass is needed. All
 geometry is float64 without FMA contraction, so CPU and CUDA give identical counts.
 """
 
@@ -129,7 +128,6 @@ def _state_at(
 def _rear_side_gain(
     # In:
     use_state: int,  # 1: read state_in (from _classify), 0: classify values/weights on the fly
-    per_ray: int,  # 1: count a voxel once per ray (eq. 2), 0: once per view
     state_in: wp.array3d[wp.uint8],
     values_in: wp.array3d[wp.float32],
     weights_in: wp.array3d[wp.float32],
@@ -235,10 +233,7 @@ def _rear_side_gain(
             if (ix >= box_lo[0] and ix <= box_hi[0] and iy >= box_lo[1] and iy <= box_hi[1]
                     and iz >= box_lo[2] and iz <= box_hi[2]):
                 slot = view_base + ((ix - box_lo[0]) * bny + (iy - box_lo[1])) * bnz + (iz - box_lo[2])
-                if per_ray != 0:
-                    marks_out[slot] = 1  # every writer stores the same value: no atomic needed
-                    wp.atomic_add(gains_out, view, 1)
-                elif marks_out[slot] == 0:  # plain read first: most revisits skip the atomic
+                if marks_out[slot] == 0:  # plain read first: most revisits skip the atomic
                     if wp.atomic_add(marks_out, slot, 1) == 0:
                         wp.atomic_add(gains_out, view, 1)
         previous_front = state == _FRONT
@@ -378,7 +373,7 @@ class RearSideGain:
     def __call__(self, values: Any, weights: Any, voxel_size: float, T_task_cams: npt.ArrayLike,
                  intrinsics: Intrinsics, downsample: float, bbox_min: npt.ArrayLike, bbox_max: npt.ArrayLike,
                  ray_range: tuple[float, float] | None = None, return_masks: bool = False,
-                 clip_to_box: bool = True, per_ray: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+                 clip_to_box: bool = True) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """See :func:`rear_side_gain`."""
         device = _checks.device_of(self.device, {"values": values, "weights": weights})
         values_wp = _checks.grid_array(values, "values", device)
@@ -415,7 +410,7 @@ class RearSideGain:
                 wp.launch(_classify, dim=self._state.size, device=device,
                           inputs=[values_wp.flatten(), weights_wp.flatten()], outputs=[self._state_flat])
             wp.launch(_rear_side_gain, dim=K * rays_per_view, device=device,
-                      inputs=[int(use_state), int(per_ray), self._state, values_wp, weights_wp, self._views, self._rects,
+                      inputs=[int(use_state), self._state, values_wp, weights_wp, self._views, self._rects,
                               rays_per_view, camera.fx, camera.fy, camera.cx, camera.cy, near, far,
                               float(voxel_size), *box_args],
                       outputs=[marks, gains])
@@ -446,8 +441,7 @@ _workspaces: dict[str, RearSideGain] = {}
 def rear_side_gain(values: Any, weights: Any, voxel_size: float, T_task_cams: npt.ArrayLike,
                    intrinsics: Intrinsics, downsample: float, bbox_min: npt.ArrayLike, bbox_max: npt.ArrayLike,
                    ray_range: tuple[float, float] | None = None, return_masks: bool = False,
-                   clip_to_box: bool = True, device: Any = None, per_ray: bool = False
-                   ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+                   clip_to_box: bool = True, device: Any = None) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Rear-side information gain of K candidate views in one launch (rule: module docstring).
 
     Args:
@@ -464,8 +458,6 @@ def rear_side_gain(values: Any, weights: Any, voxel_size: float, T_task_cams: np
         clip_to_box: Cast only pixels that can see the box (never changes the result).
         device: Launch device; default the Warp arrays' device, else CPU. Buffers are cached
             per device and reused between calls.
-        per_ray: Count a voxel once per ray that reaches it (eq. 2 as written) instead of once
-            per view; masks are the same either way.
 
     Returns:
         (K,) int64 gains, or ``(gains, masks)`` with ``return_masks``.
@@ -475,4 +467,4 @@ def rear_side_gain(values: Any, weights: Any, voxel_size: float, T_task_cams: np
     if workspace is None:
         workspace = _workspaces[str(dev)] = RearSideGain(dev)
     return workspace(values, weights, voxel_size, T_task_cams, intrinsics, downsample, bbox_min, bbox_max,
-                     ray_range, return_masks, clip_to_box, per_ray)
+                     ray_range, return_masks, clip_to_box)

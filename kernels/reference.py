@@ -47,19 +47,14 @@ def integrate(values: np.ndarray, weights: np.ndarray, depth: np.ndarray, intrin
 
 def rear_side_gain(values: np.ndarray, weights: np.ndarray, voxel_size: float, T_task_cams: np.ndarray,
                    intrinsics: Intrinsics, downsample: float, bbox_min: np.ndarray, bbox_max: np.ndarray,
-                   ray_range: tuple[float, float], clip_to_box: bool = True, per_ray: bool = False
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """Rear-side gain per view, ray by ray and voxel by voxel; returns ``(gains, masks)``.
-
-    Without ``per_ray`` a view's gain is the number of voxels it marks; with it, the number of
-    (ray, voxel) pairs counted (eq. 2's double sum).
-    """
+                   ray_range: tuple[float, float], clip_to_box: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Rear-side gain per view, ray by ray and voxel by voxel; returns ``(gains, masks)``: a
+    view's gain is the number of voxels it marks."""
     shape = np.array(values.shape)
     cam = intrinsics.downsampled(downsample)
     lo, hi = box_voxel_range(bbox_min, bbox_max, voxel_size, values.shape)
     rects = box_pixel_rects(T_task_cams, cam, *voxel_box(lo, hi, voxel_size), clip_to_box)
     masks = np.zeros((len(T_task_cams), *values.shape), dtype=bool)
-    pairs = np.zeros(len(T_task_cams), dtype=np.int64)
     for view, T in enumerate(np.asarray(T_task_cams, dtype=np.float64)):
         u0, v0, width, height = rects[view]
         for v in range(v0, v0 + height):
@@ -73,9 +68,7 @@ def rear_side_gain(values: np.ndarray, weights: np.ndarray, voxel_size: float, T
                 for i, j, k in _traverse(T[:3, 3], direction, ray_range, voxel_size, shape, values, weights):
                     if lo[0] <= i <= hi[0] and lo[1] <= j <= hi[1] and lo[2] <= k <= hi[2]:
                         masks[view, i, j, k] = True
-                        pairs[view] += 1
-    gains = pairs if per_ray else masks.sum(axis=(1, 2, 3)).astype(np.int64)
-    return gains, masks
+    return masks.sum(axis=(1, 2, 3)).astype(np.int64), masks
 
 
 def _traverse(origin, direction, ray_range, voxel_size, shape, values, weights):

@@ -33,9 +33,10 @@ from nbv_mj.errors import InputError
 from nbv_mj.experiments.runner import trial_seed
 from nbv_mj.geometry import look_at
 from nbv_mj.grasping.checkpoint import checkpoint_file
-from nbv_mj.training.datagen import CAMERA, DatagenConfig, camera_hook, fuse_views, label_candidates
+from nbv_mj.training.datagen import DatagenConfig, label_candidates
 from nbv_mj.grasping.detection import VGN, DetectionConfig
 from nbv_mj.training.grasp_trial import GraspWorld, Outcome
+from nbv_mj.training.rig import CAMERA, camera_hook, fuse_views
 from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.scenes import make_scene
 from nbv_mj.sim.simulation import Simulation

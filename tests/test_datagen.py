@@ -17,24 +17,6 @@ from typer.testing import CliRunner
 from nbv_mj.cli import app
 from nbv_mj.errors import ConfigError, InputError
 from nbv_mj.geometry import make_pose
-from nbv_mj.training.datagen import (
-    CAMERA,
-    DatagenConfig,
-    best_yaw,
-    camera_hook,
-    fuse_views,
-    generate_scene,
-    run_datagen,
-    sample_views,
-)
-from nbv_mj.training.dataset import (
-    GraspDataset,
-    dataset_counts,
-    read_manifest,
-    read_shard,
-    shard_paths,
-)
-from nbv_mj.training.grasp_trial import GraspWorld, Outcome
 from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.objects import (
     MANIFEST_FORMAT,
@@ -44,6 +26,16 @@ from nbv_mj.sim.objects import (
     write_obj,
 )
 from nbv_mj.sim.scene import PlacedObject, Scene
+from nbv_mj.training.datagen import DatagenConfig, best_yaw, generate_scene, run_datagen
+from nbv_mj.training.dataset import (
+    GraspDataset,
+    dataset_counts,
+    read_manifest,
+    read_shard,
+    shard_paths,
+)
+from nbv_mj.training.grasp_trial import GraspWorld, Outcome
+from nbv_mj.training.rig import CAMERA, camera_hook, fuse_views, sample_views
 from nbv_mj.workspace import WORKSPACE
 
 BOXES = {"box_a": (0.05, 0.03, 0.08), "box_b": (0.04, 0.045, 0.06)}  # extents x, y, z (m)

@@ -68,10 +68,6 @@ def test_gain_cuda_matches_cpu(downsample: float) -> None:
         np.testing.assert_array_equal(g_gpu, g_ref)
     unclipped = rear_side_gain(values, weights, *args, clip_to_box=False)
     np.testing.assert_array_equal(unclipped, g_gpu)
-    per_ray = rear_side_gain(values, weights, *args, per_ray=True)
-    np.testing.assert_array_equal(per_ray, rear_side_gain(cpu.volume.values, cpu.volume.weights, *args,
-                                                          per_ray=True))
-    assert (per_ray >= g_gpu).all()
 
 
 def test_mismatched_devices() -> None:

@@ -37,24 +37,7 @@ def _check(values, weights, voxel_size, views, downsample, bbox_min, bbox_max, r
         np.testing.assert_array_equal(ig(values, weights, voxel_size, views, intrinsics, downsample, bbox_min,
                                          bbox_max, ray_range), gains)
     assert gains.dtype == np.int64
-    _check_per_ray(values, weights, voxel_size, views, intrinsics, downsample, bbox_min, bbox_max, ray_range,
-                   gains, masks)
     return gains
-
-
-def _check_per_ray(values, weights, voxel_size, views, intrinsics, downsample, bbox_min, bbox_max, ray_range,
-                   unique_gains, unique_masks) -> None:
-    """Eq. 2's per-ray count equals the reference's, marks the same voxels and is never below the unique count."""
-    args = (values, weights, voxel_size, views, intrinsics, downsample, bbox_min, bbox_max, ray_range)
-    gains, masks = rear_side_gain(*args, return_masks=True, per_ray=True)
-    ref_gains, _ = ref.rear_side_gain(*args, per_ray=True)
-    np.testing.assert_array_equal(gains, ref_gains)
-    np.testing.assert_array_equal(masks, unique_masks)
-    assert (gains >= unique_gains).all()
-    for threshold in (0.0, np.inf):
-        ig = RearSideGain("cpu")
-        ig.state_threshold = threshold
-        np.testing.assert_array_equal(ig(*args, per_ray=True), gains)
 
 
 def _random_grid(rng: np.random.Generator, shape: tuple[int, int, int],
@@ -146,8 +129,8 @@ def test_unique_count_and_box_limits() -> None:
     assert masks[0, 2:6, 4:6, 4:6].all() and masks.sum() == 16
 
 
-def test_per_ray_counts_a_voxel_once_per_ray() -> None:
-    """Eq. 2's double sum: two rays through the same four hidden voxels count 8, unique voxels 4."""
+def test_two_rays_through_the_same_voxels_count_them_once() -> None:
+    """Two rays through the same four hidden voxels: the view reveals 4 voxels, not 8."""
     n, voxel = 4, 0.01
     values = np.full((n, 3, 3), -0.5, np.float32)
     weights = np.zeros_like(values)
@@ -157,7 +140,6 @@ def test_per_ray_counts_a_voxel_once_per_ray() -> None:
     T = make_pose(np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]), [-0.1, 0.015, 0.015])
     args = (values, weights, voxel, T[None], two_pixels, 1, [0, 0, 0], [n * voxel, 0.03, 0.03])
     assert rear_side_gain(*args).tolist() == [4]
-    assert rear_side_gain(*args, per_ray=True).tolist() == [8]
     _check(*args[:2], voxel, T[None], 1, [0, 0, 0], [n * voxel, 0.03, 0.03], intrinsics=two_pixels)
 
 

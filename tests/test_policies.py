@@ -46,7 +46,7 @@ def test_each_policy_runs_an_episode_end_to_end(policy, untrained_vgn, two_boxes
     stages = stage_summary(result)
     assert "total" in stages and all(v["max"] >= v["median"] >= 0 for v in stages.values())
     if policy == "nbv":
-        assert {"tsdf", "vgn", "select", "views"} <= set(stages)
+        assert {"tsdf", "vgn", "select", "ig"} <= set(stages)
     if policy == "initial-view":
         assert result.views == 1 and result.search_s == 0.0
     if policy in ("top-view", "top-trajectory"):
@@ -128,8 +128,8 @@ def test_nbv_keeps_only_reachable_views_rolling_those_it_must(untrained_vgn):
     assert len(far.candidates) == 0  # out of reach: the episode aborts with "no reachable view"
 
 
-def test_nbv_gain_follows_ig_count(untrained_vgn):
-    """ig_count=rays sums eq. 2 over the rays, so a fully hidden box scores more than its voxel count."""
+def test_nbv_gain_counts_the_hidden_voxels_of_the_box(untrained_vgn):
+    """With every voxel observed behind a surface, each view reveals part of the box, never more."""
     from nbv_mj.experiments.episode import robot_only_ik
     from nbv_mj.geometry import Intrinsics, invert
     from nbv_mj.policies.policy import NextBestViewPolicy
@@ -137,14 +137,12 @@ def test_nbv_gain_follows_ig_count(untrained_vgn):
 
     ik = robot_only_ik()
     T_tcp_cam = invert(panda.T_HAND_TCP) @ panda.T_HAND_CAM
-    gains = {}
-    for count in ("voxels", "rays"):
-        policy = NextBestViewPolicy(PolicyConfig(ig_count=count), untrained_vgn, ik)
-        policy.activate(np.array([0.46, -0.04, 0.0]), np.array([0.54, 0.04, 0.12]), T_tcp_cam, panda.HOME)
-        tsdf = policy.perception.tsdf
-        tsdf.values_wp.numpy()[:] = -0.5  # every voxel observed behind a surface, none in front
-        tsdf.weights_wp.numpy()[:] = 1.0
-        policy.frame_intrinsics = Intrinsics()
-        gains[count] = policy._gains(policy.candidates)
-    assert gains["voxels"].min() > 0
-    assert (gains["rays"] > gains["voxels"]).all()
+    policy = NextBestViewPolicy(PolicyConfig(), untrained_vgn, ik)
+    policy.activate(np.array([0.46, -0.04, 0.0]), np.array([0.54, 0.04, 0.12]), T_tcp_cam, panda.HOME)
+    tsdf = policy.perception.tsdf
+    tsdf.values_wp.numpy()[:] = -0.5  # every voxel observed behind a surface, none in front
+    tsdf.weights_wp.numpy()[:] = 1.0
+    policy.frame_intrinsics = Intrinsics()
+    gains = policy._gains(policy.candidates)
+    box_voxels = np.prod(np.round((np.array([0.08, 0.08, 0.12])) / policy.config.voxel_size))
+    assert gains.min() > 0 and gains.max() <= box_voxels

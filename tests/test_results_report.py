@@ -118,5 +118,5 @@ def test_config_overrides_check_names_and_types():
         PolicyConfig().with_overrides(["window=eight"])
     with pytest.raises(ConfigError, match="policy_rate"):
         PolicyConfig().with_overrides(["policy_rate=100"])
-    with pytest.raises(ConfigError, match="ig_count must be 'rays'"):
-        PolicyConfig().with_overrides(["ig_count=pixels"])
+    with pytest.raises(ConfigError, match="stopping must be 'paper'"):
+        PolicyConfig().with_overrides(["stopping=sometimes"])

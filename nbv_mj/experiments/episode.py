@@ -105,7 +105,7 @@ def search(robot: Robot, policy, config: PolicyConfig, result: EpisodeResult,
            observer: EpisodeObserver | None = None, camera: CameraSettings = CameraSettings()) -> Decision:
     """The closed loop: a policy update per period, the camera controller in between; a view the
     camera stalls on is dropped and the next update replans."""
-    ctrl = ControllerConfig(max_linear_velocity=config.linear_velocity, rate=config.control_rate)
+    ctrl = ControllerConfig(max_linear_velocity=config.linear_velocity)
     stall = StallMonitor(ctrl)
     period, tick = 1.0 / config.policy_rate, 1.0 / config.control_rate
     t_start = robot.time()

@@ -156,8 +156,14 @@ def select_voxels(quality: Tensor, values: Tensor, weights: Tensor, config: Dete
     ``width_at(idx)`` returns predicted widths in metres at ``(M, 3)`` voxels; it is called only
     for the voxels that pass the threshold, so callers can evaluate the width head sparsely.
     """
-    q = smooth_quality(quality.float(), config.sigma)
-    q = torch.where(surface_mask(values, weights, config) & (q >= config.threshold), q, 0.0)
+    return select_smoothed(smooth_quality(quality.float(), config.sigma), values, weights, config, width_at)
+
+
+def select_smoothed(smoothed: Tensor, values: Tensor, weights: Tensor, config: DetectionConfig,
+                    width_at: Callable[[Tensor], Tensor]) -> tuple[Tensor, Tensor]:
+    """Steps 2-4 of :func:`select_voxels` on a quality already smoothed by :func:`smooth_quality`
+    (left unchanged)."""
+    q = torch.where(surface_mask(values, weights, config) & (smoothed >= config.threshold), smoothed, 0.0)
     idx = torch.nonzero(q)
     if idx.shape[0]:
         w = width_at(idx)
@@ -305,9 +311,9 @@ class VGN:
         with torch.inference_mode():
             x, v, w = self._input(values, weights)
             coarse, quality = self.quality_volume(x)
-            grasps = self.postprocess(coarse, quality, v, w, T_base_task, voxel_size, config)
-            dense = smooth_quality(quality.float(), config.sigma).cpu().numpy() if smoothed else None
-            return grasps, dense
+            q = smooth_quality(quality.float(), config.sigma)  # once: the grasps and the grid share it
+            grasps = self._grasps(coarse, q, v, w, T_base_task, voxel_size, config)
+            return grasps, (q.cpu().numpy() if smoothed else None)
 
     def quality_volume(self, x: Tensor) -> tuple[Tensor, Tensor]:
         """Folded trunk features ``(1, 16, 20, 20, 20)`` and the dense ``(40, 40, 40)`` quality for a
@@ -319,6 +325,12 @@ class VGN:
                     T_base_task: np.ndarray, voxel_size: float, config: DetectionConfig) -> list[Grasp]:
         """Detection steps 1-5 on :meth:`quality_volume`'s outputs, with the width and orientation
         heads evaluated only at the voxels that need them (checked inputs, inference mode)."""
+        return self._grasps(coarse, smooth_quality(quality.float(), config.sigma), values, weights,
+                            T_base_task, voxel_size, config)
+
+    def _grasps(self, coarse: Tensor, smoothed: Tensor, values: Tensor, weights: Tensor,
+                T_base_task: np.ndarray, voxel_size: float, config: DetectionConfig) -> list[Grasp]:
+        """Steps 2-5 of :meth:`postprocess` on the smoothed quality."""
 
         def heads_at(i: Tensor, names: tuple[str, ...]) -> Tensor:
             return self.folded.heads_at(coarse, F.pad(i, (1, 0)), names)  # batch column 0
@@ -326,7 +338,7 @@ class VGN:
         def width_at(i: Tensor) -> Tensor:
             return heads_at(i, ("width",))[:, 0] * voxel_size
 
-        idx, score = select_voxels(quality, values, weights, config, width_at)
+        idx, score = select_smoothed(smoothed, values, weights, config, width_at)
         raw = heads_at(idx, ("rotation", "width"))
         quat = F.normalize(raw[:, :4], dim=1)
         return grasps_from_voxels(idx, score, quat, raw[:, 4] * voxel_size, T_base_task, voxel_size)

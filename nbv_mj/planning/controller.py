@@ -20,14 +20,13 @@ from nbv_mj.planning.views import ViewSphere
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """Paper: 5 cm/s linear velocity, 30 Hz."""
+    """Paper: 5 cm/s linear velocity (ticked at the control rate, PolicyConfig.control_rate)."""
 
     max_linear_velocity: float = 0.05
     position_gain: float = 1.0  # 1/s, proportional gain before the velocity cap
     radial_gain: float = 2.0  # 1/s, pushes the camera back out to the sphere
     orientation_gain: float = 2.0  # 1/s
     max_angular_velocity: float = 1.0  # rad/s
-    rate: float = 30.0
     arrival_tolerance: float = 0.005  # m
     stall_time: float = 1.0  # s over which a camera that does not close in on its goal is stalled
     # Share of the approach the controller commands over ``stall_time`` (at least 63 % of the

@@ -64,10 +64,6 @@ class PolicyConfig:
     control_rate: float = 30.0  # Hz (camera rate)
     ig_downsample: float = 10.0  # rays on a grid 1/10 of the camera resolution (paper's code)
     ig_max_range: float = 1.0  # metres along each ray
-    # "rays": eq. 2 as written, a hidden voxel counts once per ray that reaches it; "voxels":
-    # once per view (unique voxels, the kernel issue's rule)
-    ig_count: str = "voxels"
-    cost: str = "constant"  # view cost model: constant (paper) or distance
     arrival_tolerance: float = 0.01  # m, baselines reach the top view within this
     max_search_time: float = 60.0  # s of simulated time, a safety net above T_max
     device: str = "cpu"  # Warp/torch device for the TSDF, IG and VGN
@@ -77,10 +73,6 @@ class PolicyConfig:
             raise ConfigError(f"policy_rate must be in (0, control_rate={self.control_rate}] Hz, got {self.policy_rate}")
         if self.window < 1 or self.max_updates < 1:
             raise ConfigError(f"window and max_updates must be >= 1, got {self.window}, {self.max_updates}")
-        if self.ig_count not in ("rays", "voxels"):
-            raise ConfigError(f"ig_count must be 'rays' (eq. 2) or 'voxels' (unique), got {self.ig_count!r}")
-        if self.cost not in ("constant", "distance"):
-            raise ConfigError(f"cost must be 'constant' or 'distance', got {self.cost!r}")
         if self.grasp_on_target not in ("fingertips", "tcp"):
             raise ConfigError(f"grasp_on_target must be 'fingertips' or 'tcp', got {self.grasp_on_target!r}")
         if self.stopping not in ("paper", "reference"):

@@ -144,12 +144,11 @@ class NextBestViewPolicy(Policy):
         self.history.push(quality)
         self.updates += 1
         views = self.candidates
-        timer.lap("views")
         if grasp_is_stable(self.history, best.grasp.voxel if best else None, cfg.quality_threshold):
             return self.conclude(best, "stable grasp", timer.finish())
         if len(views) == 0:
             return self.conclude(best, "no reachable view candidate", timer.finish())
-        i, gain = self._next_view(views, frame, timer)
+        i, gain = self._next_view(views, timer)
         if gain_exhausted(self.updates, cfg.window, gain, cfg.min_gain):
             return self.conclude(best, f"gain {int(gain)} < G_min", timer.finish())
         if budget_spent(self.updates, cfg.max_updates):
@@ -174,20 +173,19 @@ class NextBestViewPolicy(Policy):
         self.best, quality = self._detect_best(q, timer)
         self.history.push(self.perception.masked_quality(quality))
         views = self.candidates
-        timer.lap("views")
         if len(views) == 0:
             return self.conclude(self.best, "no reachable view candidate", timer.finish())
-        i, gain = self._next_view(views, frame, timer)
+        i, gain = self._next_view(views, timer)
         if gain_exhausted(self.views, cfg.window, gain, cfg.min_gain, strictly=True):
             return self.conclude(self.best, f"gain {int(gain)} < G_min", timer.finish())
         return Decision("move", goal=views[i][:3, 3], grasp=self.best, timings=timer.finish())
 
-    def _next_view(self, views: np.ndarray, frame: DepthFrame, timer: StageTimer) -> tuple[int, float]:
-        """Index and gain of the view of highest utility (normalised gain minus cost)."""
+    def _next_view(self, views: np.ndarray, timer: StageTimer) -> tuple[int, float]:
+        """Index and gain of the view of highest utility: the normalised gain minus the paper's
+        constant cost, so the view of highest gain (the first of equal ones)."""
         gains = self._gains(views)
         timer.lap("ig")
-        utility = gains / max(float(gains.max()), 1.0) - self._costs(views, frame.T_base_cam)
-        i = int(np.argmax(utility))
+        i = int(np.argmax(gains))
         self.trace.view_gains, self.trace.chosen_view = gains, i
         return i, float(gains[i])
 
@@ -201,14 +199,7 @@ class NextBestViewPolicy(Policy):
         lo, hi = p.bbox_task
         intr = self.frame_intrinsics
         return rear_side_gain(p.tsdf.values_wp, p.tsdf.weights_wp, self.config.voxel_size, T_task_cams, intr,
-                              self.config.ig_downsample, lo, hi, (intr.near, self.config.ig_max_range),
-                              per_ray=self.config.ig_count == "rays")
-
-    def _costs(self, views: np.ndarray, T_base_cam: np.ndarray) -> np.ndarray:
-        if self.config.cost == "constant":
-            return np.zeros(len(views))
-        dist = np.linalg.norm(views[:, :3, 3] - T_base_cam[:3, 3], axis=1)
-        return dist / max(float(dist.max()), 1e-9)
+                              self.config.ig_downsample, lo, hi, (intr.near, self.config.ig_max_range))
 
     def integrate(self, frame: DepthFrame) -> None:
         self.frame_intrinsics = frame.intrinsics

@@ -19,9 +19,9 @@ import torch
 
 from nbv_mj.errors import InputError
 from nbv_mj.grasping.checkpoint import load_checkpoint
-from nbv_mj.training.dataset import GraspDataset, load_shards
 from nbv_mj.grasping.detection import DetectionConfig
 from nbv_mj.grasping.network import FoldedVGN
+from nbv_mj.training.dataset import GraspDataset, load_shards
 from nbv_mj.training.train import head_outputs
 
 THRESHOLDS = (0.5, 0.7, 0.8, 0.9)

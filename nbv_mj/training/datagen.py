@@ -5,12 +5,10 @@ Per scene (one task for a worker process):
 1. **Scene**: a seeded packed or pile scene from the project's generators (built and settled
    in the arm's world), rebuilt with the same settled object poses in the free-hand world
    (:class:`~nbv_mj.training.grasp_trial.GraspWorld`), compiled once.
-2. **TSDF**: 1 to 6 depth views (random count) from a free camera, fused with the kernels'
-   :class:`~nbv_mj.kernels.tsdf.TSDFVolume` over the workspace cube (task frame = its min
-   corner, N = 40, l = 0.3 m), or with :class:`NumpyTSDF`, the same rule in numpy for machines
-   without Warp (its ~150 MB wheel cannot travel to the device machine). Half of the scenes
-   see views scattered on a spherical cap around the workspace centre; the other half see the
-   views the policies take (:func:`sample_views`): a wrist-camera path that starts at a top or
+2. **TSDF**: 1 to 6 depth views (random count) from the rig's free camera, fused over the
+   workspace cube (:mod:`nbv_mj.training.rig`). Half of the scenes see views scattered on a
+   spherical cap around the workspace centre; the other half see the views the policies take
+   (:func:`~nbv_mj.training.rig.sample_views`): a wrist-camera path that starts at a top or
    15-30 degree side-top view of one object and moves along a short arc around it.
 3. **Candidates**: TSDF surface points above the table, approach = inward normal, a uniform
    random rotation about the approach axis and a uniform random depth of the TCP into the
@@ -42,26 +40,28 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from nbv_mj.errors import ConfigError, InputError, NbvError
-from nbv_mj.geometry import Intrinsics, invert, look_at, make_pose, on_sphere
-from nbv_mj.training.grasp_trial import GraspWorld, Outcome, TrialConfig
-from nbv_mj.robot import panda
+from nbv_mj.geometry import Intrinsics, make_pose
 from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.generators import SceneConfig, generate_packed, generate_pile
 from nbv_mj.sim.objects import ObjectModel, load_object_set
+from nbv_mj.training.grasp_trial import GraspWorld, Outcome, TrialConfig
+from nbv_mj.training.rig import (
+    CAMERA,
+    GRID_RESOLUTION,
+    TRUNCATION_VOXELS,
+    camera_hook,
+    fuse_views,
+    new_tsdf,
+    sample_views,
+)
 from nbv_mj.workspace import WORKSPACE
 
 SCENE_KINDS = ("packed", "pile")
-CAMERA = "datagen_camera"
-GRID_RESOLUTION = 40
-TRUNCATION_VOXELS = 4.0
 # Bump when a change to this module or the trial changes what a seed produces, so that a
 # resumed run never mixes data of two versions.
 DATAGEN_VERSION = 2  # 2: half the scenes see policy-like view paths
 SCENE_ATTEMPTS = 3  # generator seeds tried per scene before giving up
 MAX_DRAWS = 10  # candidates drawn per stored grasp at most (see label_candidates)
-
-# MuJoCo cameras look along -z with y up; the optical frame looks along +z with y down.
-_OPTICAL_TO_MJ = np.diag([1.0, -1.0, -1.0])
 
 
 @dataclass(frozen=True)
@@ -103,8 +103,9 @@ class DatagenConfig:
         intrinsics: Depth camera intrinsics.
         trial: Grasp trial parameters.
         scene_config: Scene generator parameters.
-        tsdf_backend: ``"warp"`` (the kernels) or ``"numpy"`` (:class:`NumpyTSDF`, for machines
-            without Warp); both give the same grid, so it is not a data parameter.
+        tsdf_backend: ``"warp"`` (the kernels) or ``"numpy"`` (for machines without Warp;
+            :func:`~nbv_mj.training.rig.new_tsdf`); both give the same grid, so it is not a
+            data parameter.
         scenes_per_shard: Scenes per shard file (storage only; not a data parameter).
         progress: Show a progress bar.
         ray: Run the scenes on this Ray cluster (``HOST:PORT`` or ``auto``, docs/cluster.md)
@@ -233,136 +234,6 @@ def scene_seeds(run_seed: int, scene_id: int, attempt: int) -> tuple[int, np.ran
     seq = np.random.SeedSequence(entropy=int(run_seed), spawn_key=(int(scene_id), int(attempt)))
     gen_seq, sample_seq = seq.spawn(2)
     return int(gen_seq.generate_state(1)[0]), np.random.default_rng(sample_seq)
-
-
-def camera_hook(intrinsics: Intrinsics):
-    """Spec hook adding the free datagen camera (moved per view through ``model.cam_pos``)."""
-
-    def add(spec: mujoco.MjSpec) -> None:
-        cam = spec.worldbody.add_camera(name=CAMERA)
-        panda.set_camera_intrinsics(cam, intrinsics)
-
-    return add
-
-
-def sample_views(rng: np.random.Generator, config: DatagenConfig,
-                 object_positions: np.ndarray) -> np.ndarray:
-    """(V, 4, 4) camera poses (optical frame, world) of one scene.
-
-    With probability ``path_share`` (and when the scene has objects) the views follow a
-    policy-like path around one object's centre: a top view or a 15-30 degree side-top view
-    first, then steps along a short arc (a top start tilts down to the side-top angle as it
-    goes). Otherwise they are scattered over a cap around the workspace centre.
-    """
-    count = int(rng.integers(config.views[0], config.views[1] + 1))
-    if len(object_positions) and rng.random() < config.path_share:
-        centre = np.asarray(object_positions[rng.integers(len(object_positions))], np.float64)
-        radius = rng.uniform(*config.path_distance)
-        side = rng.uniform(*config.path_polar)
-        top = rng.random() < config.path_top_share
-        azimuth = rng.uniform(0.0, 2.0 * np.pi)
-        step = np.radians(rng.uniform(*config.path_step)) * rng.choice([-1.0, 1.0])
-        poses = []
-        for k in range(count):
-            polar = side * k / max(count - 1, 1) if top else side
-            poses.append(look_at(on_sphere(centre, radius, np.radians(polar), azimuth + k * step), centre))
-        return np.stack(poses)
-    centre = WORKSPACE.centre
-    poses = [look_at(on_sphere(centre, rng.uniform(*config.view_distance),
-                               np.radians(rng.uniform(*config.view_polar)), rng.uniform(0.0, 2.0 * np.pi)),
-                     centre) for _ in range(count)]
-    return np.stack(poses)
-
-
-class NumpyTSDF:
-    """The kernels' TSDF fusion and surface extraction (``kernels.tsdf``) in plain numpy.
-
-    For machines without Warp; the rule is the one documented in ``kernels.tsdf`` (nearest
-    pixel, ``sdf = d - z``, untouched beyond ``-truncation``, running mean of
-    ``min(sdf / truncation, 1)``), and ``tests/test_datagen.py`` checks it against the kernel.
-    """
-
-    def __init__(self, size: float, resolution: int, truncation_voxels: float) -> None:
-        self.voxel_size = size / resolution
-        self.truncation = truncation_voxels * self.voxel_size
-        shape = (resolution,) * 3
-        self.values = np.zeros(shape, np.float32)
-        self.weights = np.zeros(shape, np.float32)
-        self._centres = [(idx.ravel() + 0.5) * self.voxel_size for idx in np.indices(shape)]
-
-    def integrate(self, depth: np.ndarray, intrinsics: Intrinsics, T_task_cam: np.ndarray) -> None:
-        T = invert(T_task_cam)  # as the kernel does, so pixel rounding agrees
-        R, t = T[:3, :3], T[:3, 3]
-        px, py, pz = self._centres
-        x, y, z = (R[r, 0] * px + R[r, 1] * py + R[r, 2] * pz + t[r] for r in range(3))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = np.floor(intrinsics.fx * x / z + intrinsics.cx + 0.5)
-            v = np.floor(intrinsics.fy * y / z + intrinsics.cy + 0.5)
-        seen = (z > 0) & (u >= 0) & (u < depth.shape[1]) & (v >= 0) & (v < depth.shape[0])
-        d = np.zeros_like(z)
-        d[seen] = depth[v[seen].astype(np.int64), u[seen].astype(np.int64)]
-        sdf = d - z
-        update = seen & (d > 0) & (d <= intrinsics.far) & (sdf >= -self.truncation)
-        values, weights = self.values.reshape(-1), self.weights.reshape(-1)
-        w = weights[update].astype(np.float64)
-        tsdf = np.minimum(sdf[update] / self.truncation, 1.0)
-        values[update] = (values[update].astype(np.float64) * w + tsdf) / (w + 1.0)
-        weights[update] = w + 1.0
-
-    def surface_points(self) -> tuple[np.ndarray, np.ndarray]:
-        """Zero crossings between observed neighbours and their normals, as ``kernels.tsdf``."""
-        v = self.values.astype(np.float64)
-        observed = self.weights > 0
-        grad = np.stack(np.gradient(v, self.voxel_size), axis=-1)
-        points, normals = [], []
-        for axis in range(3):
-            lo = tuple(slice(0, -1) if a == axis else slice(None) for a in range(3))
-            hi = tuple(slice(1, None) if a == axis else slice(None) for a in range(3))
-            vp, vq = v[lo], v[hi]
-            pair = observed[lo] & observed[hi] & ((vp > 0) != (vq > 0))
-            idx = np.argwhere(pair)
-            a, b = vp[pair], vq[pair]
-            f = a / (a - b)
-            centre = (idx + 0.5) * self.voxel_size
-            centre[:, axis] += f * self.voxel_size
-            q = idx.copy()
-            q[:, axis] += 1
-            g = (1 - f)[:, None] * grad[tuple(idx.T)] + f[:, None] * grad[tuple(q.T)]
-            fallback = np.zeros_like(g)
-            fallback[:, axis] = np.where(a > 0, -1.0, 1.0)
-            norm = np.linalg.norm(g, axis=1, keepdims=True)
-            normals.append(np.where(norm > 1e-12, g / np.maximum(norm, 1e-12), fallback))
-            points.append(centre)
-        return np.concatenate(points), np.concatenate(normals)
-
-
-def new_tsdf(backend: str):
-    """An empty workspace TSDF from the kernels (``"warp"``) or :class:`NumpyTSDF` (``"numpy"``)."""
-    if backend == "numpy":
-        return NumpyTSDF(WORKSPACE.size, GRID_RESOLUTION, TRUNCATION_VOXELS)
-    from nbv_mj.kernels.tsdf import TSDFVolume  # imported here: the numpy backend runs without Warp
-
-    return TSDFVolume(WORKSPACE.size, GRID_RESOLUTION, TRUNCATION_VOXELS, device="cpu")
-
-
-def fuse_views(world: GraspWorld, camera: DepthCamera, views: np.ndarray, intrinsics: Intrinsics,
-               backend: str = "warp"):
-    """Render each view of the world at rest and fuse them into a new TSDF (:func:`new_tsdf`)."""
-    m, d = world.model, world.data
-    cam_id = camera.camera_id
-    tsdf = new_tsdf(backend)
-    T_task_world = make_pose(np.eye(3), -np.asarray(WORKSPACE.lower))
-    world.reset()
-    for T_world_cam in views:
-        quat = np.empty(4)
-        mujoco.mju_mat2Quat(quat, (T_world_cam[:3, :3] @ _OPTICAL_TO_MJ).ravel())
-        m.cam_pos[cam_id] = T_world_cam[:3, 3]
-        m.cam_quat[cam_id] = quat
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_camlight(m, d)
-        depth = camera.render_depth(d)
-        tsdf.integrate(depth, intrinsics, T_task_world @ camera.T_world_cam(d))
-    return tsdf
 
 
 def sample_candidates(points: np.ndarray, normals: np.ndarray, count: int, rng: np.random.Generator,

@@ -41,7 +41,12 @@ from torch import Tensor
 from torch.utils.data import Dataset
 
 from nbv_mj.errors import ConfigError, InputError
-from nbv_mj.grasping.network import GRID_SIZE, InputMapping, check_input_mapping, tsdf_to_network_input
+from nbv_mj.grasping.network import (
+    GRID_SIZE,
+    InputMapping,
+    check_input_mapping,
+    tsdf_to_network_input,
+)
 
 SHARD_FORMAT = "nbv_mj-grasp-shards"
 SHARD_VERSION = 1

@@ -28,9 +28,15 @@ from torch import Tensor
 
 from nbv_mj.errors import ConfigError, InputError
 from nbv_mj.grasping.checkpoint import load_checkpoint, save_checkpoint
-from nbv_mj.training.dataset import AugmentConfig, GraspDataset, load_shards
 from nbv_mj.grasping.detection import smooth_quality
-from nbv_mj.grasping.network import FoldedVGN, InputMapping, VGNNet, check_input_mapping, resolve_device
+from nbv_mj.grasping.network import (
+    FoldedVGN,
+    InputMapping,
+    VGNNet,
+    check_input_mapping,
+    resolve_device,
+)
+from nbv_mj.training.dataset import AugmentConfig, GraspDataset, load_shards
 
 
 @dataclass

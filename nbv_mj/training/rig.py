@@ -1,0 +1,174 @@
+"""The data rig: a free depth camera in the free-hand world, its views, and their fusion.
+
+Datagen, the clutter benchmark and the tests render scenes of
+:class:`~nbv_mj.training.grasp_trial.GraspWorld` from this camera (:data:`CAMERA`, added by
+:func:`camera_hook`) and fuse the depth images over the workspace cube (task frame = its min
+corner, N = 40, l = 0.3 m) with the kernels' :class:`~nbv_mj.kernels.tsdf.TSDFVolume`, or with
+:class:`NumpyTSDF`, the same rule in numpy for machines without Warp
+(its ~150 MB wheel cannot travel to the device machine).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Protocol
+
+import mujoco
+import numpy as np
+
+from nbv_mj.geometry import Intrinsics, invert, look_at, make_pose, on_sphere
+from nbv_mj.robot import panda
+from nbv_mj.sim.camera import DepthCamera
+from nbv_mj.training.grasp_trial import GraspWorld
+from nbv_mj.workspace import WORKSPACE
+
+CAMERA = "datagen_camera"
+GRID_RESOLUTION = 40
+TRUNCATION_VOXELS = 4.0
+
+# MuJoCo cameras look along -z with y up; the optical frame looks along +z with y down.
+_OPTICAL_TO_MJ = np.diag([1.0, -1.0, -1.0])
+
+
+def camera_hook(intrinsics: Intrinsics) -> Callable[[mujoco.MjSpec], None]:
+    """Spec hook adding the free rig camera (moved per view through ``model.cam_pos``)."""
+
+    def add(spec: mujoco.MjSpec) -> None:
+        cam = spec.worldbody.add_camera(name=CAMERA)
+        panda.set_camera_intrinsics(cam, intrinsics)
+
+    return add
+
+
+class ViewRanges(Protocol):
+    """The view parameters of :func:`sample_views` (datagen's
+    :class:`~nbv_mj.training.datagen.DatagenConfig` documents them)."""
+
+    views: tuple[int, int]
+    view_distance: tuple[float, float]
+    view_polar: tuple[float, float]
+    path_share: float
+    path_distance: tuple[float, float]
+    path_polar: tuple[float, float]
+    path_top_share: float
+    path_step: tuple[float, float]
+
+
+def sample_views(rng: np.random.Generator, config: ViewRanges,
+                 object_positions: np.ndarray) -> np.ndarray:
+    """(V, 4, 4) camera poses (optical frame, world) of one scene.
+
+    With probability ``path_share`` (and when the scene has objects) the views follow a
+    policy-like path around one object's centre: a top view or a 15-30 degree side-top view
+    first, then steps along a short arc (a top start tilts down to the side-top angle as it
+    goes). Otherwise they are scattered over a cap around the workspace centre.
+    """
+    count = int(rng.integers(config.views[0], config.views[1] + 1))
+    if len(object_positions) and rng.random() < config.path_share:
+        centre = np.asarray(object_positions[rng.integers(len(object_positions))], np.float64)
+        radius = rng.uniform(*config.path_distance)
+        side = rng.uniform(*config.path_polar)
+        top = rng.random() < config.path_top_share
+        azimuth = rng.uniform(0.0, 2.0 * np.pi)
+        step = np.radians(rng.uniform(*config.path_step)) * rng.choice([-1.0, 1.0])
+        poses = []
+        for k in range(count):
+            polar = side * k / max(count - 1, 1) if top else side
+            poses.append(look_at(on_sphere(centre, radius, np.radians(polar), azimuth + k * step), centre))
+        return np.stack(poses)
+    centre = WORKSPACE.centre
+    poses = [look_at(on_sphere(centre, rng.uniform(*config.view_distance),
+                               np.radians(rng.uniform(*config.view_polar)), rng.uniform(0.0, 2.0 * np.pi)),
+                     centre) for _ in range(count)]
+    return np.stack(poses)
+
+
+class NumpyTSDF:
+    """The kernels' TSDF fusion and surface extraction (``kernels.tsdf``) in plain numpy.
+
+    For machines without Warp; the rule is the one documented in ``kernels.tsdf`` (nearest
+    pixel, ``sdf = d - z``, untouched beyond ``-truncation``, running mean of
+    ``min(sdf / truncation, 1)``), and ``tests/test_datagen.py`` checks it against the kernel.
+    """
+
+    def __init__(self, size: float, resolution: int, truncation_voxels: float) -> None:
+        self.voxel_size = size / resolution
+        self.truncation = truncation_voxels * self.voxel_size
+        shape = (resolution,) * 3
+        self.values = np.zeros(shape, np.float32)
+        self.weights = np.zeros(shape, np.float32)
+        self._centres = [(idx.ravel() + 0.5) * self.voxel_size for idx in np.indices(shape)]
+
+    def integrate(self, depth: np.ndarray, intrinsics: Intrinsics, T_task_cam: np.ndarray) -> None:
+        T = invert(T_task_cam)  # as the kernel does, so pixel rounding agrees
+        R, t = T[:3, :3], T[:3, 3]
+        px, py, pz = self._centres
+        x, y, z = (R[r, 0] * px + R[r, 1] * py + R[r, 2] * pz + t[r] for r in range(3))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = np.floor(intrinsics.fx * x / z + intrinsics.cx + 0.5)
+            v = np.floor(intrinsics.fy * y / z + intrinsics.cy + 0.5)
+        seen = (z > 0) & (u >= 0) & (u < depth.shape[1]) & (v >= 0) & (v < depth.shape[0])
+        d = np.zeros_like(z)
+        d[seen] = depth[v[seen].astype(np.int64), u[seen].astype(np.int64)]
+        sdf = d - z
+        update = seen & (d > 0) & (d <= intrinsics.far) & (sdf >= -self.truncation)
+        values, weights = self.values.reshape(-1), self.weights.reshape(-1)
+        w = weights[update].astype(np.float64)
+        tsdf = np.minimum(sdf[update] / self.truncation, 1.0)
+        values[update] = (values[update].astype(np.float64) * w + tsdf) / (w + 1.0)
+        weights[update] = w + 1.0
+
+    def surface_points(self) -> tuple[np.ndarray, np.ndarray]:
+        """Zero crossings between observed neighbours and their normals, as ``kernels.tsdf``."""
+        v = self.values.astype(np.float64)
+        observed = self.weights > 0
+        grad = np.stack(np.gradient(v, self.voxel_size), axis=-1)
+        points, normals = [], []
+        for axis in range(3):
+            lo = tuple(slice(0, -1) if a == axis else slice(None) for a in range(3))
+            hi = tuple(slice(1, None) if a == axis else slice(None) for a in range(3))
+            vp, vq = v[lo], v[hi]
+            pair = observed[lo] & observed[hi] & ((vp > 0) != (vq > 0))
+            idx = np.argwhere(pair)
+            a, b = vp[pair], vq[pair]
+            f = a / (a - b)
+            centre = (idx + 0.5) * self.voxel_size
+            centre[:, axis] += f * self.voxel_size
+            q = idx.copy()
+            q[:, axis] += 1
+            g = (1 - f)[:, None] * grad[tuple(idx.T)] + f[:, None] * grad[tuple(q.T)]
+            fallback = np.zeros_like(g)
+            fallback[:, axis] = np.where(a > 0, -1.0, 1.0)
+            norm = np.linalg.norm(g, axis=1, keepdims=True)
+            normals.append(np.where(norm > 1e-12, g / np.maximum(norm, 1e-12), fallback))
+            points.append(centre)
+        return np.concatenate(points), np.concatenate(normals)
+
+
+def new_tsdf(backend: str):
+    """An empty workspace TSDF from the kernels (``"warp"``) or :class:`NumpyTSDF` (``"numpy"``)."""
+    if backend == "numpy":
+        return NumpyTSDF(WORKSPACE.size, GRID_RESOLUTION, TRUNCATION_VOXELS)
+    from nbv_mj.kernels.tsdf import TSDFVolume  # imported here: the numpy backend runs without Warp
+
+    return TSDFVolume(WORKSPACE.size, GRID_RESOLUTION, TRUNCATION_VOXELS, device="cpu")
+
+
+def fuse_views(world: GraspWorld, camera: DepthCamera, views: np.ndarray, intrinsics: Intrinsics,
+               backend: str = "warp"):
+    """Render each view of the world at rest and fuse them into a new TSDF (:func:`new_tsdf`)."""
+    m, d = world.model, world.data
+    cam_id = camera.camera_id
+    tsdf = new_tsdf(backend)
+    T_task_world = make_pose(np.eye(3), -np.asarray(WORKSPACE.lower))
+    world.reset()
+    for T_world_cam in views:
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, (T_world_cam[:3, :3] @ _OPTICAL_TO_MJ).ravel())
+        m.cam_pos[cam_id] = T_world_cam[:3, 3]
+        m.cam_quat[cam_id] = quat
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_camlight(m, d)
+        depth = camera.render_depth(d)
+        tsdf.integrate(depth, intrinsics, T_task_world @ camera.T_world_cam(d))
+    return tsdf
