@@ -9,6 +9,8 @@ from __future__ import annotations
 import dataclasses
 import os
 import signal
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -113,6 +115,13 @@ def test_tcp_box_limits_a_camera_twist() -> None:
     assert out.reasons == ("TCP box",) and out.scale == pytest.approx(0.5)
     p_next = T_tcp[:3, 3] + point_velocity(out.camera, T_cam[:3, 3], T_tcp[:3, 3]) * 0.4
     assert p_next[2] >= 0.05 - 1e-9
+
+
+def test_the_driver_package_loads_without_mujoco() -> None:
+    """The driver takes the Panda's limits from the robot description, which needs no MuJoCo."""
+    code = "import sys, nbv_mj.hardware; print(sorted({'mujoco', 'torch', 'warp'} & set(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
 
 
 def test_joint_waypoint_checks() -> None:

@@ -10,6 +10,7 @@ import numpy as np
 from nbv_mj.errors import ConfigError, InputError
 from nbv_mj.geometry import Box, check_rigid, make_pose
 from nbv_mj.hardware.safety import JOINT_LIMITS, SafetyConfig
+from nbv_mj.robot import panda
 from nbv_mj.workspace import WORKSPACE
 
 # Franka's end-effector frame closes its fingers along its y axis; nbv_mj's TCP closes along
@@ -55,10 +56,10 @@ class GripperConfig:
 
     speed: float = 0.1
     grasp_speed: float = 0.05
-    max_force: float = 70.0  # the Franka Hand's continuous force
+    max_force: float = panda.MAX_GRASP_FORCE  # the Franka Hand's continuous force
     grasp_width: float = 0.0  # target width of grasp(); the fingers stop on the object
     epsilon_inner: float = 0.005
-    epsilon_outer: float = 0.08  # accept any stop between grasp_width and fully open
+    epsilon_outer: float = panda.MAX_WIDTH  # accept any stop between grasp_width and fully open
     timeout: float = 10.0  # s for one gripper command
 
     def __post_init__(self) -> None:

@@ -36,6 +36,7 @@ from nbv_mj.hardware.safety import (
     limit_camera_twist,
 )
 from nbv_mj.hardware.sync import PoseBuffer
+from nbv_mj.robot import panda
 from nbv_mj.robot.interface import DepthFrame, JointState, Robot
 
 log = logging.getLogger(__name__)
@@ -279,7 +280,7 @@ class FrankaRobot(Robot):
                 return
             self._wait(0.01, moving=False)
 
-    def open_gripper(self, width: float = 0.08) -> None:
+    def open_gripper(self, width: float = panda.MAX_WIDTH) -> None:
         gc = self.cfg.gripper
         with self.guard("open gripper"):
             max_width = self._arm.gripper_max_width

@@ -19,13 +19,14 @@ import yaml
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import Box, Intrinsics
 from nbv_mj.hardware.errors import UnsafeCommand
+from nbv_mj.robot import panda
 from nbv_mj.workspace import WORKSPACE
 
 
-# Joint position limits [rad] from Franka's datasheets (Panda and FR3 differ).
+# Joint position limits [rad] from Franka's datasheets (Panda and FR3 differ). The Panda's are
+# the robot description's; the FR3 is not modelled, so its limits live here, for the driver.
 JOINT_LIMITS: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
-    "panda": ((-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973),
-              (2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973)),
+    "panda": (tuple(panda.Q_MIN.tolist()), tuple(panda.Q_MAX.tolist())),
     "fr3": ((-2.7437, -1.7837, -2.9007, -3.0421, -2.8065, 0.5445, -3.0159),
             (2.7437, 1.7837, 2.9007, -0.1518, 2.8065, 4.5169, 3.0159)),
 }

@@ -1,7 +1,7 @@
-"""The simulated Franka Panda: names, limits and builders for ``assets/panda/``.
+"""The Franka Panda: names, limits, frames and the MJCF builders for ``assets/panda/``.
 
-The limits are Franka's published datasheet values; the MJCF uses the same numbers, and
-``tests/test_panda.py`` checks that they agree. Poses follow the team conventions: the base
+The limits are Franka's published datasheet values; the MJCF and the hardware driver use the
+same numbers, and ``tests/test_panda.py`` checks that the MJCF agrees. Poses follow the team conventions: the base
 frame is MuJoCo's world frame, ``tcp`` has z = approach and x = finger closing direction.
 
 Gripper: the ``gripper`` actuator is a force-limited servo on the opening width (tendon
@@ -13,12 +13,16 @@ Opening: ``ctrl = width``. Grasping with force F: ``set_grasp_force(model, F)`` 
 
 from __future__ import annotations
 
-import mujoco
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import Intrinsics, make_pose
 from nbv_mj.paths import asset_path
+
+if TYPE_CHECKING:  # the hardware driver reads the limits and frames without MuJoCo installed
+    import mujoco
 
 ARM_JOINTS: tuple[str, ...] = tuple(f"joint{i}" for i in range(1, 8))
 ARM_ACTUATORS: tuple[str, ...] = tuple(f"actuator{i}" for i in range(1, 8))
@@ -127,7 +131,10 @@ def apply_camera_intrinsics(model: mujoco.MjModel, camera_id: int, intrinsics: I
     model.cam_fovy[camera_id] = np.degrees(2 * np.arctan2(h / 2.0, intrinsics.fy))
 
 
-def _configure(spec: mujoco.MjSpec, intrinsics: Intrinsics | None, grasp_force: float) -> mujoco.MjSpec:
+def _load_spec(filename: str, intrinsics: Intrinsics | None, grasp_force: float) -> mujoco.MjSpec:
+    import mujoco  # here, not at the top: see TYPE_CHECKING above
+
+    spec = mujoco.MjSpec.from_file(str(asset_path("panda", filename)))
     set_camera_intrinsics(spec.camera(CAMERA), intrinsics or Intrinsics())
     f = check_grasp_force(grasp_force)
     spec.actuator(GRIPPER_ACTUATOR).forcerange = [-f, f]
@@ -137,15 +144,13 @@ def _configure(spec: mujoco.MjSpec, intrinsics: Intrinsics | None, grasp_force: 
 def panda_spec(intrinsics: Intrinsics | None = None,
                grasp_force: float = DEFAULT_GRASP_FORCE) -> mujoco.MjSpec:
     """The Panda with hand and wrist camera (``assets/panda/panda.xml``) as an editable spec."""
-    spec = mujoco.MjSpec.from_file(str(asset_path("panda", "panda.xml")))
-    return _configure(spec, intrinsics, grasp_force)
+    return _load_spec("panda.xml", intrinsics, grasp_force)
 
 
 def hand_spec(intrinsics: Intrinsics | None = None,
               grasp_force: float = DEFAULT_GRASP_FORCE) -> mujoco.MjSpec:
     """The Franka Hand with its camera alone (``assets/panda/hand.xml``), body ``hand`` unjointed."""
-    spec = mujoco.MjSpec.from_file(str(asset_path("panda", "hand.xml")))
-    return _configure(spec, intrinsics, grasp_force)
+    return _load_spec("hand.xml", intrinsics, grasp_force)
 
 
 def set_grasp_force(model: mujoco.MjModel, force: float) -> None:
