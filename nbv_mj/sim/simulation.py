@@ -19,11 +19,8 @@ from nbv_mj.geometry import Box, Intrinsics
 from nbv_mj.robot import panda
 from nbv_mj.sim.objects import ObjectModel, add_object
 from nbv_mj.sim.scene import PlacedObject, Scene
-from nbv_mj.workspace import WORKSPACE
 from nbv_mj.sim.world import TABLE_GEOM, build_world
-
-ROBOT_ROOT_BODY = "link0"  # the Panda base link; every robot body descends from it
-FINGER_BODIES = ("left_finger", "right_finger")
+from nbv_mj.workspace import WORKSPACE
 
 
 class Simulation:
@@ -47,7 +44,7 @@ class Simulation:
         self._body_geoms = {name: np.flatnonzero((m.geom_bodyid == bid) & colliding)
                             for name, bid in self.object_body_ids.items()}
         self.robot_geoms = _robot_geoms(self.model)
-        fingers = [m.body(b).id for b in FINGER_BODIES]
+        fingers = [m.body(b).id for b in panda.FINGER_BODIES]
         self.finger_geoms = np.flatnonzero(np.isin(m.geom_bodyid, fingers))
         self._each_finger_geoms = [np.flatnonzero(m.geom_bodyid == f) for f in fingers]
         # The 6 free-joint dofs of every object body, in scene order.
@@ -193,7 +190,7 @@ def _object_hook(obj: PlacedObject, model: ObjectModel):
 
 def _robot_geoms(model: mujoco.MjModel) -> np.ndarray:
     """Colliding geoms of the arm and hand (every body below the robot's base link)."""
-    root = model.body(ROBOT_ROOT_BODY).id
+    root = model.body(panda.LINK_BODIES[0]).id
     bodies = [b for b in range(model.nbody) if _descends_from(model, b, root)]
     mask = np.isin(model.geom_bodyid, bodies) & ((model.geom_contype | model.geom_conaffinity) > 0)
     return np.flatnonzero(mask)
