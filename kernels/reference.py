@@ -1,8 +1,8 @@
 """Plain numpy reference implementations of the kernels, written for clarity, not speed.
 
-The tests check the Warp kernels against these: identical information-gain counts and masks,
-and TSDF values within 1e-5. The rules they implement are documented in ``kernels.tsdf`` and
-``kernels.information_gain``; read this file to see them spelled out step by step.
+The tests check the Warp kernels against these: identical information-gain counts and masks.
+The rule is documented in ``kernels.information_gain``; read this file to see it spelled out
+step by step. The TSDF's reference is ``kernels.numpy_tsdf`` (it also runs without Warp).
 """
 
 from __future__ import annotations
@@ -10,39 +10,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from nbv_mj.geometry import Intrinsics, invert
 from nbv_mj.kernels.information_gain import box_pixel_rects, box_voxel_range, voxel_box
 
-
-def integrate(values: np.ndarray, weights: np.ndarray, depth: np.ndarray, intrinsics: Intrinsics,
-              T_task_cam: np.ndarray, voxel_size: float, truncation: float,
-              max_weight: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
-    """One projective TSDF update of all voxels at once; returns new float32 ``(values, weights)``."""
-    values = np.array(values, dtype=np.float32)
-    weights = np.array(weights, dtype=np.float32)
-    T = invert(T_task_cam)
-    px, py, pz = ((idx + 0.5) * voxel_size for idx in np.indices(values.shape))  # voxel centres
-    # R_cam_task @ p + t summed in the kernels' order, so that nearest-pixel rounding agrees.
-    R, t = T[:3, :3], T[:3, 3]
-    x, y, z = (R[r, 0] * px + R[r, 1] * py + t[r] + R[r, 2] * pz for r in range(3))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv_z = 1.0 / z
-        u = np.floor(intrinsics.fx * x * inv_z + intrinsics.cx + 0.5)
-        v = np.floor(intrinsics.fy * y * inv_z + intrinsics.cy + 0.5)
-    height, width = depth.shape
-    seen = (z > 0) & (u >= 0) & (u < width) & (v >= 0) & (v < height)
-    d = np.zeros(values.shape)
-    d[seen] = depth[v[seen].astype(int), u[seen].astype(int)]
-    with np.errstate(invalid="ignore"):
-        measured = seen & (d > 0) & (d <= intrinsics.far)  # 0, NaN, inf and beyond far: nothing
-        sdf = d - z
-        update = measured & (sdf >= -truncation)  # far behind the surface: occluded, untouched
-    tsdf = np.minimum(sdf[update] / truncation, 1.0)
-    w = weights[update].astype(np.float64)
-    values[update] = (values[update].astype(np.float64) * w + tsdf) / (w + 1.0)
-    weights[update] = np.minimum(w + 1.0, max_weight)
-    return values, weights
+from nbv_mj.geometry import Intrinsics
 
 
 def rear_side_gain(values: np.ndarray, weights: np.ndarray, voxel_size: float, T_task_cams: np.ndarray,

@@ -15,7 +15,7 @@ Voxels with ``sdf < -truncation`` (farther behind the surface than the truncatio
 untouched; the others take ``tsdf = min(sdf / truncation, 1)`` into a running weighted average,
 ``v <- (v * w + tsdf) / (w + 1)`` and ``w <- min(w + 1, max_weight)``. Depth that is 0, NaN, inf or
 beyond ``intrinsics.far`` is no measurement and updates nothing. Geometry runs in float64 without
-FMA contraction, so CPU and CUDA agree with each other and with ``kernels.reference``.
+FMA contraction, so CPU and CUDA agree with each other and with ``kernels.numpy_tsdf``.
 """
 
 from __future__ import annotations
@@ -25,10 +25,11 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import warp as wp
+from nbv_mj.kernels import _checks
+from nbv_mj.kernels.numpy_tsdf import surface_points
 
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import Intrinsics, invert
-from nbv_mj.kernels import _checks
 
 wp.set_module_options({"enable_backward": False, "fuse_fp": False})
 
@@ -254,42 +255,3 @@ def _host(a: wp.array) -> np.ndarray:
     if a.device.is_cpu:
         x.flags.writeable = False  # it aliases the live grid
     return x
-
-
-def surface_points(values: np.ndarray, weights: np.ndarray, voxel_size: float) -> tuple[np.ndarray, np.ndarray]:
-    """Surface points where the TSDF changes sign between two observed neighbouring voxels.
-
-    For each axis-aligned pair ``(p, q = p + e_a)`` of observed voxels with ``v_p > 0 >= v_q`` or
-    ``v_p <= 0 < v_q``, the point is the linear zero crossing between their centres. The normal is
-    the normalized central-difference gradient of the values, interpolated to the point; it
-    points towards free space. Unobserved neighbours enter the gradient as 0, so normals at the
-    edge of the observed region are rough; where the gradient vanishes the pair's axis is used.
-
-    Returns:
-        ``(points, normals)``, both (M, 3) float64, points in the task frame.
-    """
-    v = np.asarray(values, dtype=np.float64)
-    observed = np.asarray(weights) > 0
-    grad = np.stack(np.gradient(v, voxel_size), axis=-1)
-    points, normals = [], []
-    for axis in range(3):
-        lo = [slice(None)] * 3
-        hi = [slice(None)] * 3
-        lo[axis], hi[axis] = slice(0, -1), slice(1, None)
-        vp, vq = v[tuple(lo)], v[tuple(hi)]
-        pair = observed[tuple(lo)] & observed[tuple(hi)] & ((vp > 0) != (vq > 0))
-        idx = np.argwhere(pair)
-        a, b = vp[pair], vq[pair]
-        t = a / (a - b)
-        centre = (idx + 0.5) * voxel_size
-        centre[:, axis] += t * voxel_size
-        q_idx = idx.copy()
-        q_idx[:, axis] += 1
-        g = (1 - t)[:, None] * grad[tuple(idx.T)] + t[:, None] * grad[tuple(q_idx.T)]
-        fallback = np.zeros_like(g)
-        fallback[:, axis] = np.where(a > 0, -1.0, 1.0)  # values fall from p to q when a > 0
-        norm = np.linalg.norm(g, axis=1, keepdims=True)
-        g = np.where(norm > 1e-12, g / np.maximum(norm, 1e-12), fallback)
-        points.append(centre)
-        normals.append(g)
-    return np.concatenate(points), np.concatenate(normals)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -193,6 +195,18 @@ def test_numpy_tsdf_matches_the_kernel(box_world):
     # The box (5 x 3 x 8 cm at x = 0.5, y = 0) is where the surface is: its top face is at 8 cm.
     top = pk[(np.abs(nk[:, 2] - 1) < 0.1)]
     assert np.median(top[:, 2]) == pytest.approx(0.08, abs=0.004)
+
+
+def test_the_numpy_tsdf_needs_no_warp():
+    # The device machine has no Warp: datagen --tsdf numpy must import and fuse without it.
+    code = ("import sys; sys.modules['warp'] = None\n"
+            "import numpy as np\n"
+            "from nbv_mj.geometry import Intrinsics\n"
+            "from nbv_mj.training.rig import new_tsdf\n"
+            "tsdf = new_tsdf('numpy')\n"
+            "tsdf.integrate(np.full((480, 640), 0.5, np.float32), Intrinsics(), np.eye(4))\n"
+            "assert tsdf.weights.any()\n")
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
 
 
 def test_a_changed_parameter_is_refused_and_the_manifest_counts_the_data(box_set, tmp_path):

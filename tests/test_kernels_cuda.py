@@ -13,7 +13,7 @@ import warp as wp
 
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import Intrinsics, look_at
-from nbv_mj.kernels import TSDFVolume, rear_side_gain
+from nbv_mj.kernels import TSDFVolume, numpy_tsdf, rear_side_gain
 from nbv_mj.kernels import reference as ref
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -39,7 +39,7 @@ def test_tsdf_cuda_matches_cpu_and_reference() -> None:
         depth[rng.uniform(size=depth.shape) < 0.1] = np.nan
         cpu.integrate(depth, CAMERA, T)
         gpu.integrate(wp.array(depth, dtype=wp.float32, device="cuda"), CAMERA, T)  # zero-copy path
-        values, weights = ref.integrate(values, weights, depth, CAMERA, T, cpu.voxel_size, cpu.truncation)
+        values, weights = numpy_tsdf.integrate(values, weights, depth, CAMERA, T, cpu.voxel_size, cpu.truncation)
     np.testing.assert_allclose(gpu.values, cpu.values, atol=1e-5, rtol=0)
     np.testing.assert_array_equal(gpu.weights, cpu.weights)
     np.testing.assert_allclose(gpu.values, values, atol=1e-5, rtol=0)

@@ -10,8 +10,7 @@ import warp as wp
 
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import Intrinsics, look_at, make_pose, transform_points
-from nbv_mj.kernels import TSDFVolume
-from nbv_mj.kernels import reference as ref
+from nbv_mj.kernels import TSDFVolume, numpy_tsdf
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 TOLERANCE = 1e-5
@@ -44,7 +43,7 @@ def test_random_frames_match_reference(max_weight: float) -> None:
     for _ in range(4):
         T, depth = _random_view(rng), _random_depth(rng, SMALL)
         volume.integrate(depth, SMALL, T)
-        values, weights = ref.integrate(values, weights, depth, SMALL, T, volume.voxel_size, volume.truncation,
+        values, weights = numpy_tsdf.integrate(values, weights, depth, SMALL, T, volume.voxel_size, volume.truncation,
                                         max_weight)
     assert (weights > 0).mean() > 0.2, "the test views should observe a good part of the grid"
     np.testing.assert_allclose(volume.values, values, atol=TOLERANCE, rtol=0)
@@ -97,7 +96,7 @@ def test_mujoco_boxes_match_reference_and_surface() -> None:
     values = weights = np.zeros((40,) * 3, np.float32)
     for T, depth in zip(scene.fused_views, scene.depths):
         assert (depth > scene.intrinsics.far).any(), "the background should render beyond the far limit"
-        values, weights = ref.integrate(values, weights, depth, scene.intrinsics, T, volume.voxel_size,
+        values, weights = numpy_tsdf.integrate(values, weights, depth, scene.intrinsics, T, volume.voxel_size,
                                         volume.truncation)
     np.testing.assert_allclose(volume.values, values, atol=TOLERANCE, rtol=0)
     np.testing.assert_array_equal(volume.weights, weights)

@@ -4,7 +4,7 @@ Datagen, the clutter benchmark and the tests render scenes of
 :class:`~nbv_mj.training.grasp_trial.GraspWorld` from this camera (:data:`CAMERA`, added by
 :func:`camera_hook`) and fuse the depth images over the workspace cube (task frame = its min
 corner, N = 40, l = 0.3 m) with the kernels' :class:`~nbv_mj.kernels.tsdf.TSDFVolume`, or with
-:class:`NumpyTSDF`, the same rule in numpy for machines without Warp
+:class:`~nbv_mj.kernels.numpy_tsdf.NumpyTSDF`, the same rule in numpy for machines without Warp
 (its ~150 MB wheel cannot travel to the device machine).
 """
 
@@ -16,7 +16,8 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
-from nbv_mj.geometry import Intrinsics, invert, look_at, make_pose, on_sphere
+from nbv_mj.geometry import Intrinsics, look_at, make_pose, on_sphere
+from nbv_mj.kernels.numpy_tsdf import NumpyTSDF
 from nbv_mj.robot import panda
 from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.training.grasp_trial import GraspWorld
@@ -83,70 +84,8 @@ def sample_views(rng: np.random.Generator, config: ViewRanges,
     return np.stack(poses)
 
 
-class NumpyTSDF:
-    """The kernels' TSDF fusion and surface extraction (``kernels.tsdf``) in plain numpy.
-
-    For machines without Warp; the rule is the one documented in ``kernels.tsdf`` (nearest
-    pixel, ``sdf = d - z``, untouched beyond ``-truncation``, running mean of
-    ``min(sdf / truncation, 1)``), and ``tests/test_datagen.py`` checks it against the kernel.
-    """
-
-    def __init__(self, size: float, resolution: int, truncation_voxels: float) -> None:
-        self.voxel_size = size / resolution
-        self.truncation = truncation_voxels * self.voxel_size
-        shape = (resolution,) * 3
-        self.values = np.zeros(shape, np.float32)
-        self.weights = np.zeros(shape, np.float32)
-        self._centres = [(idx.ravel() + 0.5) * self.voxel_size for idx in np.indices(shape)]
-
-    def integrate(self, depth: np.ndarray, intrinsics: Intrinsics, T_task_cam: np.ndarray) -> None:
-        T = invert(T_task_cam)  # as the kernel does, so pixel rounding agrees
-        R, t = T[:3, :3], T[:3, 3]
-        px, py, pz = self._centres
-        x, y, z = (R[r, 0] * px + R[r, 1] * py + R[r, 2] * pz + t[r] for r in range(3))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = np.floor(intrinsics.fx * x / z + intrinsics.cx + 0.5)
-            v = np.floor(intrinsics.fy * y / z + intrinsics.cy + 0.5)
-        seen = (z > 0) & (u >= 0) & (u < depth.shape[1]) & (v >= 0) & (v < depth.shape[0])
-        d = np.zeros_like(z)
-        d[seen] = depth[v[seen].astype(np.int64), u[seen].astype(np.int64)]
-        sdf = d - z
-        update = seen & (d > 0) & (d <= intrinsics.far) & (sdf >= -self.truncation)
-        values, weights = self.values.reshape(-1), self.weights.reshape(-1)
-        w = weights[update].astype(np.float64)
-        tsdf = np.minimum(sdf[update] / self.truncation, 1.0)
-        values[update] = (values[update].astype(np.float64) * w + tsdf) / (w + 1.0)
-        weights[update] = w + 1.0
-
-    def surface_points(self) -> tuple[np.ndarray, np.ndarray]:
-        """Zero crossings between observed neighbours and their normals, as ``kernels.tsdf``."""
-        v = self.values.astype(np.float64)
-        observed = self.weights > 0
-        grad = np.stack(np.gradient(v, self.voxel_size), axis=-1)
-        points, normals = [], []
-        for axis in range(3):
-            lo = tuple(slice(0, -1) if a == axis else slice(None) for a in range(3))
-            hi = tuple(slice(1, None) if a == axis else slice(None) for a in range(3))
-            vp, vq = v[lo], v[hi]
-            pair = observed[lo] & observed[hi] & ((vp > 0) != (vq > 0))
-            idx = np.argwhere(pair)
-            a, b = vp[pair], vq[pair]
-            f = a / (a - b)
-            centre = (idx + 0.5) * self.voxel_size
-            centre[:, axis] += f * self.voxel_size
-            q = idx.copy()
-            q[:, axis] += 1
-            g = (1 - f)[:, None] * grad[tuple(idx.T)] + f[:, None] * grad[tuple(q.T)]
-            fallback = np.zeros_like(g)
-            fallback[:, axis] = np.where(a > 0, -1.0, 1.0)
-            norm = np.linalg.norm(g, axis=1, keepdims=True)
-            normals.append(np.where(norm > 1e-12, g / np.maximum(norm, 1e-12), fallback))
-            points.append(centre)
-        return np.concatenate(points), np.concatenate(normals)
-
-
 def new_tsdf(backend: str):
-    """An empty workspace TSDF from the kernels (``"warp"``) or :class:`NumpyTSDF` (``"numpy"``)."""
+    """An empty workspace TSDF from the Warp kernels (``"warp"``) or in numpy (``"numpy"``)."""
     if backend == "numpy":
         return NumpyTSDF(WORKSPACE.size, GRID_RESOLUTION, TRUNCATION_VOXELS)
     from nbv_mj.kernels.tsdf import TSDFVolume  # imported here: the numpy backend runs without Warp
