@@ -255,3 +255,28 @@ def check_depth(depth: npt.ArrayLike, intrinsics: Intrinsics | None = None, name
     if valid.size and float(np.median(valid)) > MILLIMETRE_MEDIAN:
         raise InputError(f"{name} median is {np.median(valid):.1f}: it looks like millimetres; convert to metres")
     return d.astype(np.float32, copy=False)
+
+
+# Grasp poses (TCP frame: x the closing axis, z the approach; see docs/conventions.md).
+
+
+def steeper_approach(T: np.ndarray, degrees: float) -> np.ndarray:
+    """``T`` turned about its closing (x) axis by up to ``degrees``, the way that points its
+    approach (z) further down, stopping at the steepest approach that axis allows."""
+    # After a turn by a, the approach's world z is cos(a) T[2, 2] - sin(a) T[2, 1], which is
+    # lowest at a = atan2(T[2, 1], -T[2, 2]).
+    limit = np.radians(degrees)
+    a = float(np.clip(np.arctan2(T[2, 1], -T[2, 2]), -limit, limit))
+    c, s = np.cos(a), np.sin(a)
+    return T @ make_pose(np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]), np.zeros(3))
+
+
+def approach_tilt(T: np.ndarray) -> float:
+    """Angle (rad) between the approach axis and straight down."""
+    return float(np.arccos(np.clip(-T[2, 2], -1.0, 1.0)))
+
+
+def fingers_swapped(T: np.ndarray) -> np.ndarray:
+    """The same parallel-jaw grasp rotated by pi about its approach axis (the fingers are
+    symmetric; a wrist camera mount is not)."""
+    return T @ make_pose(np.diag([-1.0, -1.0, 1.0]), np.zeros(3))

@@ -22,32 +22,35 @@ from seeded_episodes import episode_parser, seeded_episodes
 
 from nbv_mj.grasping.detection import surface_mask
 from nbv_mj.grasping.grasp import Grasp
-from nbv_mj.policies.perception import Perception, approach_tilt, flipped
+from nbv_mj.geometry import approach_tilt, fingers_swapped
+from nbv_mj.policies.policy import Policy
+from nbv_mj.policies.scene_map import SceneMap
+from nbv_mj.policies.selection import GraspSelector
 from nbv_mj.robot.grasp_execution import grasp_plan_failure
 
 
-def best_quality_in_box(perception: Perception, smoothed: np.ndarray) -> float:
+def best_quality_in_box(policy: Policy, smoothed: np.ndarray) -> float:
     """Highest of ``smoothed`` (the update's smoothed quality grid) over the surface-mask voxels
     whose centres lie in the target box."""
     values, weights = (torch.from_numpy(np.array(a, dtype=np.float32))
-                       for a in (perception.tsdf.values, perception.tsdf.weights))
-    mask = surface_mask(values, weights, perception.detection).numpy()
-    n = perception.config.tsdf_resolution
-    centres = (np.indices((n, n, n)).transpose(1, 2, 3, 0) + 0.5) * perception.config.voxel_size
-    lo, hi = perception.bbox_task
+                       for a in (policy.map.tsdf.values, policy.map.tsdf.weights))
+    mask = surface_mask(values, weights, policy.detection).numpy()
+    n = policy.config.tsdf_resolution
+    centres = (np.indices((n, n, n)).transpose(1, 2, 3, 0) + 0.5) * policy.config.voxel_size
+    lo, hi = policy.map.bbox_task
     in_box = np.all((centres >= lo) & (centres <= hi), axis=-1) & mask
     return float(smoothed[in_box].max(initial=0.0))
 
 
-def unreachable_part(perception: Perception, grasp: Grasp, q_seed: np.ndarray) -> str:
-    """Why ``grasp`` has no motion plan, as :meth:`Perception.select` plans it, for the detected
+def unreachable_part(selector: GraspSelector, grasp: Grasp, q_seed: np.ndarray) -> str:
+    """Why ``grasp`` has no motion plan, as :meth:`GraspSelector.select` plans it, for the detected
     pose and its finger-swapped twin (``grasp/pre-grasp``: one per order; ``grasp`` = the pose
     itself has no IK solution, else :func:`grasp_plan_failure`), or ``-`` when one has a whole
     plan; the steeper turns select also tries are not looked at."""
     parts = []
-    for T in (grasp.T_base_tcp, flipped(grasp.T_base_tcp)):
-        at_grasp = perception.ik.solve(T, q_seed)
-        part = grasp_plan_failure(perception.ik, T, at_grasp.q, perception.grasp_config) \
+    for T in (grasp.T_base_tcp, fingers_swapped(grasp.T_base_tcp)):
+        at_grasp = selector.ik.solve(T, q_seed)
+        part = grasp_plan_failure(selector.ik, T, at_grasp.q, selector.grasp_config) \
             if at_grasp.reachable else "grasp"
         if part is None:
             return "-"
@@ -58,18 +61,18 @@ def unreachable_part(perception: Perception, grasp: Grasp, q_seed: np.ndarray) -
 def main() -> None:
     args = episode_parser(__doc__.split("\n")[0], trials=10).parse_args()
     last: dict[str, float | str] = {}
-    detect, integrate = Perception.detect, Perception.integrate
+    detect, integrate = Policy._detect_best, SceneMap.integrate
 
-    def recording_detect(self):
-        grasps, smoothed = detect(self)
+    def recording_detect(self, q, timer):
+        best, smoothed = detect(self, q, timer)
         last["quality"] = best_quality_in_box(self, smoothed)
-        return grasps, smoothed
+        return best, smoothed
 
     def recording_integrate(self, frame):
         last["camera_m"] = float(np.linalg.norm(frame.T_base_cam[:3, 3] - (self.bbox_min + self.bbox_max) / 2))
         integrate(self, frame)
 
-    select = Perception.select
+    select = GraspSelector.select
 
     def recording_select(self, grasps, q_seed):
         on_target = [g for g in grasps if self.fingertips_in_box(g)]
@@ -82,9 +85,9 @@ def main() -> None:
             last["grasp"] = "no grasp on the target above the threshold"
         return select(self, grasps, q_seed)
 
-    Perception.detect = recording_detect  # every policy detects through Perception.detect
-    Perception.select = recording_select
-    Perception.integrate = recording_integrate
+    Policy._detect_best = recording_detect  # every policy detects through Policy._detect_best
+    GraspSelector.select = recording_select
+    SceneMap.integrate = recording_integrate
     values = []
     for t, config, result in seeded_episodes(args):
         values.append(last.pop("quality", float("nan")))

@@ -4,8 +4,9 @@ import numpy as np
 
 from nbv_mj.geometry import make_pose
 from nbv_mj.grasping.grasp import Grasp
-from nbv_mj.policies.config import PolicyConfig
-from nbv_mj.policies.perception import Perception
+from nbv_mj.policies.config import PolicyConfig, SelectionConfig
+from nbv_mj.policies.scene_map import SceneMap
+from nbv_mj.policies.selection import GraspSelector
 from nbv_mj.robot.ik import IKResult
 
 BOX_MIN, BOX_MAX = np.array([0.48, -0.03, 0.0]), np.array([0.52, 0.03, 0.06])
@@ -31,16 +32,17 @@ def _top_down_grasp(x: float, z: float, quality: float) -> Grasp:
     return Grasp(T, T, 0.04, quality, (0, 0, 0))
 
 
-def _perception(ik: HeightLimitedIK) -> Perception:
-    perception = Perception(PolicyConfig(), vgn=None, ik=ik)
-    perception.reset(BOX_MIN, BOX_MAX)
-    return perception
+def _selector(ik, config: SelectionConfig = SelectionConfig()) -> GraspSelector:
+    """Selection around the test box in the paper's 30 cm map."""
+    scene_map = SceneMap(0.3, 40, 0.05)
+    scene_map.reset(BOX_MIN, BOX_MAX)
+    return GraspSelector(config, scene_map, ik)
 
 
 def test_selects_the_best_grasp_with_a_whole_motion_plan():
     ik = HeightLimitedIK(max_z=1.0)
     best, second = _top_down_grasp(0.50, 0.03, 0.97), _top_down_grasp(0.505, 0.03, 0.93)
-    chosen = _perception(ik).select([best, second], np.zeros(7))
+    chosen = _selector(ik).select([best, second], np.zeros(7))
     assert chosen is not None and chosen.grasp.quality == 0.97
     # The plan runs from the pre-grasp 6 cm above down to the grasp; the lift was solved too.
     assert chosen.plan.approach_q[0][0] > chosen.plan.approach_q[-1][0]
@@ -51,20 +53,20 @@ def test_selects_the_best_grasp_with_a_whole_motion_plan():
 def test_rejects_a_grasp_whose_pregrasp_is_out_of_reach():
     # The grasp pose itself is reachable (z = 3 cm), its pre-grasp (9 cm) is not: the grasp
     # must not be chosen, because it could never be executed.
-    chosen = _perception(HeightLimitedIK(max_z=0.05)).select([_top_down_grasp(0.50, 0.03, 0.97)], np.zeros(7))
+    chosen = _selector(HeightLimitedIK(max_z=0.05)).select([_top_down_grasp(0.50, 0.03, 0.97)], np.zeros(7))
     assert chosen is None
 
 
 def test_rejects_grasps_with_a_fingertip_outside_the_box():
     off_target = _top_down_grasp(0.56, 0.03, 0.99)  # 4 cm past the box's +x face
     on_target = _top_down_grasp(0.50, 0.03, 0.91)
-    chosen = _perception(HeightLimitedIK(max_z=1.0)).select([off_target, on_target], np.zeros(7))
+    chosen = _selector(HeightLimitedIK(max_z=1.0)).select([off_target, on_target], np.zeros(7))
     assert chosen is not None and chosen.grasp.quality == 0.91
 
 
 def test_candidates_use_the_detection_threshold_and_stability_keeps_epsilon():
     config = PolicyConfig(detection_threshold=0.65, quality_threshold=0.9)
-    assert Perception(config, vgn=None, ik=HeightLimitedIK(1.0)).detection.threshold == 0.65
+    assert config.detection.threshold == 0.65 and config.quality_threshold == 0.9
 
 
 def test_thresholds_outside_the_unit_interval_are_refused():
@@ -83,8 +85,8 @@ def test_candidates_use_the_configured_nms_window():
 
     from nbv_mj.errors import ConfigError
 
-    assert Perception(PolicyConfig(), vgn=None, ik=HeightLimitedIK(1.0)).detection.nms_window == 5
-    assert Perception(PolicyConfig(nms_window=1), vgn=None, ik=HeightLimitedIK(1.0)).detection.nms_window == 1
+    assert PolicyConfig().detection.nms_window == 5
+    assert PolicyConfig(nms_window=1).detection.nms_window == 1
     with pytest.raises(ConfigError, match="nms_window"):
         PolicyConfig().with_overrides(["nms_window=4"])
 
@@ -110,11 +112,11 @@ def _tilted_grasp(deg: float, quality: float = 0.95) -> Grasp:
 
 
 def test_steeper_keeps_the_contacts_and_stops_at_straight_down():
-    from nbv_mj.policies.perception import steeper
+    from nbv_mj.geometry import steeper_approach
 
     T = _tilted_grasp(50.0).T_base_tcp
     for deg, expected_tilt in ((15.0, 35.0), (30.0, 20.0), (90.0, 0.0)):
-        S = steeper(T, deg)
+        S = steeper_approach(T, deg)
         assert np.allclose(S[:3, 3], T[:3, 3]) and np.allclose(S[:3, 0], T[:3, 0])  # same fingertips
         assert np.isclose(np.degrees(np.arccos(-S[2, 2])), expected_tilt, atol=1e-6)
         assert np.allclose(S[:3, :3].T @ S[:3, :3], np.eye(3))
@@ -122,13 +124,11 @@ def test_steeper_keeps_the_contacts_and_stops_at_straight_down():
 
 def test_an_unreachable_approach_is_replaced_by_a_steeper_one():
     grasp = _tilted_grasp(50.0)
-    perception = _perception(TiltLimitedIK(max_deg=25.0))
-    chosen = perception.select([grasp], np.zeros(7))
+    chosen = _selector(TiltLimitedIK(max_deg=25.0)).select([grasp], np.zeros(7))
     assert chosen is not None and np.isclose(np.degrees(np.arccos(-chosen.grasp.T_base_tcp[2, 2])), 20.0)
     assert np.allclose(chosen.grasp.T_base_tcp[:3, 3], grasp.T_base_tcp[:3, 3])
     # Off, the grasp has no plan.
-    off = Perception(PolicyConfig(steeper_approaches_deg=()), vgn=None, ik=TiltLimitedIK(max_deg=25.0))
-    off.reset(BOX_MIN, BOX_MAX)
+    off = _selector(TiltLimitedIK(max_deg=25.0), SelectionConfig(steeper_approaches_deg=()))
     assert off.select([grasp], np.zeros(7)) is None
 
 

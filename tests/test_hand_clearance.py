@@ -8,14 +8,22 @@ from test_grasp_selection import HeightLimitedIK
 from nbv_mj.errors import ConfigError
 from nbv_mj.geometry import make_pose
 from nbv_mj.grasping.grasp import Grasp
-from nbv_mj.policies.config import PolicyConfig
+from nbv_mj.policies.config import PolicyConfig, SelectionConfig
 from nbv_mj.policies.hand_clearance import hand_enters_map, open_hand_points
-from nbv_mj.policies.perception import Perception
+from nbv_mj.policies.scene_map import SceneMap
+from nbv_mj.policies.selection import GraspSelector
 from nbv_mj.robot.grasp_execution import approach_poses
 
 N, VOXEL = 40, 0.0075
 TRUNCATION = 4 * VOXEL
 DOWN = np.diag([1.0, -1.0, -1.0])  # TCP z (approach) pointing down, fingers closing along x
+
+
+def _selector(config: SelectionConfig) -> GraspSelector:
+    """Selection around a 6 cm box at (0.5, 0, 0.03) in the paper's 30 cm map, every pose reachable."""
+    scene_map = SceneMap(0.3, N, 0.05)
+    scene_map.reset(np.array([0.47, -0.03, 0.0]), np.array([0.53, 0.03, 0.06]))
+    return GraspSelector(config, scene_map, HeightLimitedIK(1.0))
 
 
 def _grid_with_block(lo_voxel, hi_voxel, observed=True):
@@ -65,15 +73,12 @@ def test_depth_must_lie_inside_the_truncation_band():
 
 
 def test_selection_skips_a_grasp_whose_hand_enters_the_map():
-    config = PolicyConfig(map_collision_depth=0.015)
-    perception = Perception(config, vgn=None, ik=HeightLimitedIK(1.0))
-    bbox_min, bbox_max = np.array([0.47, -0.03, 0.0]), np.array([0.53, 0.03, 0.06])
-    perception.reset(bbox_min, bbox_max)
-    T_base_task = perception.T_base_task
+    selector = _selector(SelectionConfig(map_collision_depth=0.015))
+    T_base_task = selector.map.T_base_task
     # Observed solid block on the +x side of the box, tall enough for the palm to hit.
     values, weights = _grid_with_block((int(0.21 / VOXEL), 14, 0), (int(0.24 / VOXEL), 26, 20))
-    wp.copy(perception.tsdf.values_wp, wp.array(values, dtype=wp.float32, device="cpu"))
-    wp.copy(perception.tsdf.weights_wp, wp.array(weights, dtype=wp.float32, device="cpu"))
+    wp.copy(selector.map.tsdf.values_wp, wp.array(values, dtype=wp.float32, device="cpu"))
+    wp.copy(selector.map.tsdf.weights_wp, wp.array(weights, dtype=wp.float32, device="cpu"))
 
     def grasp(R, quality):
         T_task = make_pose(R, [0.15, 0.15, 0.03 + 0.05])
@@ -81,16 +86,16 @@ def test_selection_skips_a_grasp_whose_hand_enters_the_map():
 
     along_x = grasp(DOWN, 0.97)  # palm reaches across the block
     along_y = grasp(np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]), 0.91)  # palm along y
-    chosen = perception.select([along_x, along_y], np.zeros(7))
+    chosen = selector.select([along_x, along_y], np.zeros(7))
     assert chosen is not None and chosen.grasp.quality == 0.91
-    assert Perception(PolicyConfig(), None, HeightLimitedIK(1.0)).hand_blocked(along_x.T_task_tcp) is False
+    assert _selector(SelectionConfig()).hand_blocked(along_x.T_task_tcp) is False
 
 
 def test_a_collision_depth_the_tsdf_cannot_see_is_refused_up_front():
     with pytest.raises(ConfigError, match="map_collision_depth"):
         PolicyConfig(map_collision_depth=-0.01)
     with pytest.raises(ConfigError, match="truncation"):  # 4 voxels = 3 cm
-        Perception(PolicyConfig(map_collision_depth=0.05), vgn=None, ik=HeightLimitedIK(1.0))
+        _selector(SelectionConfig(map_collision_depth=0.05))
 
 
 def test_the_hand_sweep_is_refused_by_a_wall_beside_the_target_seen_or_unseen():
@@ -110,13 +115,11 @@ def test_the_hand_sweep_is_refused_by_a_wall_beside_the_target_seen_or_unseen():
 def test_the_joint_path_to_the_pregrasp_is_checked_against_the_map():
     # A stand-in forward kinematics moving the hand along x through an observed wall, far above
     # the target: the approach itself is free, the way to its pre-grasp is not.
-    config = PolicyConfig(map_collision_depth=0.005)
-    perception = Perception(config, vgn=None, ik=HeightLimitedIK(1.0))
-    perception.reset(np.array([0.47, -0.03, 0.0]), np.array([0.53, 0.03, 0.06]))
+    selector = _selector(SelectionConfig(map_collision_depth=0.005))
     values, weights = _grid_with_block((10, 0, 25), (12, N, N))  # a wall across x at 7.5-9 cm, z > 19 cm
-    origin = perception.T_base_task[:3, 3]
-    perception.ik.forward = lambda q: make_pose(DOWN, origin + [q[0], 0.15, 0.25])
+    origin = selector.map.T_base_task[:3, 3]
+    selector.ik.forward = lambda q: make_pose(DOWN, origin + [q[0], 0.15, 0.25])
     grids = (values, weights)
-    assert perception.path_blocked(np.array([0.02] * 7), np.array([0.25] * 7), grids)
-    assert not perception.path_blocked(np.array([0.2] * 7), np.array([0.28] * 7), grids)  # the palm spans +-10 cm
-    assert not Perception(PolicyConfig(), None, HeightLimitedIK(1.0)).path_blocked(np.zeros(7), np.ones(7))
+    assert selector.path_blocked(np.array([0.02] * 7), np.array([0.25] * 7), grids)
+    assert not selector.path_blocked(np.array([0.2] * 7), np.array([0.28] * 7), grids)  # the palm spans +-10 cm
+    assert not _selector(SelectionConfig()).path_blocked(np.zeros(7), np.ones(7))

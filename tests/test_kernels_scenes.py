@@ -8,12 +8,12 @@ policy's target-centred cube; then the 16 candidate views' rear-side gains.
 import numpy as np
 
 from nbv_mj.geometry import Intrinsics, invert
-from nbv_mj.kernels import numpy_tsdf, reference
+from nbv_mj.kernels import reference
 from nbv_mj.kernels.information_gain import rear_side_gain
 from nbv_mj.kernels.tsdf import TSDFVolume
 from nbv_mj.planning.views import ViewSphere
 from nbv_mj.policies.config import PolicyConfig
-from nbv_mj.policies.perception import task_frame
+from nbv_mj.policies.scene_map import task_frame
 from nbv_mj.sim.robot import SimRobot
 from nbv_mj.sim.scenes import make_scene
 from nbv_mj.sim.simulation import Simulation
@@ -27,7 +27,7 @@ def test_fusion_and_gain_match_the_references_in_a_generated_scene():
     robot = SimRobot(sim)
     target = select_target(sim, robot.camera)
     config = PolicyConfig()
-    T_base_task = task_frame(target.bbox_min, target.bbox_max, config)
+    T_base_task = task_frame(target.bbox_min, target.bbox_max, config.tsdf_size, config.task_floor_offset)
     volume = TSDFVolume(config.tsdf_size, config.tsdf_resolution)
     values = np.zeros((40, 40, 40), np.float32)
     weights = np.zeros((40, 40, 40), np.float32)
@@ -38,7 +38,7 @@ def test_fusion_and_gain_match_the_references_in_a_generated_scene():
     for f in frames:
         T_task_cam = invert(T_base_task) @ f.T_base_cam
         volume.integrate(f.depth, f.intrinsics, T_task_cam)
-        values, weights = numpy_tsdf.integrate(values, weights, f.depth, f.intrinsics, T_task_cam,
+        values, weights = reference.integrate(values, weights, f.depth, f.intrinsics, T_task_cam,
                                               volume.voxel_size, volume.truncation)
     np.testing.assert_allclose(volume.values, values, atol=1e-5)
     np.testing.assert_array_equal(volume.weights, weights)

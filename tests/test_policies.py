@@ -139,7 +139,7 @@ def test_nbv_gain_counts_the_hidden_voxels_of_the_box(untrained_vgn):
     T_tcp_cam = invert(panda.T_HAND_TCP) @ panda.T_HAND_CAM
     policy = NextBestViewPolicy(PolicyConfig(), untrained_vgn, ik)
     policy.activate(np.array([0.46, -0.04, 0.0]), np.array([0.54, 0.04, 0.12]), T_tcp_cam, panda.HOME)
-    tsdf = policy.perception.tsdf
+    tsdf = policy.map.tsdf
     tsdf.values_wp.numpy()[:] = -0.5  # every voxel observed behind a surface, none in front
     tsdf.weights_wp.numpy()[:] = 1.0
     policy.frame_intrinsics = Intrinsics()

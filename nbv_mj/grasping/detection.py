@@ -149,6 +149,14 @@ def surface_mask(values: Tensor, weights: Tensor, config: DetectionConfig) -> Te
     return keep | (interior & ~observed)
 
 
+def masked_quality(quality: np.ndarray, values: np.ndarray, weights: np.ndarray,
+                   config: DetectionConfig) -> np.ndarray:
+    """``quality`` with 0 outside the :func:`surface_mask` of the TSDF ``(values, weights)``
+    (numpy): the quality the authors' stable-grasp test averages."""
+    mask = surface_mask(torch.from_numpy(np.array(values)), torch.from_numpy(np.array(weights)), config)
+    return np.where(mask.numpy(), quality, 0.0)
+
+
 def select_voxels(quality: Tensor, values: Tensor, weights: Tensor, config: DetectionConfig,
                   width_at: Callable[[Tensor], Tensor]) -> tuple[Tensor, Tensor]:
     """Steps 1-4: ``(N, 3)`` voxel indices and their smoothed qualities, best first.

@@ -6,8 +6,40 @@ import dataclasses
 from dataclasses import dataclass, fields
 
 from nbv_mj.errors import ConfigError
+from nbv_mj.grasping.detection import DetectionConfig
 
 POLICIES = ("nbv", "initial-view", "top-view", "top-trajectory")
+
+
+@dataclass(frozen=True)
+class SelectionConfig:
+    """Which detected grasps may be executed (none of this is in the paper)."""
+
+    # which grasps are on the target: "fingertips" (ours: both fingertips within the box +-
+    # bbox_margin) or "tcp" (the authors' code: the point between the fingertips strictly
+    # inside the box)
+    grasp_on_target: str = "fingertips"
+    bbox_margin: float = 0.01  # m: fingertips may lie this far outside the target box
+    # deg: where neither finger order of a candidate can be executed (no motion plan or, with
+    # the hand check on, a hand in the map), the same contacts are tried with the approach
+    # turned this much towards straight down, about the closing axis
+    # (docs/results/README.md, "When the best grasp on the target cannot be reached"; empty = off)
+    steeper_approaches_deg: tuple[float, ...] = (15.0, 30.0)
+    # m: > 0 refuses grasps whose open hand would enter an object observed in the TSDF deeper
+    # than this on the approach or on the joint path to the pre-grasp (the paper's grasp
+    # selection ignores collisions; 0 = off)
+    map_collision_depth: float = 0.0
+    # with the hand check on, space the TSDF has not observed blocks the hand as well
+    map_unknown_blocks: bool = False
+
+    def __post_init__(self) -> None:
+        if self.grasp_on_target not in ("fingertips", "tcp"):
+            raise ConfigError(f"grasp_on_target must be 'fingertips' or 'tcp', got {self.grasp_on_target!r}")
+        if not self.map_collision_depth >= 0.0:
+            raise ConfigError(f"map_collision_depth must be >= 0 m (0 = off), got {self.map_collision_depth}")
+        if not all(0.0 < a <= 90.0 for a in self.steeper_approaches_deg):
+            raise ConfigError(f"steeper_approaches_deg must lie in (0, 90] degrees (empty = off), "
+                              f"got {self.steeper_approaches_deg}")
 
 
 @dataclass(frozen=True)
@@ -73,17 +105,11 @@ class PolicyConfig:
             raise ConfigError(f"policy_rate must be in (0, control_rate={self.control_rate}] Hz, got {self.policy_rate}")
         if self.window < 1 or self.max_updates < 1:
             raise ConfigError(f"window and max_updates must be >= 1, got {self.window}, {self.max_updates}")
-        if self.grasp_on_target not in ("fingertips", "tcp"):
-            raise ConfigError(f"grasp_on_target must be 'fingertips' or 'tcp', got {self.grasp_on_target!r}")
         if self.stopping not in ("paper", "reference"):
             raise ConfigError(f"stopping must be 'paper' or 'reference', got {self.stopping!r}")
-        if not self.map_collision_depth >= 0.0:
-            raise ConfigError(f"map_collision_depth must be >= 0 m (0 = off), got {self.map_collision_depth}")
         if self.nms_window < 1 or self.nms_window % 2 == 0:
             raise ConfigError(f"nms_window must be an odd number of voxels >= 1 (1 = off), got {self.nms_window}")
-        if not all(0.0 < a <= 90.0 for a in self.steeper_approaches_deg):
-            raise ConfigError(f"steeper_approaches_deg must lie in (0, 90] degrees (empty = off), "
-                              f"got {self.steeper_approaches_deg}")
+        self.selection  # noqa: B018 - built once here to validate its fields
         for name in ("quality_threshold", "detection_threshold"):
             if not 0.0 < getattr(self, name) < 1.0:
                 raise ConfigError(f"{name} must lie in (0, 1), got {getattr(self, name)}")
@@ -93,6 +119,18 @@ class PolicyConfig:
     @property
     def voxel_size(self) -> float:
         return self.tsdf_size / self.tsdf_resolution
+
+    @property
+    def detection(self) -> DetectionConfig:
+        """VGN's post-processing with this config's threshold, smoothing, NMS and width filter."""
+        widths = {} if self.width_filter else {"min_width": 0.0, "max_width": float("inf")}
+        return DetectionConfig(threshold=self.detection_threshold, sigma=self.quality_sigma,
+                               nms_window=self.nms_window, **widths)
+
+    @property
+    def selection(self) -> SelectionConfig:
+        return SelectionConfig(self.grasp_on_target, self.bbox_margin, self.steeper_approaches_deg,
+                               self.map_collision_depth, self.map_unknown_blocks)
 
     def with_overrides(self, assignments: list[str]) -> PolicyConfig:
         """Apply ``name=value`` strings (the CLI's ``--set``), converting to each field's type."""

@@ -7,6 +7,7 @@ grasp, or abort). Between updates the camera controller tracks the goal.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -14,12 +15,13 @@ import numpy as np
 
 from nbv_mj.errors import ConfigError
 from nbv_mj.geometry import invert
-from nbv_mj.grasping.detection import VGN
+from nbv_mj.grasping.detection import VGN, masked_quality
 from nbv_mj.grasping.grasp import Grasp
 from nbv_mj.kernels.information_gain import rear_side_gain
 from nbv_mj.planning.views import ViewSphere
 from nbv_mj.policies.config import POLICIES, PolicyConfig
-from nbv_mj.policies.perception import Perception, SelectedGrasp, StageTimer
+from nbv_mj.policies.scene_map import SceneMap
+from nbv_mj.policies.selection import GraspSelector, SelectedGrasp
 from nbv_mj.policies.stopping import QualityHistory, budget_spent, gain_exhausted, grasp_is_stable
 from nbv_mj.robot.grasp_execution import GraspExecutionConfig
 from nbv_mj.robot.ik import PoseIK
@@ -32,6 +34,24 @@ def _roll(angle: float) -> np.ndarray:
 
 
 _ROLLS = tuple(_roll(a) for a in (0.0, np.pi, np.pi / 2, -np.pi / 2))
+
+
+class StageTimer:
+    """Wall-clock milliseconds per named stage of one policy update."""
+
+    def __init__(self) -> None:
+        self.ms: dict[str, float] = {}
+        self._t0 = time.perf_counter()
+        self._last = self._t0
+
+    def lap(self, stage: str) -> None:
+        now = time.perf_counter()
+        self.ms[stage] = self.ms.get(stage, 0.0) + (now - self._last) * 1e3
+        self._last = now
+
+    def finish(self) -> dict[str, float]:
+        self.ms["total"] = (time.perf_counter() - self._t0) * 1e3
+        return self.ms
 
 
 @dataclass
@@ -56,14 +76,17 @@ class UpdateTrace:
 
 
 class Policy:
-    """Shared episode state: the perception pipeline, the view sphere and the update count."""
+    """Shared episode state: the map, VGN, grasp selection, the view sphere and the update count."""
 
     name = "policy"
 
     def __init__(self, config: PolicyConfig, vgn: VGN, ik: PoseIK,
                  grasp_config: GraspExecutionConfig = GraspExecutionConfig()) -> None:
         self.config = config
-        self.perception = Perception(config, vgn, ik, grasp_config)
+        self.vgn = vgn
+        self.map = SceneMap(config.tsdf_size, config.tsdf_resolution, config.task_floor_offset, config.device)
+        self.selector = GraspSelector(config.selection, self.map, ik, grasp_config)
+        self.detection = config.detection
         self.ik = ik
         self.views = 0  # integrated frames, the paper's "views"
         self.updates = 0
@@ -74,7 +97,7 @@ class Policy:
     def activate(self, bbox_min: np.ndarray, bbox_max: np.ndarray, T_tcp_cam: np.ndarray,
                  q: np.ndarray) -> None:
         """Start an episode for the target box (base frame); ``T_tcp_cam`` is the camera mount."""
-        self.perception.reset(bbox_min, bbox_max)
+        self.map.reset(bbox_min, bbox_max)
         self.sphere = ViewSphere.around(bbox_min, bbox_max, self.config.min_view_distance)
         self.T_tcp_cam = np.asarray(T_tcp_cam, dtype=np.float64)
         self.views = self.updates = 0
@@ -84,7 +107,7 @@ class Policy:
         return self.ik.solve(T_base_cam @ invert(self.T_tcp_cam), q_seed).reachable
 
     def integrate(self, frame: DepthFrame) -> None:
-        self.perception.integrate(frame)
+        self.map.integrate(frame)
         self.views += 1
 
     def update(self, frame: DepthFrame, q: np.ndarray) -> Decision:
@@ -95,10 +118,12 @@ class Policy:
         raise NotImplementedError
 
     def _detect_best(self, q: np.ndarray, timer: StageTimer) -> tuple[SelectedGrasp | None, np.ndarray]:
-        grasps, quality = self.perception.detect()
+        tsdf = self.map.tsdf
+        grasps, quality = self.vgn.detect_with_quality(tsdf.values, tsdf.weights, self.map.T_base_task,
+                                                       self.config.voxel_size, self.detection)
         timer.lap("vgn")
         self.trace = UpdateTrace(grasps, quality)
-        best = self.perception.select(grasps, q)
+        best = self.selector.select(grasps, q)
         timer.lap("select")
         return best, quality
 
@@ -171,7 +196,8 @@ class NextBestViewPolicy(Policy):
         self.integrate(frame)
         timer.lap("tsdf")
         self.best, quality = self._detect_best(q, timer)
-        self.history.push(self.perception.masked_quality(quality))
+        tsdf = self.map.tsdf
+        self.history.push(masked_quality(quality, tsdf.values, tsdf.weights, self.detection))
         views = self.candidates
         if len(views) == 0:
             return self.conclude(self.best, "no reachable view candidate", timer.finish())
@@ -194,11 +220,11 @@ class NextBestViewPolicy(Policy):
         self.candidates = self.candidates[keep]
 
     def _gains(self, views: np.ndarray) -> np.ndarray:
-        p = self.perception
-        T_task_cams = invert(p.T_base_task)[None] @ views
-        lo, hi = p.bbox_task
+        m = self.map
+        T_task_cams = invert(m.T_base_task)[None] @ views
+        lo, hi = m.bbox_task
         intr = self.frame_intrinsics
-        return rear_side_gain(p.tsdf.values_wp, p.tsdf.weights_wp, self.config.voxel_size, T_task_cams, intr,
+        return rear_side_gain(m.tsdf.values_wp, m.tsdf.weights_wp, self.config.voxel_size, T_task_cams, intr,
                               self.config.ig_downsample, lo, hi, (intr.near, self.config.ig_max_range))
 
     def integrate(self, frame: DepthFrame) -> None:

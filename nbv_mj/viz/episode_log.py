@@ -50,8 +50,8 @@ class EpisodeLog(EpisodeObserver):
     reason: str = ""
 
     def started(self, robot, policy) -> None:
-        p = policy.perception
-        self.bbox = (p.bbox_min.copy(), p.bbox_max.copy())
+        m = policy.map
+        self.bbox = (m.bbox_min.copy(), m.bbox_max.copy())
         self.detection_threshold = policy.config.detection_threshold
         self.stable_threshold = policy.config.quality_threshold
         self._policy = policy
@@ -84,9 +84,9 @@ class EpisodeLog(EpisodeObserver):
 
 def target_voxels(policy) -> tuple[slice, slice, slice]:
     """The TSDF voxels whose centres lie in the target box."""
-    lo, hi = policy.perception.bbox_task
+    lo, hi = policy.map.bbox_task
     size = policy.config.voxel_size
-    n = policy.perception.tsdf.resolution
+    n = policy.map.tsdf.resolution
     a = np.clip(np.ceil(lo / size - 0.5), 0, n - 1).astype(int)
     b = np.clip(np.floor(hi / size - 0.5), 0, n - 1).astype(int)
     return tuple(slice(i, j + 1) for i, j in zip(a, b))
@@ -104,8 +104,7 @@ def best_target_grasp(policy) -> Grasp | None:
     One extra VGN pass with the threshold at 0: what the search had, to show against the
     threshold when it stopped without a grasp.
     """
-    p = policy.perception
-    d = p.detection
+    m, d = policy.map, policy.detection
     config = DetectionConfig(threshold=0.0, sigma=d.sigma, nms_window=d.nms_window)
-    grasps = p.vgn.detect(p.tsdf.values, p.tsdf.weights, p.T_base_task, policy.config.voxel_size, config)
-    return next((g for g in grasps if p.fingertips_in_box(g)), None)
+    grasps = policy.vgn.detect(m.tsdf.values, m.tsdf.weights, m.T_base_task, policy.config.voxel_size, config)
+    return next((g for g in grasps if policy.selector.fingertips_in_box(g)), None)

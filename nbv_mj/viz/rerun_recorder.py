@@ -91,8 +91,8 @@ class RerunRecorder(EpisodeObserver):
         rr = self.rr
         self._policy = policy
         self._log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        p = policy.perception
-        self._log("world/target/box", rr.Boxes3D(mins=[p.bbox_min], sizes=[p.bbox_max - p.bbox_min],
+        m = policy.map
+        self._log("world/target/box", rr.Boxes3D(mins=[m.bbox_min], sizes=[m.bbox_max - m.bbox_min],
                                                  colors=[(60, 220, 60)]), static=True)
         intr = robot.intrinsics()
         self._log("world/camera", rr.Pinhole(image_from_camera=intr.matrix, resolution=[intr.width, intr.height],
@@ -105,7 +105,7 @@ class RerunRecorder(EpisodeObserver):
         update = _Update(frame.stamp, frame, decision, trace)
         if trace is not None:
             self._trace = trace
-            update.values, update.weights = policy.perception.tsdf.values.copy(), policy.perception.tsdf.weights.copy()
+            update.values, update.weights = policy.map.tsdf.values.copy(), policy.map.tsdf.weights.copy()
             if trace.view_gains is not None:
                 update.candidates = policy.candidates[:, :3, 3].copy()
         self._pending.append(update)
@@ -151,13 +151,13 @@ class RerunRecorder(EpisodeObserver):
 
     def _log_map(self, values: np.ndarray, weights: np.ndarray) -> None:
         """The TSDF's surface band and the hidden target voxels, as base-frame voxel centres."""
-        p = self._policy.perception
+        m = self._policy.map
         observed = weights > 0
-        size, origin = self._policy.config.voxel_size, p.T_base_task[:3, 3]
+        size, origin = self._policy.config.voxel_size, m.T_base_task[:3, 3]
         surface = np.argwhere(observed & (np.abs(values) < SURFACE_BAND))
         self._log("world/tsdf", self.rr.Points3D((surface + 0.5) * size + origin, radii=size / 3,
                                                  colors=[(180, 180, 180)]))
-        lo, hi = p.bbox_task
+        lo, hi = m.bbox_task
         idx = np.argwhere(observed & (values < 0))
         centres = (idx + 0.5) * size
         hidden = centres[np.all((centres >= lo) & (centres <= hi), axis=1)]
