@@ -44,7 +44,7 @@ NOTES = ("cpu_median_ms", "cpu_ratio", "device", "rays", "grid", "target_ms", "n
 
 
 def _scene(device: str):
-    from nbv_mj.kernels.testing import fuse_box_scene
+    from nbv_mj.testing.box_scene import fuse_box_scene
 
     return fuse_box_scene(resolution=40, n_views=3, device=device)
 

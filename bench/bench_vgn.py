@@ -66,7 +66,7 @@ def scene_tsdf(path: str | None):
     if path:
         with np.load(path) as f:
             return f["values"], f["weights"], f["T_base_task"], float(f["voxel_size"])
-    from nbv_mj.kernels.testing import fuse_box_scene
+    from nbv_mj.testing.box_scene import fuse_box_scene
 
     scene = fuse_box_scene(resolution=40, n_views=1)
     return (np.array(scene.volume.values), np.array(scene.volume.weights), scene.T_base_task,

@@ -48,7 +48,7 @@ def test_tsdf_cuda_matches_cpu_and_reference() -> None:
 
 @pytest.mark.parametrize("downsample", [10, 1])
 def test_gain_cuda_matches_cpu(downsample: float) -> None:
-    from nbv_mj.kernels.testing import fuse_box_scene
+    from nbv_mj.testing.box_scene import fuse_box_scene
 
     cpu = fuse_box_scene(resolution=40, n_views=2, device="cpu")
     gpu = fuse_box_scene(resolution=40, n_views=2, device="cuda")

@@ -144,7 +144,7 @@ def test_two_rays_through_the_same_voxels_count_them_once() -> None:
 
 
 def test_mujoco_fused_scene() -> None:
-    from nbv_mj.kernels.testing import fuse_box_scene
+    from nbv_mj.testing.box_scene import fuse_box_scene
 
     scene = fuse_box_scene(resolution=40, n_views=2, intrinsics=Intrinsics.centred(160, 120, fx=135.0))
     v, w, voxel = scene.volume.values, scene.volume.weights, scene.volume.voxel_size

@@ -89,7 +89,7 @@ def test_convention_plane_seen_from_above() -> None:
 
 
 def test_mujoco_boxes_match_reference_and_surface() -> None:
-    from nbv_mj.kernels.testing import BoxScene, fuse_box_scene
+    from nbv_mj.testing.box_scene import BoxScene, fuse_box_scene
 
     scene = fuse_box_scene(resolution=40, n_views=2, intrinsics=Intrinsics.centred(160, 120, fx=135.0))
     volume = scene.volume

@@ -1,1 +1,2 @@
-"""Fixtures shipped for tests: simulated peers of the Franka and RealSense drivers."""
+"""Fixtures shipped for tests: the box scene of the kernel tests and benchmarks, and simulated
+peers of the Franka and RealSense drivers."""

@@ -2,7 +2,8 @@
 
 The project's own scenes live in ``nbv_mj.sim``; this module keeps the kernels' tests and
 benchmarks independent of them with a small scene of boxes on a table (world = base frame,
-table top at z = 0). Rendering needs a GL backend, e.g. ``MUJOCO_GL=egl``.
+table top at z = 0), and the kernels free of it (they import no other part of nbv_mj but
+``geometry`` and ``errors``). Rendering needs a GL backend, e.g. ``MUJOCO_GL=egl``.
 """
 
 from __future__ import annotations
@@ -13,8 +14,8 @@ import numpy as np
 
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import Intrinsics, look_at, make_pose, transform_points
-from nbv_mj.planning.views import ViewSphere
 from nbv_mj.kernels.tsdf import TSDFVolume
+from nbv_mj.planning.views import ViewSphere
 
 # The MuJoCo camera looks along its -z with y up; the optical frame looks along +z with y down.
 _OPTICAL_TO_MUJOCO = np.diag([1.0, -1.0, -1.0])
