@@ -43,7 +43,7 @@ def bench_kind(kind: str, objects: str, scenes: int, workers: int, tsdf: str,
                label: str | None = None) -> list[dict]:
     from nbv_mj.training.datagen import DatagenConfig, generate_scene, run_datagen
     from nbv_mj.training.grasp_trial import Outcome
-    from nbv_mj.sim.objects import load_object_set
+    from nbv_mj.sim.object_sets import load_object_set
 
     models = load_object_set(objects)
     config = DatagenConfig(scene=kind, objects=objects, progress=False, tsdf_backend=tsdf)

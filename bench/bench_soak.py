@@ -30,7 +30,7 @@ from _common import emit, machine, value  # noqa: E402
 from nbv_mj.experiments.results import ERROR, read_results  # noqa: E402
 from nbv_mj.experiments.runner import RunSpec, run_trials  # noqa: E402
 from nbv_mj.policies.config import POLICIES, PolicyConfig  # noqa: E402
-from nbv_mj.sim.objects import SHARED_SETS, shared_objects_root  # noqa: E402
+from nbv_mj.sim.object_sets import SHARED_SETS, shared_objects_root  # noqa: E402
 
 VGN_SET = "vgn:packed/test"
 RSS_AT = 100  # the trial from which the memory growth is measured

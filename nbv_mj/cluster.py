@@ -361,8 +361,13 @@ _RUN: dict = {}
 def object_folder(objects: str) -> tuple[Path, str]:
     """The folder an object set name (or folder) loads from, and its ``@part`` suffix."""
     from nbv_mj.paths import asset_path
-    from nbv_mj.sim.object_split import SEPARATOR, parse_part
-    from nbv_mj.sim.objects import GENERATED_SETS, SHARED_SETS, shared_objects_root
+    from nbv_mj.sim.object_sets import (
+        GENERATED_SETS,
+        SEPARATOR,
+        SHARED_SETS,
+        parse_part,
+        shared_objects_root,
+    )
 
     base, part = parse_part(objects)
     suffix = f"{SEPARATOR}{part}" if part else ""

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # VGN-object training data, resumable: rerun the same command to continue where it stopped.
 #   scripts/datagen_vgn.sh [TOTAL_PER_SET] [WORKERS] [ROOT]
-# Held-out objects (SET@heldout, nbv_mj.sim.object_split) get their own small validation sets;
+# Held-out objects (SET@heldout, nbv_mj.sim.object_sets) get their own small validation sets;
 # the fit parts grow in rounds of CHUNK grasps, packed and pile alternating, so that a run
 # stopped at any point has both kinds. Each call resumes its folder (same seed, same params).
 set -euo pipefail

@@ -9,7 +9,8 @@ import numpy as np
 import trimesh
 
 from nbv_mj.robot import panda
-from nbv_mj.sim.objects import ObjectModel, mass_summary, write_obj
+from nbv_mj.sim.meshes import mass_summary, write_obj
+from nbv_mj.sim.objects import ObjectModel
 from nbv_mj.sim.scene import PlacedObject, Scene
 
 

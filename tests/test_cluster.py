@@ -269,7 +269,7 @@ def test_a_scene_file_run_on_the_cluster_names_its_files_as_locally(cluster, tmp
     from nbv_mj.experiments.protocol import policy_config
     from nbv_mj.experiments.runner import RunSpec, run_trials
     from nbv_mj.paths import asset_path
-    from nbv_mj.sim.objects import shared_objects_root
+    from nbv_mj.sim.object_sets import shared_objects_root
 
     if not (shared_objects_root() / "vgn").is_dir():
         pytest.skip("VGN's objects are not in the shared folder")

@@ -14,14 +14,9 @@ from nbv_mj.errors import InputError
 from nbv_mj.paths import asset_path
 from nbv_mj.sim import object_generator as gen
 from nbv_mj.sim import vgn_import
-from nbv_mj.sim.objects import (
-    ObjectModel,
-    add_object,
-    load_object_set,
-    mass_summary,
-    shared_objects_root,
-    write_obj,
-)
+from nbv_mj.sim.meshes import mass_summary, write_obj
+from nbv_mj.sim.object_sets import load_object_set, shared_objects_root
+from nbv_mj.sim.objects import ObjectModel, add_object
 
 VGN = shared_objects_root() / "vgn"
 needs_vgn = pytest.mark.skipif(not (VGN / "packed" / "train").is_dir(),

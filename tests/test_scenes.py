@@ -21,7 +21,7 @@ from nbv_mj.geometry import Box
 from nbv_mj.paths import asset_path
 from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.generators import SceneConfig, generate_packed, generate_pile, place_packed
-from nbv_mj.sim.objects import load_object_set, shared_objects_root
+from nbv_mj.sim.object_sets import load_object_set, shared_objects_root
 from nbv_mj.sim.scenes import make_scene
 from nbv_mj.sim.simulation import Simulation
 from nbv_mj.sim.targets import visible_pixels
@@ -233,7 +233,8 @@ def _pixels(sim):
 def _ball_model(folder):
     import trimesh
 
-    from nbv_mj.sim.objects import ObjectModel, mass_summary, write_obj
+    from nbv_mj.sim.meshes import mass_summary, write_obj
+    from nbv_mj.sim.objects import ObjectModel
 
     mesh = trimesh.creation.icosphere(subdivisions=2, radius=0.03)
     path = folder / "ball_collision.obj"

@@ -28,15 +28,8 @@ import trimesh
 from trimesh.creation import revolve
 
 from nbv_mj.errors import InputError
-from nbv_mj.sim.objects import (
-    MANIFEST_FORMAT,
-    MANIFEST_NAME,
-    decompose,
-    is_convex_enough,
-    mass_summary,
-    round_mesh,
-    write_obj,
-)
+from nbv_mj.sim.meshes import decompose, is_convex_enough, mass_summary, round_mesh, write_obj
+from nbv_mj.sim.object_sets import MANIFEST_FORMAT, MANIFEST_NAME
 
 GENERATOR_VERSION = 1
 SPLITS = {"train": 0, "test": 1}

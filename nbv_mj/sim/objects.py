@@ -1,13 +1,9 @@
-"""Graspable object models: loading named sets or folders, and adding objects to an MjSpec.
+"""Graspable object models and adding them to an MjSpec.
 
 An object is a rigid body made of convex collision parts (MuJoCo collides every mesh geom as
 its convex hull, so concave shapes must arrive already decomposed) plus an optional visual mesh.
-Two folder layouts are understood:
-
-- the generated set (``assets/objects/{train,test}``): a ``manifest.json`` listing each object's
-  visual mesh, collision parts and precomputed mass properties (see ``object_generator``);
-- the VGN layout: ``NAME.urdf`` + ``NAME_visual.obj`` + ``NAME_collision.obj`` (see
-  ``vgn_import``).
+Sets of objects are loaded by ``object_sets``; the parts come from ``object_generator`` (the
+generated set) or ``vgn_import`` (VGN's layout), both through ``meshes``.
 
 Object frame: the frame the mesh vertices are expressed in. Generated objects stand upright with
 their base at z = 0 and their axis on z; imported objects keep the frame of their files.
@@ -21,33 +17,14 @@ from __future__ import annotations
 
 import colorsys
 import hashlib
-import json
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
 import numpy as np
-import trimesh
 
 from nbv_mj.errors import InputError
-from nbv_mj.paths import asset_path
-from nbv_mj.sim.object_split import parse_part, select_part
-
-MANIFEST_NAME = "manifest.json"
-MANIFEST_FORMAT = "nbv_mj-objects/1"
-GENERATED_SETS = ("train", "test")
-# VGN's object sets by name, under ``shared_objects_root()`` (never copied into the repository):
-# ``vgn:packed/test`` is the paper's Table II set. The older names stay as aliases.
-SHARED_SETS = {"vgn:packed/test": ("vgn", "packed", "test"), "vgn:packed/train": ("vgn", "packed", "train"),
-               "vgn:pile/train": ("vgn", "pile", "train"),
-               "vgn-packed": ("vgn", "packed", "train"), "vgn-pile": ("vgn", "pile", "train")}
-SHARED_PREFIX = "vgn:"
-SHARED_ENV = "NBV_MJ_SHARED_OBJECTS"
-# A part counts as convex when its volume fills this fraction of its hull (hull = what MuJoCo
-# collides anyway, so a 3 % overfill costs less than a decomposition).
-CONVEX_FILL = 0.97
 
 
 @dataclass(frozen=True)
@@ -117,227 +94,6 @@ class ContactParams:
     solref: tuple[float, float] = (0.004, 1.0)
     solimp: tuple[float, float, float, float, float] = (0.95, 0.99, 0.001, 0.5, 2.0)
     margin: float = 0.0
-
-
-# ---------------------------------------------------------------------------------------------
-# Geometry helpers shared by the generator and the importer.
-
-
-def is_convex_enough(mesh: trimesh.Trimesh) -> bool:
-    """True when MuJoCo's convex hull of ``mesh`` is a faithful stand-in for it.
-
-    A closed mesh must fill at least ``CONVEX_FILL`` of its hull's volume. An open mesh (for
-    example a hull whose faces were split unevenly) has no volume, so instead no vertex may lie
-    deeper inside the hull than 2 % of the hull's largest extent.
-    """
-    if mesh.is_convex:
-        return True
-    try:
-        hull = mesh.convex_hull
-    except Exception:  # qhull fails on flat or degenerate input
-        return False
-    if hull.volume <= 0:
-        return False
-    if mesh.is_watertight and mesh.is_winding_consistent:
-        return mesh.volume / hull.volume >= CONVEX_FILL
-    offsets = np.einsum("ij,ij->i", hull.face_normals, hull.triangles[:, 0])
-    depth = -(np.asarray(mesh.vertices) @ hull.face_normals.T - offsets).max(axis=1)
-    return float(depth.max()) <= 0.02 * float(hull.extents.max())
-
-
-def decompose(mesh: trimesh.Trimesh, max_parts: int = 16, threshold: float = 0.05,
-              seed: int = 0) -> list[trimesh.Trimesh]:
-    """Convex parts of ``mesh`` from CoACD.
-
-    Hulls are not decimated: decimation shrinks round parts (a bottle lost 8 % of its volume),
-    and the undecimated hulls of the generated set stay below a few hundred vertices.
-
-    Args:
-        mesh: mesh to decompose; watertight input skips CoACD's remeshing step, which keeps
-            thin walls (cups, bowls) faithful.
-        max_parts: upper bound on the number of parts (CoACD merges down to it).
-        threshold: CoACD concavity threshold; 0.05 keeps thin-walled objects within about 16
-            parts.
-        seed: CoACD's random seed; the output is deterministic for a given seed and input.
-    """
-    import coacd  # imported lazily: loading a committed or cached set never needs it
-
-    coacd.set_log_level("error")
-    parts = coacd.run_coacd(
-        coacd.Mesh(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, int)),
-        threshold=threshold, max_convex_hull=max_parts,
-        preprocess_mode="off" if mesh.is_watertight else "auto",
-        resolution=1000, seed=seed,
-    )
-    return [trimesh.Trimesh(np.asarray(v), np.asarray(f), process=True) for v, f in parts]
-
-
-def round_mesh(mesh: trimesh.Trimesh, decimals: int = 5) -> trimesh.Trimesh:
-    """Copy of ``mesh`` with vertices rounded as ``write_obj`` writes them (10 um by default).
-
-    Computing mass properties on the rounded copy makes them reproducible from the files.
-    """
-    v = np.round(np.asarray(mesh.vertices, float), decimals) + 0.0  # + 0.0 turns -0.0 into 0.0
-    return trimesh.Trimesh(v, np.asarray(mesh.faces), process=False)
-
-
-def write_obj(path: Path, mesh: trimesh.Trimesh, decimals: int = 5) -> None:
-    """Write ``mesh`` as a minimal OBJ (vertices and triangles only) with fixed formatting, so
-    the same mesh always gives the same bytes."""
-    v = np.round(np.asarray(mesh.vertices, float), decimals) + 0.0
-    lines = [f"v {x:.{decimals}f} {y:.{decimals}f} {z:.{decimals}f}" for x, y, z in v]
-    lines += [f"f {a} {b} {c}" for a, b, c in np.asarray(mesh.faces, int) + 1]
-    Path(path).write_text("\n".join(lines) + "\n")
-
-
-def mass_summary(parts: Sequence[trimesh.Trimesh], mass: float) -> dict:
-    """Mass properties and bounds of a body made of ``parts`` with total ``mass``.
-
-    The parts are treated as one solid of uniform density (overlaps between parts count twice,
-    a small error for hull decompositions).
-
-    Returns:
-        dict with "com" (3,), "inertia" (6, fullinertia order, about com), "aabb_min",
-        "aabb_max", "radius_xy" and "volume" (m^3), as plain floats.
-    """
-    solid = trimesh.util.concatenate(list(parts))
-    props = solid.mass_properties  # density 1: "mass" is the volume
-    volume = float(props["volume"])
-    if not np.isfinite(volume) or volume <= 0:
-        raise InputError("collision parts enclose no volume; the meshes must be closed solids")
-    inertia = np.asarray(props["inertia"]) * (mass / volume)
-    verts = np.asarray(solid.vertices)
-    return {
-        "volume": volume,
-        "com": [float(x) for x in props["center_mass"]],
-        "inertia": [float(inertia[i, j]) for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2),
-                                                      (1, 2))],
-        "aabb_min": [float(x) for x in verts.min(0)],
-        "aabb_max": [float(x) for x in verts.max(0)],
-        "radius_xy": float(np.linalg.norm(verts[:, :2], axis=1).max()),
-    }
-
-
-# ---------------------------------------------------------------------------------------------
-# Loading sets.
-
-
-def shared_objects_root() -> Path:
-    """Folder holding shared external object sets: ``$NBV_MJ_SHARED_OBJECTS`` if set, else
-    ``<repo>/../shared/objects``."""
-    env = os.environ.get(SHARED_ENV)
-    if env:
-        return Path(env).expanduser()
-    return Path(__file__).resolve().parents[2].parent / "shared" / "objects"
-
-
-def set_names() -> tuple[str, ...]:
-    """Names ``load_object_set`` accepts besides a folder path."""
-    return GENERATED_SETS + tuple(SHARED_SETS)
-
-
-def load_object_set(name_or_dir: str | os.PathLike = "train") -> list[ObjectModel]:
-    """Objects of a named set or of a folder.
-
-    Args:
-        name_or_dir: "train" / "test" (the committed generated set), "vgn:packed/test",
-            "vgn:packed/train" or "vgn:pile/train" (VGN's objects under
-            ``shared_objects_root()/vgn``; "vgn-packed" / "vgn-pile" are aliases of the train
-            sets), or a folder holding either a generated set (``manifest.json``) or VGN-layout
-            URDFs; any of these with ``@fit`` or ``@heldout`` appended names one part of a fixed
-            split by object (:mod:`nbv_mj.sim.object_split`).
-
-    Returns:
-        The objects sorted by name.
-
-    Raises:
-        InputError: unknown name, missing folder, folder without valid objects, or a broken
-            manifest / URDF / mesh (the message names the file).
-    """
-    key = str(name_or_dir)
-    base, part = parse_part(key)
-    if part is not None:  # a fixed split by object (nbv_mj.sim.object_split)
-        return select_part(load_object_set(base), part, key)
-    if key in GENERATED_SETS:
-        return load_folder(asset_path("objects", key))
-    if key in SHARED_SETS:
-        folder = shared_objects_root().joinpath(*SHARED_SETS[key])
-        if not folder.is_dir():
-            raise InputError(
-                f"object set {key!r} expects the folder {folder}, which does not exist; set "
-                f"{SHARED_ENV} to the folder holding vgn/packed and vgn/pile, or pass a folder")
-        return load_folder(folder)
-    if key.startswith(SHARED_PREFIX):  # a name, not a folder: never looked up on disk
-        raise InputError(f"unknown object set {key!r}: the VGN sets are "
-                         f"{', '.join(n for n in SHARED_SETS if n.startswith(SHARED_PREFIX))}")
-    folder = Path(key).expanduser()
-    if folder.is_dir():
-        return load_folder(folder)
-    raise InputError(
-        f"unknown object set {key!r}: use one of {', '.join(set_names())} or an existing folder")
-
-
-def load_folder(folder: Path) -> list[ObjectModel]:
-    """Objects of ``folder``, auto-detecting a generated set or the VGN layout."""
-    # Imported here: vgn_import builds ObjectModels, so it imports this module.
-    from nbv_mj.sim import vgn_import
-
-    folder = Path(folder)
-    if (folder / MANIFEST_NAME).is_file():
-        objects = _load_manifest(folder / MANIFEST_NAME)
-    elif any(folder.glob("*.urdf")):
-        objects = vgn_import.load_vgn_folder(folder)
-    else:
-        hint = sorted(p.name for p in folder.iterdir()
-                      if p.is_dir() and (any(p.glob("*.urdf")) or (p / MANIFEST_NAME).is_file()))
-        raise InputError(
-            f"object folder {folder} has no valid meshes: expected {MANIFEST_NAME} (generated "
-            "set) or NAME.urdf with NAME_collision.obj (VGN layout)"
-            + (f"; its subfolders {hint} have objects" if hint else ""))
-    if not objects:
-        raise InputError(f"object folder {folder} lists no objects")
-    return sorted(objects, key=lambda o: o.name)
-
-
-def _load_manifest(path: Path) -> list[ObjectModel]:
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError) as e:
-        raise InputError(f"object manifest {path} is unreadable: {e}") from e
-    if not isinstance(data, dict) or data.get("format") != MANIFEST_FORMAT:
-        raise InputError(f"object manifest {path} is not in format {MANIFEST_FORMAT!r}; "
-                         "regenerate it with nbv_mj.sim.object_generator")
-    folder = path.parent
-    objects = []
-    for i, entry in enumerate(data.get("objects", [])):
-        try:
-            visual = folder / entry["visual"]
-            parts = tuple(folder / p for p in entry["collision"])
-            obj = ObjectModel(
-                name=str(entry["name"]), visual_mesh=visual, collision_meshes=parts,
-                mass=float(entry["mass"]), com=_vec(entry["com"], 3),
-                inertia=_vec(entry["inertia"], 6), aabb_min=_vec(entry["aabb_min"], 3),
-                aabb_max=_vec(entry["aabb_max"], 3), radius_xy=float(entry["radius_xy"]),
-                category=str(entry.get("category", "unknown")), source=str(folder))
-        except (KeyError, TypeError, ValueError) as e:
-            raise InputError(f"object manifest {path}: entry {i} is malformed ({e!r})") from e
-        missing = [p.name for p in (visual, *parts) if not p.is_file()]
-        if not parts or missing or not obj.mass > 0:
-            raise InputError(f"object manifest {path}: object {obj.name!r} has missing mesh "
-                             f"files {missing} or no collision parts or mass <= 0")
-        objects.append(obj)
-    return objects
-
-
-def _vec(values, n: int) -> tuple[float, ...]:
-    out = tuple(float(x) for x in values)
-    if len(out) != n or not all(np.isfinite(out)):
-        raise ValueError(f"expected {n} finite numbers, got {values!r}")
-    return out
-
-
-# ---------------------------------------------------------------------------------------------
-# Adding to a MuJoCo spec.
 
 
 def add_object(spec: mujoco.MjSpec, model: ObjectModel, body_name: str,

@@ -7,7 +7,8 @@ from pathlib import Path
 
 from nbv_mj.errors import InputError
 from nbv_mj.sim.generators import SceneConfig, generate_packed, generate_pile, settle_scene
-from nbv_mj.sim.objects import ObjectModel, load_object_set
+from nbv_mj.sim.object_sets import load_object_set
+from nbv_mj.sim.objects import ObjectModel
 from nbv_mj.sim.scene import Scene
 from nbv_mj.sim.scene_yaml import load_scene_yaml
 

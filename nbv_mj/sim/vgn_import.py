@@ -24,7 +24,8 @@ import numpy as np
 import trimesh
 
 from nbv_mj.errors import InputError
-from nbv_mj.sim.objects import ObjectModel, decompose, is_convex_enough, mass_summary, write_obj
+from nbv_mj.sim.meshes import decompose, is_convex_enough, mass_summary, write_obj
+from nbv_mj.sim.objects import ObjectModel
 
 CACHE_ENV = "NBV_MJ_CACHE_DIR"
 PROCESS_VERSION = 1  # bump when the part processing changes, to invalidate caches

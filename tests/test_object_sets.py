@@ -7,8 +7,14 @@ from dataclasses import dataclass
 import pytest
 
 from nbv_mj.errors import InputError
-from nbv_mj.sim.object_split import HELDOUT_FRACTION, is_heldout, parse_part, select_part
-from nbv_mj.sim.objects import load_object_set, shared_objects_root
+from nbv_mj.sim.object_sets import (
+    HELDOUT_FRACTION,
+    is_heldout,
+    load_object_set,
+    parse_part,
+    select_part,
+    shared_objects_root,
+)
 
 
 @dataclass
