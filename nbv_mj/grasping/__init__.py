@@ -1,1 +1,38 @@
-"""grasping subpackage."""
+"""VGN inference: the network, its checkpoints, grasp detection on a TSDF, and the grasp poses.
+
+Training lives in :mod:`nbv_mj.training`; nothing here imports the simulator. The public
+names resolve on first use, so that ``import nbv_mj.grasping`` (or its light ``grasp`` module)
+does not load torch.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_MODULE_OF = {
+    "SHIPPED": "checkpoint",
+    "checkpoint_file": "checkpoint",
+    "default_checkpoint_path": "checkpoint",
+    "load_checkpoint": "checkpoint",
+    "save_checkpoint": "checkpoint",
+    "VGN": "detection",
+    "DetectionConfig": "detection",
+    "detect_grasps": "detection",
+    "masked_quality": "detection",
+    "smooth_quality": "detection",
+    "Grasp": "grasp",
+    "GRID_SIZE": "network",
+    "FoldedVGN": "network",
+    "InputMapping": "network",
+    "VGNNet": "network",
+    "resolve_device": "network",
+    "tsdf_to_network_input": "network",
+}
+__all__ = sorted(_MODULE_OF)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _MODULE_OF:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{_MODULE_OF[name]}"), name)

@@ -1,1 +1,49 @@
-"""The training pipeline: the data rig, grasp trials, datagen, datasets, training, clutter removal."""
+"""The training pipeline: the data rig, grasp trials, datagen, datasets, training, clutter removal.
+
+The public names resolve on first use, so that a datagen worker, which imports
+``training.datagen``, never loads torch (only the dataset, training and calibration modules
+need it).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_MODULE_OF = {
+    "calibrate": "calibration",
+    "reliability_table": "calibration",
+    "ClutterConfig": "clutter",
+    "clutter_views": "clutter",
+    "run_clutter": "clutter",
+    "DatagenConfig": "datagen",
+    "SceneResult": "datagen",
+    "generate_scene": "datagen",
+    "run_datagen": "datagen",
+    "AugmentConfig": "dataset",
+    "GraspDataset": "dataset",
+    "ShardWriter": "dataset",
+    "dataset_counts": "dataset",
+    "load_shards": "dataset",
+    "read_manifest": "dataset",
+    "read_shard": "dataset",
+    "shard_paths": "dataset",
+    "GraspWorld": "grasp_trial",
+    "Outcome": "grasp_trial",
+    "TrialConfig": "grasp_trial",
+    "TrialResult": "grasp_trial",
+    "CAMERA": "rig",
+    "camera_hook": "rig",
+    "fuse_views": "rig",
+    "new_tsdf": "rig",
+    "sample_views": "rig",
+    "TrainConfig": "train",
+    "TrainResult": "train",
+}
+__all__ = sorted(_MODULE_OF)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _MODULE_OF:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{_MODULE_OF[name]}"), name)

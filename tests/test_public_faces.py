@@ -1,0 +1,38 @@
+"""Each subpackage's public face: every name in ``__all__`` resolves, and the lazy faces stay light."""
+
+from __future__ import annotations
+
+import importlib
+import subprocess
+import sys
+
+import pytest
+
+PACKAGES = ["nbv_mj.grasping", "nbv_mj.kernels", "nbv_mj.training"]
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_every_public_name_resolves(package: str) -> None:
+    module = importlib.import_module(package)
+    assert module.__all__ == sorted(set(module.__all__))
+    for name in module.__all__:
+        assert getattr(module, name) is not None, f"{package}.{name}"
+    with pytest.raises(AttributeError, match="no attribute 'not_a_name'"):
+        module.not_a_name  # noqa: B018
+
+
+def _loaded_after(statement: str) -> set[str]:
+    code = f"import sys\n{statement}\nprint(' '.join(sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout
+    return set(out.split())
+
+
+def test_grasping_loads_neither_torch_nor_the_simulator_until_a_name_is_used() -> None:
+    loaded = _loaded_after("import nbv_mj.grasping, nbv_mj.grasping.grasp")
+    assert "torch" not in loaded and not any(m.startswith("nbv_mj.sim") for m in loaded)
+
+
+def test_a_datagen_worker_never_loads_torch_or_warp() -> None:
+    loaded = _loaded_after("import nbv_mj.training, nbv_mj.training.datagen")
+    assert "torch" not in loaded and "warp" not in loaded
+    assert "torch" in _loaded_after("from nbv_mj.training import GraspDataset")  # the check can fail
