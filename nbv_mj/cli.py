@@ -368,15 +368,14 @@ def clutter(scene: str = typer.Option("packed", help="packed or pile"),
             ray: str = typer.Option(None, help=RAY_HELP)) -> None:
     """VGN's clutter-removal benchmark with the free-floating hand: GSR and DR."""
     from nbv_mj.cluster import prepare
-    from nbv_mj.grasping.checkpoint import SHIPPED
+    from nbv_mj.grasping.checkpoint import checkpoint_option
     from nbv_mj.training.clutter import ClutterConfig, run_clutter
 
-    if checkpoint == SHIPPED:
-        checkpoint = None  # the shipped weights, as without --checkpoint
     try:
+        config = ClutterConfig(scene=scene, objects=objects, rounds=rounds, seed=seed, views=views,
+                               quality_threshold=threshold, checkpoint=checkpoint_option(checkpoint))
         prepare(ray)
-        summary = run_clutter(ClutterConfig(scene=scene, objects=objects, rounds=rounds, seed=seed, views=views,
-                                            quality_threshold=threshold, checkpoint=checkpoint), out, ray)
+        summary = run_clutter(config, out, ray)
     except NbvError as err:
         _fail(err)
     typer.echo(f"{scene}: GSR {100 * summary['gsr']:.1f} %, DR {100 * summary['dr']:.1f} % "

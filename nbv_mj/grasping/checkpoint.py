@@ -43,6 +43,16 @@ def checkpoint_file(checkpoint: str) -> Path:
     return path
 
 
+def checkpoint_option(checkpoint: str | None) -> str | None:
+    """A command's ``--checkpoint``, checked before the command starts: ``None`` names the
+    shipped weights, and so does ``"shipped"`` (both record the same run); any other value must
+    be a file (:func:`checkpoint_file`) and is returned as given."""
+    if checkpoint is None or checkpoint == SHIPPED:
+        return None
+    checkpoint_file(checkpoint)
+    return checkpoint
+
+
 def save_checkpoint(path: str | os.PathLike, net: VGNNet, metadata: dict | None = None) -> Path:
     """Write ``net`` to ``path`` atomically (a temp file renamed into place); returns the path.
 
