@@ -28,9 +28,9 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from _common import emit, machine, time_ms, timing, value  # noqa: E402
 
-from nbv_mj.experiments.episode import robot_only_ik  # noqa: E402
 from nbv_mj.geometry import invert, make_pose  # noqa: E402
 from nbv_mj.planning.views import ViewSphere  # noqa: E402
+from nbv_mj.policies.loop import robot_only_ik  # noqa: E402
 from nbv_mj.robot.ik import PoseIK  # noqa: E402
 from nbv_mj.sim.robot import SimRobot  # noqa: E402
 from nbv_mj.robot.trajectory import time_joint_path  # noqa: E402

@@ -166,8 +166,8 @@ def _run_franka(policy: str, config, trials: int, out: Path, host: str | None, b
                recordings: dict[int, Path] | None = None) -> None:
     """Episodes on the real robot, appended to the same JSONL format as simulation; the trials in
     ``recordings`` are recorded into their Rerun files."""
-    from nbv_mj.experiments.episode import stage_summary
     from nbv_mj.experiments.hardware_episode import run_hardware_episode
+    from nbv_mj.policies.loop import stage_summary
     from nbv_mj.experiments.results import ResultsWriter
     from nbv_mj.grasping.detection import VGN
     from nbv_mj.hardware import HardwareConfig, make_franka_robot, parse_bbox

@@ -7,10 +7,11 @@ from collections.abc import Iterator
 
 import torch
 
-from nbv_mj.experiments.episode import EpisodeResult, run_episode
+from nbv_mj.experiments.episode import run_episode
 from nbv_mj.experiments.runner import trial_seed
 from nbv_mj.grasping.detection import VGN
 from nbv_mj.policies.config import PolicyConfig
+from nbv_mj.policies.loop import EpisodeResult
 from nbv_mj.sim.scenes import make_scene
 
 

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from sim_helpers import box_model, hand_scene, resting_box
 
-from nbv_mj.experiments.episode import robot_only_ik
 from nbv_mj.geometry import make_pose
+from nbv_mj.policies.loop import robot_only_ik
 from nbv_mj.robot.grasp_execution import (
     GraspExecutionConfig,
     execute_grasp,

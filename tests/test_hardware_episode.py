@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from nbv_mj.experiments.episode import OUTCOMES
 from nbv_mj.experiments.hardware_episode import run_hardware_episode
+from nbv_mj.policies.loop import OUTCOMES
 from nbv_mj.grasping.detection import VGN
 from nbv_mj.grasping.network import VGNNet
 from nbv_mj.hardware import CameraConfig, HardwareConfig, make_franka_robot

@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 
 from nbv_mj.errors import InputError
-from nbv_mj.experiments.episode import robot_only_ik
 from nbv_mj.geometry import invert, make_pose, rotation_angle
 from nbv_mj.planning.views import ViewSphere
+from nbv_mj.policies.loop import robot_only_ik
 from nbv_mj.robot.trajectory import time_joint_path
 from nbv_mj.robot import panda
 

@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 import torch
 
-from nbv_mj.experiments.episode import OUTCOMES, run_episode, stage_summary
+from nbv_mj.experiments.episode import run_episode
 from nbv_mj.grasping.checkpoint import save_checkpoint
 from nbv_mj.grasping.detection import VGN
 from nbv_mj.grasping.network import VGNNet
 from nbv_mj.policies.config import POLICIES, PolicyConfig
+from nbv_mj.policies.loop import OUTCOMES, stage_summary
 from nbv_mj.sim.scenes import make_scene
 from sim_helpers import box_model, hand_scene, resting_box
 
@@ -108,7 +109,7 @@ def test_run_cli_writes_and_resumes(tmp_path):
 
 
 def test_nbv_keeps_only_reachable_views_rolling_those_it_must(untrained_vgn):
-    from nbv_mj.experiments.episode import robot_only_ik
+    from nbv_mj.policies.loop import robot_only_ik
     from nbv_mj.geometry import invert
     from nbv_mj.policies.policy import NextBestViewPolicy
     from nbv_mj.robot import panda
@@ -130,7 +131,7 @@ def test_nbv_keeps_only_reachable_views_rolling_those_it_must(untrained_vgn):
 
 def test_nbv_gain_counts_the_hidden_voxels_of_the_box(untrained_vgn):
     """With every voxel observed behind a surface, each view reveals part of the box, never more."""
-    from nbv_mj.experiments.episode import robot_only_ik
+    from nbv_mj.policies.loop import robot_only_ik
     from nbv_mj.geometry import Intrinsics, invert
     from nbv_mj.policies.policy import NextBestViewPolicy
     from nbv_mj.robot import panda

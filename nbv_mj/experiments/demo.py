@@ -14,9 +14,10 @@ from pathlib import Path
 import numpy as np
 
 from nbv_mj.errors import InputError
-from nbv_mj.experiments.episode import EpisodeResult, run_episode
+from nbv_mj.experiments.episode import run_episode
 from nbv_mj.grasping.detection import VGN
 from nbv_mj.policies.config import PolicyConfig
+from nbv_mj.policies.loop import EpisodeResult
 from nbv_mj.sim.scenes import make_scene
 from nbv_mj.sim.snapshot import save_depth_png
 from nbv_mj.viz.episode_log import EpisodeLog

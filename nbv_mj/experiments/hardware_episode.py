@@ -1,4 +1,4 @@
-"""One episode on the real robot: the simulator's search loop and grasp execution, on hardware.
+"""One episode on the real robot: the search loop of simulation and grasp execution, on hardware.
 
 The target box comes from the operator (``--bbox``/``--bbox-file``), and success is judged from
 the gripper: the fingers still hold something (opening above the minimum) after the lift.
@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from nbv_mj.experiments.episode import EpisodeResult, robot_only_ik, search
 from nbv_mj.grasping.detection import VGN
 from nbv_mj.hardware import Interrupted, SafetyStop
 from nbv_mj.hardware.robot import FrankaRobot
 from nbv_mj.policies.config import PolicyConfig
+from nbv_mj.policies.loop import EpisodeResult, robot_only_ik, search
 from nbv_mj.policies.policy import make_policy
 from nbv_mj.robot.grasp_execution import GraspExecutionConfig, execute_grasp
 from nbv_mj.geometry import invert

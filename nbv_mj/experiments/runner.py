@@ -94,7 +94,8 @@ def run_trial(trial: int) -> dict:
     ``"Type: message"`` and ``error`` with the exception's type, message and innermost frame, so
     one bad scene or fault never ends a run.
     """
-    from nbv_mj.experiments.episode import run_episode, stage_summary
+    from nbv_mj.experiments.episode import run_episode
+    from nbv_mj.policies.loop import stage_summary
     from nbv_mj.experiments.protocol import camera_settings, draw_reference_scene
 
     spec: RunSpec = _worker["spec"]

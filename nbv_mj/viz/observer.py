@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # typing only: this module stays import-free for the episode loops
-    from nbv_mj.experiments.episode import EpisodeResult
+    from nbv_mj.policies.loop import EpisodeResult
     from nbv_mj.policies.policy import Decision, Policy
     from nbv_mj.robot.interface import DepthFrame, Robot
 
