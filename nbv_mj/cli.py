@@ -178,8 +178,8 @@ def _run_franka(policy: str, config, trials: int, out: Path, host: str | None, b
         raise NbvError("--robot franka needs exactly one of --bbox or --bbox-file")
     lo, hi = parse_bbox(values=bbox) if bbox is not None else parse_bbox(path=bbox_file)
     vgn = VGN(checkpoint, device=config.device)
-    spec = {"policy": policy, "robot": "franka", "host": host, "bbox": [lo.tolist(), hi.tolist()],
-            "config": config.to_dict()}
+    spec = {"policy": policy, "scene": "hardware", "robot": "franka", "host": host,
+            "bbox": [lo.tolist(), hi.tolist()], "config": config.to_dict()}
     writer = ResultsWriter(out, spec)
     hw = HardwareConfig(host=host, calibration=calibration, dry_run=dry_run, arm=arm,
                         ig_downsample=config.ig_downsample)
@@ -197,10 +197,10 @@ def _run_franka(policy: str, config, trials: int, out: Path, host: str | None, b
             finally:
                 if recorder is not None:
                     recorder.close()
-            writer.write({"trial": trial, "seed": None, "policy": policy, "scene": "hardware", "target": "bbox",
+            writer.write({"trial": trial, "seed": None, "target": "bbox",
                           "outcome": r.outcome, "reason": r.reason, "views": r.views, "updates": r.updates,
                           "search_s": round(r.search_s, 4), "total_s": round(r.total_s, 4),
-                          "update_ms": stage_summary(r), "config": config.to_dict()})
+                          "update_ms": stage_summary(r)})
             typer.echo(f"trial {trial}: {r.outcome} ({r.reason})")
             if stop_requested:
                 break

@@ -410,8 +410,7 @@ def map_trials(address: str, spec, trials: list[int]) -> Iterator[dict]:
         if isinstance(out.error, SceneDrawError):
             raise out.error  # as locally: no scene passes the filter, so no trial can run
         kind, _, message = out.reason.partition(": ")
-        yield {"trial": out.item, "seed": trial_seed(spec.seed, out.item), "policy": spec.policy,
-               "scene": spec.scene, "config": spec.config, "protocol": spec.protocol, "objects": spec.objects,
+        yield {"trial": out.item, "seed": trial_seed(spec.seed, out.item), "objects": spec.objects,
                "outcome": ERROR, "reason": out.reason, "error": {"type": kind, "message": message, "where": "ray"}}
 
 
@@ -445,14 +444,14 @@ def _setup_run(local: dict[str, str], spec, inputs: tuple[str, str, str, str, st
     here = runner.RunSpec(spec.policy, local[scene] if scene else spec.scene, local[folder] + suffix, spec.seed,
                           local[weights], spec.config, spec.protocol)
     runner._init_worker(here)
-    _RUN.update(scene=spec.scene, objects=objects, local_objects=here.objects)
+    _RUN.update(objects=objects, local_objects=here.objects)
 
 
 def _run_trial(trial: int) -> dict:
-    """The runner's record, naming the scene and object set as a local run does (not the copies)."""
+    """The runner's record, naming the object set as a local run does (not the copy)."""
     from nbv_mj.experiments import runner
 
-    record = {**runner.run_trial(trial), "scene": _RUN["scene"]}
+    record = runner.run_trial(trial)
     if record["objects"] == _RUN["local_objects"]:
         record["objects"] = _RUN["objects"]
     return record

@@ -267,6 +267,7 @@ def test_record_with_ray_is_refused_before_anything_is_written(tmp_path):
 
 def test_a_scene_file_run_on_the_cluster_names_its_files_as_locally(cluster, tmp_path):
     from nbv_mj.experiments.protocol import policy_config
+    from nbv_mj.experiments.results import read_results
     from nbv_mj.experiments.runner import RunSpec, run_trials
     from nbv_mj.paths import asset_path
     from nbv_mj.sim.object_sets import shared_objects_root
@@ -280,7 +281,7 @@ def test_a_scene_file_run_on_the_cluster_names_its_files_as_locally(cluster, tmp
     run_trials(spec, 1, tmp_path / "ray.jsonl", ray=cluster)
 
     def record(name: str) -> dict:
-        (line,) = [json.loads(x) for x in (tmp_path / name).read_text().splitlines() if '"trial"' in x]
+        (line,) = read_results(tmp_path / name)[1]  # with the run's scene from the header
         return {k: v for k, v in line.items() if k not in TIMINGS}
 
     assert record("ray.jsonl") == record("local.jsonl")

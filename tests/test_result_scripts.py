@@ -22,8 +22,7 @@ def _run(script: str, *args: Path) -> subprocess.CompletedProcess:
 def _results(path: Path, trials: list[tuple[str, int, float]], config: dict | None = None) -> Path:
     writer = ResultsWriter(path, {"policy": "top-view", "config": config or {}})
     for t, (outcome, views, search) in enumerate(trials):
-        writer.write({"trial": t, "policy": "top-view", "outcome": outcome, "views": views, "search_s": search,
-                      "reason": "why"})
+        writer.write({"trial": t, "outcome": outcome, "views": views, "search_s": search, "reason": "why"})
     return path
 
 

@@ -20,7 +20,7 @@ from nbv_mj.robot.grasp_execution import GraspMotionError, GraspPlan, execute_gr
 from sim_helpers import NoQP
 from test_policies import two_boxes, untrained_vgn  # noqa: F401 - fixtures
 
-FAST = {"quality_threshold": 0.5, "detection_threshold": 0.5, "max_updates": 6, "window": 3, "policy_rate": 8.0}
+FAST = {"quality_threshold": 0.5, "detection.threshold": 0.5, "max_updates": 6, "window": 3, "policy_rate": 8.0}
 # A 15 cm box lying along x at the workspace's far edge: the scene settles (its centre is inside
 # the workspace) but the target box reaches past the workspace's 5 cm margin, as flat VGN
 # objects did in issue 16.
@@ -83,8 +83,8 @@ def test_a_trial_that_raises_is_an_error_record_and_the_run_goes_on(tmp_path, ch
 
 def test_retry_errors_without_errors_is_a_note(tmp_path, checkpoint):
     out = tmp_path / "r.jsonl"
-    ResultsWriter(out, {"policy": "initial-view"}).write({"trial": 0, "seed": 1, "policy": "initial-view",
-                                                          "outcome": "aborted"})
+    ResultsWriter(out, {"policy": "initial-view"}).write({"trial": 0, "seed": 1, "outcome": "aborted",
+                                                          "reason": "no grasp"})
     res = CliRunner().invoke(app, _run_args("packed", out, checkpoint, "--retry-errors", "--force"))
     assert res.exit_code == 0, res.output
     assert res.output.strip() == f"no error trials in {out}; nothing to retry"
@@ -98,7 +98,7 @@ def test_report_on_a_file_without_trial_records_is_one_line(tmp_path):
     res = CliRunner().invoke(app, ["report", str(rounds), "--out", str(tmp_path / "rep")])
     assert res.exit_code == 2
     assert res.output.strip().count("\n") == 0 and "Traceback" not in res.output
-    assert "not a results file of `nbv-mj run`" in res.output and "'policy'" in res.output
+    assert "line 1 is not a trial record of `nbv-mj run`" in res.output and "'trial'" in res.output
 
 
 def test_an_unwritable_out_is_one_line_and_runs_nothing(tmp_path, checkpoint):
@@ -128,7 +128,8 @@ def test_a_run_refused_at_validation_leaves_no_file(tmp_path, checkpoint):
 def test_an_episode_whose_controller_is_infeasible_ends_with_a_reason(two_boxes, untrained_vgn, monkeypatch):
     monkeypatch.setattr(diff_ik, "mink", NoQP())
     scene, models = two_boxes
-    result = run_episode(scene, models, "top-view", PolicyConfig(**FAST), untrained_vgn)
+    config = PolicyConfig().with_overrides([f"{k}={v}" for k, v in FAST.items()])
+    result = run_episode(scene, models, "top-view", config, untrained_vgn)
     assert result.outcome == "aborted" and result.reason == "top view unreachable"
     assert 1.0 <= result.search_s < 2.0  # dropped after the stall time, not at the 60 s limit
 

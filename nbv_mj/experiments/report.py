@@ -13,7 +13,6 @@ from nbv_mj.experiments.protocol import protocol_summary
 from nbv_mj.experiments.results import ERROR, read_results
 
 STAGES = ("tsdf", "vgn", "select", "views", "ig")
-TRIAL_KEYS = ("trial", "policy", "outcome")  # what every record of ``nbv-mj run`` holds
 LISTED_ERRORS = 10  # error trials printed per policy
 
 
@@ -83,11 +82,10 @@ def load_records(paths: list[Path]) -> list[dict]:
     for p in paths:
         if not Path(p).exists():
             raise InputError(f"results file {p} does not exist")
-        rows = read_results(Path(p))[1]
-        foreign = next((i for i, r in enumerate(rows) if not all(k in r for k in TRIAL_KEYS)), None)
-        if foreign is not None:
-            raise InputError(f"{p} is not a results file of `nbv-mj run`: its record {foreign + 1} lacks "
-                             f"{[k for k in TRIAL_KEYS if k not in rows[foreign]]}; give the JSONL of a run")
+        rows = read_results(Path(p))[1]  # refuses lines that are not trial records
+        if any("policy" not in r for r in rows):
+            raise InputError(f"{p} has no header naming its policy, so it is not a results file of "
+                             "`nbv-mj run`; give the JSONL of a run")
         records += rows
     if not records:
         raise InputError(f"no trial records in {[str(p) for p in paths]}")

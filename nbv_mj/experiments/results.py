@@ -8,6 +8,11 @@ decides the outcomes (physics, kernels, network), so a resume under other versio
 Nothing is written before the first trial is finished: a run refused or killed before then
 leaves no file (and no header-only file) behind.
 
+A trial record holds what differs between the trials of a run (:data:`TRIAL_FIELDS`); what a
+run's trials share (policy, scene, protocol, config) is in the header only. Files of format 1
+repeated those in every record; :func:`read_results` reads both formats and gives every record
+its run's policy, scene, protocol and object set from the header, so readers see one shape.
+
 A trial that raised has a record too, with ``outcome: "error"``: a resume counts it as done.
 Retrying the errors (:meth:`ResultsWriter.drop_errors`) first replaces the file, atomically,
 by a copy without the error records, then appends the new records; so a file holds at most
@@ -28,7 +33,19 @@ from nbv_mj.errors import InputError
 
 HEADER_KEY = "nbv_mj_results"
 ERROR = "error"  # the outcome of a trial that raised
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 1: every trial record repeated the run's config, policy, scene and protocol
+_NUMBER, _NONE = (int, float), type(None)
+# The one trial record schema: field -> accepted types. A trial that raised has no episode
+# fields (views ... update_ms) but ``error``; ``draws`` only where the validity check drew scenes.
+TRIAL_FIELDS: dict[str, tuple[type, ...]] = {
+    "trial": (int,), "seed": (int, _NONE), "outcome": (str,), "reason": (str,),
+    "objects": (str, _NONE),  # the scene's object set (a scene file's own where the run names none)
+    "draws": (int,), "target": (str, _NONE), "views": (int,), "updates": (int,),
+    "search_s": _NUMBER, "total_s": _NUMBER, "update_ms": (dict,), "error": (dict,),
+}
+REQUIRED_FIELDS = ("trial", "outcome")
+RUN_FIELDS = ("policy", "scene", "protocol", "objects")  # given to each record from the header
+LEGACY_FIELDS = (*RUN_FIELDS, "config")  # what format-1 records repeated from their header
 # The distributions whose version can change a trial's outcome or timing.
 RECORDED_DISTRIBUTIONS = ("nbv_mj", "mujoco", "warp-lang", "torch", "numpy", "mink", "ruckig")
 
@@ -44,11 +61,32 @@ def software_versions() -> dict[str, str]:
     return versions
 
 
+def schema_problem(record: object, legacy: bool = False) -> str | None:
+    """What keeps ``record`` from being a trial record (:data:`TRIAL_FIELDS`), or None. With
+    ``legacy`` the run fields that format-1 records repeated are allowed too."""
+    if not isinstance(record, dict):
+        return "it is not a JSON object"
+    missing = [k for k in REQUIRED_FIELDS if k not in record]
+    if missing:
+        return f"it lacks {missing}"
+    allowed = LEGACY_FIELDS if legacy else ()
+    unknown = sorted(k for k in record if k not in TRIAL_FIELDS and k not in allowed)
+    if unknown:
+        return f"it has fields outside the trial schema: {unknown}"
+    wrong = [k for k, v in record.items() if k in TRIAL_FIELDS and (not isinstance(v, TRIAL_FIELDS[k])
+                                                                    or isinstance(v, bool))]
+    if wrong:
+        return f"its {wrong} have the wrong type"
+    return None
+
+
 def read_results(path: Path) -> tuple[dict | None, list[dict]]:
-    """(header, trial records) of a results file; a torn last line is ignored."""
+    """(header, trial records) of a results file of either format; a torn last line is ignored.
+    Each record also holds its run's :data:`RUN_FIELDS` from the header (its own where a
+    format-1 record repeats them)."""
     if not path.exists():
         return None, []
-    header, records = None, []
+    header, rows = None, []
     lines = path.read_text().split("\n")
     for i, line in enumerate(lines):
         if not line.strip():
@@ -59,11 +97,17 @@ def read_results(path: Path) -> tuple[dict | None, list[dict]]:
             if i >= len(lines) - 2:  # the torn line of a killed run
                 break
             raise InputError(f"{path}: line {i + 1} is not valid JSON; the file is corrupt") from None
-        if HEADER_KEY in row:
+        if isinstance(row, dict) and HEADER_KEY in row:
             header = row
-        else:
-            records.append(row)
-    return header, records
+            continue
+        problem = schema_problem(row, legacy=header is None or header[HEADER_KEY] == 1)
+        if problem is not None:
+            raise InputError(f"{path}: line {i + 1} is not a trial record of `nbv-mj run` ({problem}); "
+                             "give the JSONL of a run")
+        rows.append(row)
+    run = header.get("run", {}) if header is not None else {}
+    shared = {k: run[k] for k in RUN_FIELDS if k in run}
+    return header, [{**shared, **row} for row in rows]
 
 
 class ResultsWriter:
@@ -122,6 +166,12 @@ class ResultsWriter:
                              "choose a writable --out") from None
 
     def write(self, record: dict) -> None:
+        """Append one trial record; one outside the schema (:data:`TRIAL_FIELDS`) is a bug in
+        the code that made it, refused before anything is written."""
+        problem = schema_problem(record)
+        if problem is not None:
+            raise ValueError(f"trial record {record.get('trial') if isinstance(record, dict) else record!r} "
+                             f"not written to {self.path}: {problem}")
         if self._pending_header is not None:
             self._append(self._pending_header)
             self._pending_header = None

@@ -100,8 +100,7 @@ def run_trial(trial: int) -> dict:
 
     spec: RunSpec = _worker["spec"]
     seed = trial_seed(spec.seed, trial)
-    record = {"trial": trial, "seed": seed, "policy": spec.policy, "scene": spec.scene, "config": spec.config}
-    record.update(protocol=spec.protocol, objects=spec.objects)
+    record = {"trial": trial, "seed": seed, "objects": spec.objects}  # the run's fields are in the header
     try:
         if "init_error" in _worker:
             raise _worker["init_error"]
