@@ -218,6 +218,48 @@ def report(files: list[Path] = typer.Argument(..., help="JSONL results files"),
         _fail(err)
 
 
+compare_app = typer.Typer(no_args_is_help=True, help="Compare results files: trial for trial, policies' "
+                          "outcomes on the same scenes, or detection settings.")
+app.add_typer(compare_app, name="compare")
+
+
+@compare_app.command("trials")
+def compare_trials(old: Path = typer.Argument(..., help="a results file, or a directory of them"),
+                   new: Path = typer.Argument(..., help="the same kind as OLD")) -> None:
+    """Do two runs of the same trials agree on outcome, views and search time? Exit 1 if not."""
+    from nbv_mj.experiments.compare import compare_trials as compare
+
+    try:
+        text, agree = compare(old, new)
+    except NbvError as err:
+        _fail(err)
+    typer.echo(text)
+    raise typer.Exit(code=0 if agree else 1)
+
+
+@compare_app.command("outcomes")
+def compare_outcomes(files: list[Path] = typer.Argument(..., help="results files, one per policy")) -> None:
+    """Successes, stop reasons and paired aborts of policies run on the same scenes."""
+    from nbv_mj.experiments.compare import outcome_comparison
+
+    try:
+        typer.echo(outcome_comparison(files))
+    except NbvError as err:
+        _fail(err)
+
+
+@compare_app.command("thresholds")
+def compare_thresholds(folders: list[Path] = typer.Argument(..., help="folders of top-view runs, each with "
+                                                            "top-view.jsonl and its summary.json")) -> None:
+    """SR / FR / AR per quality smoothing and detection threshold, as a markdown table."""
+    from nbv_mj.experiments.compare import threshold_table
+
+    try:
+        typer.echo(threshold_table(folders))
+    except NbvError as err:
+        _fail(err)
+
+
 @app.command()
 def sweep(param: str = typer.Option("window", help="policy parameter to sweep"),
           values: str = typer.Option("4,8,12,16,20", help="comma-separated values"),

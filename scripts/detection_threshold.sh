@@ -17,4 +17,4 @@ for q in 0.5 0.6 0.7 0.8 0.9; do
     --workers "$WORKERS" --set detection_threshold=$q "$@" --out "$OUT_DIR/q$q/top-view.jsonl"
   "$NBV" report "$OUT_DIR/q$q/top-view.jsonl" --out "$OUT_DIR/q$q" > /dev/null
 done
-.venv/bin/python scripts/threshold_table.py "$OUT_DIR"/q* | tee "$OUT_DIR/table.md"
+"$NBV" compare thresholds "$OUT_DIR"/q* | tee "$OUT_DIR/table.md"
