@@ -35,7 +35,7 @@ from nbv_mj.robot.ik import PoseIK  # noqa: E402
 from nbv_mj.sim.robot import SimRobot  # noqa: E402
 from nbv_mj.robot.trajectory import time_joint_path  # noqa: E402
 from nbv_mj.robot import panda  # noqa: E402
-from nbv_mj.sim.generators import generate_packed  # noqa: E402
+from nbv_mj.sim.scenes.generate import generate_packed  # noqa: E402
 from nbv_mj.sim.object_sets import load_object_set  # noqa: E402
 from nbv_mj.sim.simulation import Simulation  # noqa: E402
 

@@ -48,7 +48,7 @@ def scene(scene: str = typer.Option("packed", help="packed, pile or a scene .yam
           objects: str = typer.Option(None, help="object set name (train, test, vgn-packed, vgn-pile) or a folder"),
           out: Path = typer.Option(Path("out/scene"), help="output folder")) -> None:
     """Generate a scene, pick the target, and save scene.json, depth.png and segmentation.png."""
-    from nbv_mj.sim.snapshot import snapshot_scene
+    from nbv_mj.sim.scenes.snapshot import snapshot_scene
 
     try:
         s = snapshot_scene(scene, seed, out, objects)

@@ -382,7 +382,7 @@ def _run_inputs(spec) -> tuple[str, Path, str, Path]:
     """The object set a run's scenes are built from (``--objects``, else a scene file's own, else
     ``test``), its folder and ``@part`` suffix, and the weights the workers load."""
     from nbv_mj.grasping.checkpoint import default_checkpoint_path
-    from nbv_mj.sim.scene_yaml import load_scene_yaml
+    from nbv_mj.sim.scenes.yaml_file import load_scene_yaml
 
     objects = spec.objects
     if objects is None:

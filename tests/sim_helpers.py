@@ -11,7 +11,7 @@ import trimesh
 from nbv_mj.robot import panda
 from nbv_mj.sim.meshes import mass_summary, write_obj
 from nbv_mj.sim.objects import ObjectModel
-from nbv_mj.sim.scene import PlacedObject, Scene
+from nbv_mj.sim.scenes.model import PlacedObject, Scene
 
 
 def box_model(folder: Path, name: str, size: tuple[float, float, float],

@@ -10,7 +10,7 @@ from nbv_mj.planning.controller import ControllerConfig, camera_twist, rotation_
 from nbv_mj.planning.views import ViewSphere
 from nbv_mj.sim.robot import SimRobot
 from nbv_mj.robot import panda
-from nbv_mj.sim.scene import Scene
+from nbv_mj.sim.scenes.model import Scene
 from nbv_mj.sim.simulation import Simulation
 
 # A typical target box in the middle of the workspace (base frame, m).

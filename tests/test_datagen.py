@@ -22,7 +22,7 @@ from nbv_mj.geometry import make_pose
 from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.meshes import mass_summary, write_obj
 from nbv_mj.sim.object_sets import MANIFEST_FORMAT, MANIFEST_NAME, load_object_set
-from nbv_mj.sim.scene import PlacedObject, Scene
+from nbv_mj.sim.scenes.model import PlacedObject, Scene
 from nbv_mj.training.datagen import DatagenConfig, best_yaw, generate_scene, run_datagen
 from nbv_mj.training.dataset import (
     GraspDataset,

@@ -13,7 +13,7 @@ from nbv_mj.planning.controller import ControllerConfig, StallMonitor
 from nbv_mj.robot import diff_ik
 from nbv_mj.sim.robot import SimRobot
 from nbv_mj.robot import panda
-from nbv_mj.sim.scene import Scene
+from nbv_mj.sim.scenes.model import Scene
 from nbv_mj.sim.simulation import Simulation
 from sim_helpers import NoQP
 

@@ -23,7 +23,7 @@ from nbv_mj.experiments.protocol import (
 from nbv_mj.grasping.checkpoint import save_checkpoint
 from nbv_mj.grasping.detection import VGN
 from nbv_mj.grasping.network import VGNNet
-from nbv_mj.sim.generators import ReferenceSceneConfig, generate_reference
+from nbv_mj.sim.scenes.generate import ReferenceSceneConfig, generate_reference
 from nbv_mj.workspace import WORKSPACE
 
 REFERENCE_ARM = ReferenceSceneConfig().arm_home

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from nbv_mj.errors import InputError
-from nbv_mj.sim.scene_yaml import load_scene_yaml, rpy_to_quat
+from nbv_mj.sim.scenes.yaml_file import load_scene_yaml, rpy_to_quat
 
 GOOD = """
 object_set: test

@@ -20,9 +20,9 @@ from nbv_mj.errors import InputError, NbvError
 from nbv_mj.geometry import Box
 from nbv_mj.paths import asset_path
 from nbv_mj.sim.camera import DepthCamera
-from nbv_mj.sim.generators import SceneConfig, generate_packed, generate_pile, place_packed
 from nbv_mj.sim.object_sets import load_object_set, shared_objects_root
 from nbv_mj.sim.scenes import make_scene
+from nbv_mj.sim.scenes.generate import SceneConfig, generate_packed, generate_pile, place_packed
 from nbv_mj.sim.simulation import Simulation
 from nbv_mj.sim.targets import visible_pixels
 from nbv_mj.workspace import WORKSPACE

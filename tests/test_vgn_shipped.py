@@ -15,8 +15,8 @@ from nbv_mj.geometry import Intrinsics, make_pose
 from nbv_mj.grasping.detection import VGN, DetectionConfig
 from nbv_mj.paths import asset_path
 from nbv_mj.sim.camera import DepthCamera
-from nbv_mj.sim.generators import SceneConfig, generate_packed
 from nbv_mj.sim.object_sets import load_object_set
+from nbv_mj.sim.scenes.generate import SceneConfig, generate_packed
 from nbv_mj.training.clutter import ClutterConfig, clutter_views
 from nbv_mj.training.grasp_trial import GraspWorld, TrialConfig
 from nbv_mj.training.rig import CAMERA, camera_hook, fuse_views

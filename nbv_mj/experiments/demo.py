@@ -19,7 +19,7 @@ from nbv_mj.grasping.detection import VGN
 from nbv_mj.policies.config import PolicyConfig
 from nbv_mj.policies.loop import EpisodeResult
 from nbv_mj.sim.scenes import make_scene
-from nbv_mj.sim.snapshot import save_depth_png
+from nbv_mj.sim.scenes.snapshot import save_depth_png
 from nbv_mj.viz.episode_log import EpisodeLog
 from nbv_mj.viz.observer import EpisodeObserver, Observers
 from nbv_mj.viz.film import FILM_FPS

@@ -16,7 +16,7 @@ from nbv_mj.robot.grasp_execution import (
 )
 from nbv_mj.sim.robot import SimRobot
 from nbv_mj.sim.objects import ObjectModel
-from nbv_mj.sim.scene import Scene
+from nbv_mj.sim.scenes.model import Scene
 from nbv_mj.sim.simulation import ApproachChecker, Simulation
 from nbv_mj.sim.targets import select_target
 from nbv_mj.workspace import WORKSPACE

@@ -25,10 +25,10 @@ from nbv_mj.kernels.tsdf import TSDFVolume
 from nbv_mj.policies.config import PolicyConfig
 from nbv_mj.robot.interface import DepthFrame
 from nbv_mj.sim.camera import DepthCamera
-from nbv_mj.sim.generators import generate_reference
 from nbv_mj.sim.object_sets import load_object_set
 from nbv_mj.sim.objects import ObjectModel
-from nbv_mj.sim.scene import Scene
+from nbv_mj.sim.scenes.generate import generate_reference
+from nbv_mj.sim.scenes.model import Scene
 from nbv_mj.sim.simulation import Simulation
 from nbv_mj.sim.targets import select_target
 from nbv_mj.workspace import WORKSPACE

@@ -1,5 +1,4 @@
-"""A built scene: MuJoCo model and data for a :class:`~nbv_mj.sim.scene.Scene`, plus ground
-truth.
+"""A built scene: MuJoCo model and data for a :class:`~nbv_mj.sim.scenes.Scene`, plus ground truth.
 
 Ground truth here (object poses, bounding boxes, contacts) is what the simulator knows and the
 policy does not; the policy sees the world only through
@@ -18,7 +17,7 @@ from nbv_mj.errors import InputError
 from nbv_mj.geometry import Box, Intrinsics
 from nbv_mj.robot import panda
 from nbv_mj.sim.objects import ObjectModel, add_object
-from nbv_mj.sim.scene import PlacedObject, Scene
+from nbv_mj.sim.scenes.model import PlacedObject, Scene
 from nbv_mj.sim.world import TABLE_GEOM, build_world
 from nbv_mj.workspace import WORKSPACE
 

@@ -19,9 +19,9 @@ from nbv_mj.errors import InputError, NbvError
 from nbv_mj.geometry import Intrinsics, look_at, make_pose, on_sphere
 from nbv_mj.grasping.detection import VGN, DetectionConfig
 from nbv_mj.sim.camera import DepthCamera
-from nbv_mj.sim.generators import SceneConfig, generate_packed, generate_pile
 from nbv_mj.sim.object_sets import load_object_set
-from nbv_mj.sim.scene import PlacedObject, Scene
+from nbv_mj.sim.scenes.generate import SceneConfig, generate_packed, generate_pile
+from nbv_mj.sim.scenes.model import PlacedObject, Scene
 from nbv_mj.training.grasp_trial import GraspWorld, TrialConfig
 from nbv_mj.training.rig import CAMERA, camera_hook, fuse_views
 from nbv_mj.workspace import WORKSPACE

@@ -42,9 +42,9 @@ from scipy.spatial.transform import Rotation
 from nbv_mj.errors import ConfigError, InputError, NbvError
 from nbv_mj.geometry import Intrinsics, make_pose
 from nbv_mj.sim.camera import DepthCamera
-from nbv_mj.sim.generators import SceneConfig, generate_packed, generate_pile
 from nbv_mj.sim.object_sets import load_object_set
 from nbv_mj.sim.objects import ObjectModel
+from nbv_mj.sim.scenes.generate import SceneConfig, generate_packed, generate_pile
 from nbv_mj.training.grasp_trial import GraspWorld, Outcome, TrialConfig
 from nbv_mj.training.rig import (
     CAMERA,

@@ -35,7 +35,7 @@ from nbv_mj.errors import InputError
 from nbv_mj.geometry import Intrinsics, make_pose
 from nbv_mj.robot import panda
 from nbv_mj.sim.objects import ObjectModel, add_object
-from nbv_mj.sim.scene import Scene
+from nbv_mj.sim.scenes.model import Scene
 from nbv_mj.sim.world import (
     HAND_FREE_JOINT,
     HAND_TARGET_BODY,

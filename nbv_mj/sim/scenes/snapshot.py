@@ -9,8 +9,8 @@ import numpy as np
 from PIL import Image
 
 from nbv_mj.sim.camera import DepthCamera
-from nbv_mj.sim.scene import Scene
-from nbv_mj.sim.scenes import make_scene
+from nbv_mj.sim.scenes.make import make_scene
+from nbv_mj.sim.scenes.model import Scene
 from nbv_mj.sim.simulation import Simulation
 from nbv_mj.sim.targets import select_target
 

@@ -28,7 +28,7 @@ import yaml
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import Box
 from nbv_mj.robot import panda
-from nbv_mj.sim.scene import PlacedObject, Scene
+from nbv_mj.sim.scenes.model import PlacedObject, Scene
 from nbv_mj.workspace import WORKSPACE
 
 _TOP_KEYS = {"object_set", "arm_q", "target", "randomize", "objects"}

@@ -1,7 +1,7 @@
 """Scene descriptions: which objects stand where, the arm's start, and their JSON form.
 
 A :class:`Scene` is plain data. Building it into MuJoCo lives in ``nbv_mj.sim.simulation``;
-generating one lives in ``nbv_mj.sim.generators`` and ``nbv_mj.sim.scene_yaml``.
+generating one in ``generate`` (seeded) and ``yaml_file`` (explicit scenes) of this package.
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ from nbv_mj.errors import InputError, NbvError
 from nbv_mj.geometry import Box
 from nbv_mj.robot import panda
 from nbv_mj.sim.objects import ObjectModel
-from nbv_mj.sim.scene import PlacedObject, Scene
+from nbv_mj.sim.scenes.model import PlacedObject, Scene
 from nbv_mj.sim.simulation import Simulation
 from nbv_mj.workspace import WORKSPACE
 

@@ -6,11 +6,11 @@ from dataclasses import replace
 from pathlib import Path
 
 from nbv_mj.errors import InputError
-from nbv_mj.sim.generators import SceneConfig, generate_packed, generate_pile, settle_scene
 from nbv_mj.sim.object_sets import load_object_set
 from nbv_mj.sim.objects import ObjectModel
-from nbv_mj.sim.scene import Scene
-from nbv_mj.sim.scene_yaml import load_scene_yaml
+from nbv_mj.sim.scenes.generate import SceneConfig, generate_packed, generate_pile, settle_scene
+from nbv_mj.sim.scenes.model import Scene
+from nbv_mj.sim.scenes.yaml_file import load_scene_yaml
 
 SCENE_KINDS = ("packed", "pile")
 
