@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-PACKAGES = ["nbv_mj.grasping", "nbv_mj.kernels", "nbv_mj.training"]
+PACKAGES = ["nbv_mj.experiments", "nbv_mj.grasping", "nbv_mj.kernels", "nbv_mj.training"]
 
 
 @pytest.mark.parametrize("package", PACKAGES)
@@ -36,3 +36,9 @@ def test_a_datagen_worker_never_loads_torch_or_warp() -> None:
     loaded = _loaded_after("import nbv_mj.training, nbv_mj.training.datagen")
     assert "torch" not in loaded and "warp" not in loaded
     assert "torch" in _loaded_after("from nbv_mj.training import GraspDataset")  # the check can fail
+
+
+def test_reading_and_comparing_results_loads_neither_the_simulator_nor_torch() -> None:
+    loaded = _loaded_after("import nbv_mj.experiments, nbv_mj.experiments.compare")
+    assert not {"mujoco", "torch", "warp"} & loaded and not any(m.startswith("nbv_mj.sim") for m in loaded)
+    assert "mujoco" in _loaded_after("from nbv_mj.experiments import run_episode")  # the check can fail

@@ -1,1 +1,47 @@
-"""experiments subpackage."""
+"""Experiments: simulated and hardware episodes, runs of many trials into results files, their
+report (Table II), comparisons, parameter sweeps, the demo, and the scene protocols.
+
+The public names resolve on first use, so that reading results (``experiments.results``,
+``experiments.compare``) loads neither the simulator nor torch.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_MODULE_OF = {
+    "Agreement": "compare",
+    "compare_trials": "compare",
+    "outcome_comparison": "compare",
+    "sign_test": "compare",
+    "threshold_table": "compare",
+    "trial_agreement": "compare",
+    "run_demo": "demo",
+    "run_episode": "episode",
+    "run_hardware_episode": "hardware_episode",
+    "DEFAULT_PROTOCOL": "protocol",
+    "PROTOCOLS": "protocol",
+    "check_protocol": "protocol",
+    "policy_config": "protocol",
+    "protocol_summary": "protocol",
+    "markdown_table": "report",
+    "summarize": "report",
+    "write_report": "report",
+    "ERROR": "results",
+    "TRIAL_FIELDS": "results",
+    "ResultsWriter": "results",
+    "read_results": "results",
+    "RunSpec": "runner",
+    "RunTally": "runner",
+    "run_trials": "runner",
+    "trial_seed": "runner",
+    "run_sweep": "sweep",
+}
+__all__ = sorted(_MODULE_OF)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _MODULE_OF:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{_MODULE_OF[name]}"), name)
