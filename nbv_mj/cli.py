@@ -8,18 +8,38 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering unless the user chose otherwise
 
+import click  # noqa: E402
 import typer  # noqa: E402
+from typer.core import TyperGroup  # noqa: E402
 
 from nbv_mj.errors import NbvError  # noqa: E402
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
-                  help="Closed-loop next-best-view grasping in MuJoCo.")
 RAY_HELP = "run the tasks on a Ray cluster: the head's HOST:PORT, or auto (docs/cluster.md)"
 
 
-def _fail(err: Exception) -> None:
-    typer.secho(f"error: {err}", fg=typer.colors.RED, err=True)
+def _fail(message: object) -> None:
+    typer.secho(f"error: {message}", fg=typer.colors.RED, err=True)
     raise typer.Exit(code=2)
+
+
+class _OneLineErrors(TyperGroup):
+    """The commands, with the one error handler of them all: a project error (``NbvError``, so
+    also ``InputError`` and ``ConfigError``) or a file the command cannot read or write becomes
+    one line and exit code 2, never a traceback."""
+
+    def invoke(self, ctx: click.Context) -> object:
+        try:
+            return super().invoke(ctx)
+        except NbvError as err:
+            _fail(err)
+        except OSError as err:
+            if err.filename is None:  # not about a path the user gave: a bug, keep its traceback
+                raise
+            _fail(f"cannot use {err.filename}: {err.strerror or err}; check the path and its permissions")
+
+
+app = typer.Typer(cls=_OneLineErrors, add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Closed-loop next-best-view grasping in MuJoCo.")
 
 
 def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
@@ -50,10 +70,7 @@ def scene(scene: str = typer.Option("packed", help="packed, pile or a scene .yam
     """Generate a scene, pick the target, and save scene.json, depth.png and segmentation.png."""
     from nbv_mj.sim.scenes.snapshot import snapshot_scene
 
-    try:
-        s = snapshot_scene(scene, seed, out, objects)
-    except NbvError as err:
-        _fail(err)
+    s = snapshot_scene(scene, seed, out, objects)
     typer.echo(f"{s.kind} scene seed {s.seed}: {len(s.objects)} objects, target {s.target} -> {out}")
 
 
@@ -122,35 +139,32 @@ def run(policy: str = typer.Option("nbv", help="nbv, initial-view, top-view or t
     """
     from nbv_mj.experiments.runner import RunSpec, run_trials
 
-    try:
-        config = _policy_config(set_)
-        recordings = None
-        if record is not None:
-            from nbv_mj.viz.rerun_recorder import recording_paths
+    config = _policy_config(set_)
+    recordings = None
+    if record is not None:
+        from nbv_mj.viz.rerun_recorder import recording_paths
 
-            recordings = recording_paths(record, record_trials, trials)
-        if robot == "franka":
-            _run_franka(policy, config, trials, out, host, bbox, bbox_file, calibration, arm, dry_run, checkpoint,
-                        recordings)
-            return
-        if robot != "sim":
-            raise NbvError(f"unknown --robot {robot!r}; use sim or franka")
-        config, objects = _protocol_settings(protocol, set_, objects, scene)
-        spec = RunSpec(policy, scene, objects, seed, checkpoint, config.to_dict(), protocol)
-        if not (scene in ("packed", "pile") or Path(scene).is_file()):
-            raise NbvError(f"unknown scene {scene!r}: use packed, pile or an existing .yaml file")
-        from nbv_mj.grasping.checkpoint import load_checkpoint
+        recordings = recording_paths(record, record_trials, trials)
+    if robot == "franka":
+        _run_franka(policy, config, trials, out, host, bbox, bbox_file, calibration, arm, dry_run, checkpoint,
+                    recordings)
+        return
+    if robot != "sim":
+        raise NbvError(f"unknown --robot {robot!r}; use sim or franka")
+    config, objects = _protocol_settings(protocol, set_, objects, scene)
+    spec = RunSpec(policy, scene, objects, seed, checkpoint, config.to_dict(), protocol)
+    if not (scene in ("packed", "pile") or Path(scene).is_file()):
+        raise NbvError(f"unknown scene {scene!r}: use packed, pile or an existing .yaml file")
+    from nbv_mj.grasping.checkpoint import load_checkpoint
 
-        load_checkpoint(checkpoint)  # fail before starting workers
-        from nbv_mj.cluster import prepare
+    load_checkpoint(checkpoint)  # fail before starting workers
+    from nbv_mj.cluster import prepare
 
-        prepare(ray, record)  # join the cluster before anything is written
-        if retry_errors and not out.is_file():
-            raise NbvError(f"--retry-errors: results file {out} does not exist; give the --out of the run to retry")
-        tally = run_trials(spec, trials, out, workers, force, max_error_share, retry_errors, recordings,
-                           ray=ray)
-    except NbvError as err:
-        _fail(err)
+    prepare(ray, record)  # join the cluster before anything is written
+    if retry_errors and not out.is_file():
+        raise NbvError(f"--retry-errors: results file {out} does not exist; give the --out of the run to retry")
+    tally = run_trials(spec, trials, out, workers, force, max_error_share, retry_errors, recordings,
+                       ray=ray)
     if retry_errors:
         typer.echo(f"retried {len(tally.retried)} error trials; results in {out}" if tally.retried
                    else f"no error trials in {out}; nothing to retry")
@@ -212,10 +226,7 @@ def report(files: list[Path] = typer.Argument(..., help="JSONL results files"),
     """Print the paper's Table II and write summary.json, table.md and plots."""
     from nbv_mj.experiments.report import write_report
 
-    try:
-        typer.echo(write_report(files, out))
-    except NbvError as err:
-        _fail(err)
+    typer.echo(write_report(files, out))
 
 
 compare_app = typer.Typer(no_args_is_help=True, help="Compare results files: trial for trial, policies' "
@@ -229,10 +240,7 @@ def compare_trials(old: Path = typer.Argument(..., help="a results file, or a di
     """Do two runs of the same trials agree on outcome, views and search time? Exit 1 if not."""
     from nbv_mj.experiments.compare import compare_trials as compare
 
-    try:
-        text, agree = compare(old, new)
-    except NbvError as err:
-        _fail(err)
+    text, agree = compare(old, new)
     typer.echo(text)
     raise typer.Exit(code=0 if agree else 1)
 
@@ -242,10 +250,7 @@ def compare_outcomes(files: list[Path] = typer.Argument(..., help="results files
     """Successes, stop reasons and paired aborts of policies run on the same scenes."""
     from nbv_mj.experiments.compare import outcome_comparison
 
-    try:
-        typer.echo(outcome_comparison(files))
-    except NbvError as err:
-        _fail(err)
+    typer.echo(outcome_comparison(files))
 
 
 @compare_app.command("thresholds")
@@ -254,10 +259,7 @@ def compare_thresholds(folders: list[Path] = typer.Argument(..., help="folders o
     """SR / FR / AR per quality smoothing and detection threshold, as a markdown table."""
     from nbv_mj.experiments.compare import threshold_table
 
-    try:
-        typer.echo(threshold_table(folders))
-    except NbvError as err:
-        _fail(err)
+    typer.echo(threshold_table(folders))
 
 
 @app.command()
@@ -274,15 +276,12 @@ def sweep(param: str = typer.Option("window", help="policy parameter to sweep"),
     """Sweep one parameter (paper Fig. 5): SR and search time against its value."""
     from nbv_mj.experiments.sweep import run_sweep
 
-    try:
-        config, objects = _protocol_settings(protocol, set_, objects, scene)
-        from nbv_mj.cluster import prepare
+    config, objects = _protocol_settings(protocol, set_, objects, scene)
+    from nbv_mj.cluster import prepare
 
-        prepare(ray)
-        rows = run_sweep(param, [v.strip() for v in values.split(",") if v.strip()], config, scene,
-                         objects, trials, seed, workers, out, policy, checkpoint, protocol, ray)
-    except NbvError as err:
-        _fail(err)
+    prepare(ray)
+    rows = run_sweep(param, [v.strip() for v in values.split(",") if v.strip()], config, scene,
+                     objects, trials, seed, workers, out, policy, checkpoint, protocol, ray)
     for value, r in rows.items():
         typer.echo(f"{param}={value}: SR {100 * r['sr']:.0f} %, search {r['search_s_mean']:.1f} s")
 
@@ -298,10 +297,7 @@ def demo(seed: int = typer.Option(0), out: Path = typer.Option(Path("out/demo"))
     """Run one seeded episode; write episode.png, episode.mp4, its depth frames and a one-line outcome."""
     from nbv_mj.experiments.demo import run_demo
 
-    try:
-        typer.echo(run_demo(seed, out, scene, objects, policy, _policy_config(set_), checkpoint, record, video))
-    except NbvError as err:
-        _fail(err)
+    typer.echo(run_demo(seed, out, scene, objects, policy, _policy_config(set_), checkpoint, record, video))
 
 
 @app.command()
@@ -318,13 +314,10 @@ def datagen(scene: str = typer.Option("packed", help="packed or pile"),
     from nbv_mj.cluster import prepare
     from nbv_mj.training.datagen import DatagenConfig, run_datagen
 
-    try:
-        config = DatagenConfig(scene=scene, objects=objects, grasps=grasps, out=str(out), workers=workers,
-                               seed=seed, grasps_per_scene=grasps_per_scene, tsdf_backend=tsdf, ray=ray)
-        prepare(ray)
-        summary = run_datagen(config)
-    except NbvError as err:
-        _fail(err)
+    config = DatagenConfig(scene=scene, objects=objects, grasps=grasps, out=str(out), workers=workers,
+                           seed=seed, grasps_per_scene=grasps_per_scene, tsdf_backend=tsdf, ray=ray)
+    prepare(ray)
+    summary = run_datagen(config)
     typer.echo(summary)
 
 
@@ -355,24 +348,18 @@ def train(data: list[Path] = typer.Option(..., "--data", help="dataset folders (
     from nbv_mj.training.train import TrainConfig
     from nbv_mj.training.train import train as train_vgn
 
-    try:
-        config = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, device=device, seed=seed,
-                             time_limit_s=time_limit, augment_config=AugmentConfig(max_shift_z=shift_z),
-                             quality_sigma=quality_sigma, lr_schedule=lr_schedule,
-                             init_checkpoint=init, input_mapping=input_mapping)
-        result = train_vgn(data, out, config, val_data or (), resume)
-    except NbvError as err:
-        _fail(err)
+    config = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, device=device, seed=seed,
+                         time_limit_s=time_limit, augment_config=AugmentConfig(max_shift_z=shift_z),
+                         quality_sigma=quality_sigma, lr_schedule=lr_schedule,
+                         init_checkpoint=init, input_mapping=input_mapping)
+    result = train_vgn(data, out, config, val_data or (), resume)
     typer.echo(f"checkpoint {result.checkpoint}; curves {result.curves_png}")
 @app.command()
 def data(dirs: list[Path] = typer.Argument(..., help="dataset folders written by nbv-mj datagen")) -> None:
     """Scenes, grasps and positives per object set over dataset folders (their manifests' counts)."""
     from nbv_mj.training.dataset import dataset_counts
 
-    try:
-        rows = dataset_counts(dirs)
-    except NbvError as err:
-        _fail(err)
+    rows = dataset_counts(dirs)
     typer.echo("| objects | scene | folders | scenes | grasps | positives |\n| --- | --- | ---: | ---: | ---: | ---: |")
     for r in rows:
         typer.echo(f"| {r['objects']} | {r['scene']} | {len(r['dirs'])} | {r['scenes']:,} | {r['grasps']:,} | "
@@ -389,10 +376,7 @@ def calibrate(checkpoint: str = typer.Option("shipped", help="VGN checkpoint, or
     from nbv_mj.training.calibration import calibrate as run_calibration
     from nbv_mj.grasping.checkpoint import checkpoint_file
 
-    try:
-        table = run_calibration(checkpoint_file(checkpoint), data, out, device)
-    except NbvError as err:
-        _fail(err)
+    table = run_calibration(checkpoint_file(checkpoint), data, out, device)
     at = table["above"]["0.9"]
     precision = "-" if at["precision"] is None else \
         f"{100 * at['precision']:.1f} % ({100 * at['precision_balanced']:.1f} % balanced)"
@@ -413,13 +397,10 @@ def clutter(scene: str = typer.Option("packed", help="packed or pile"),
     from nbv_mj.grasping.checkpoint import checkpoint_option
     from nbv_mj.training.clutter import ClutterConfig, run_clutter
 
-    try:
-        config = ClutterConfig(scene=scene, objects=objects, rounds=rounds, seed=seed, views=views,
-                               quality_threshold=threshold, checkpoint=checkpoint_option(checkpoint))
-        prepare(ray)
-        summary = run_clutter(config, out, ray)
-    except NbvError as err:
-        _fail(err)
+    config = ClutterConfig(scene=scene, objects=objects, rounds=rounds, seed=seed, views=views,
+                           quality_threshold=threshold, checkpoint=checkpoint_option(checkpoint))
+    prepare(ray)
+    summary = run_clutter(config, out, ray)
     typer.echo(f"{scene}: GSR {100 * summary['gsr']:.1f} %, DR {100 * summary['dr']:.1f} % "
                f"over {summary['rounds']} rounds, {summary['attempts']} attempts -> {out}")
 

@@ -2,8 +2,10 @@
 and of how the CLI reports errors and warnings."""
 
 import json
+from pathlib import Path
 
 import torch
+import typer
 from typer.testing import CliRunner
 
 from nbv_mj.cli import app
@@ -61,3 +63,36 @@ def test_a_resume_under_other_library_versions_warns_in_one_line(tmp_path, monke
     assert again.exit_code == 0, again.output
     assert "warning: " in again.output and "-> 99.0" in again.output
     assert "UserWarning" not in again.output  # the CLI's one-line form, not Python's report
+
+
+def _bad_inputs(tmp: Path) -> dict[str, list[str]]:
+    """One known-bad invocation per command (an --out under a file for those that take no name)."""
+    blocker = tmp / "a_file"
+    blocker.write_text("x")
+    none = str(tmp / "none")
+    return {
+        "scene": ["scene", "--scene", "heap", "--out", str(tmp / "scene")],
+        "objects": ["objects", "--out", str(blocker / "objects"), "--n-train", "1", "--n-test", "1"],
+        "run": ["run", "--robot", "moon", "--out", str(tmp / "r.jsonl")],
+        "report": ["report", none, "--out", str(tmp / "report")],
+        "compare": ["compare", "trials", none, none],
+        "sweep": ["sweep", "--set", "bogus=1", "--out", str(tmp / "sweep")],
+        "demo": ["demo", "--set", "bogus=1", "--out", str(tmp / "demo")],
+        "datagen": ["datagen", "--scene", "heap", "--out", str(tmp / "data")],
+        "train": ["train", "--data", none, "--out", str(tmp / "vgn.pt")],
+        "data": ["data", none],
+        "calibrate": ["calibrate", "--checkpoint", "nope.pt", "--data", none, "--out", str(tmp / "cal")],
+        "clutter": ["clutter", "--checkpoint", "nope.pt", "--out", str(tmp / "clutter.json")],
+    }
+
+
+def test_every_command_reports_bad_input_in_one_line_and_writes_nothing(tmp_path):
+    cases = _bad_inputs(tmp_path)
+    commands = set(typer.main.get_command(app).commands) - {"version"}  # version takes no input
+    assert commands <= set(cases), f"add a bad input for {sorted(commands - set(cases))}"
+    for name, args in cases.items():
+        res = CliRunner().invoke(app, args)
+        assert res.exit_code == 2, (name, res.output, res.exception)
+        assert res.output.startswith("error: ") and res.output.strip().count("\n") == 0, (name, res.output)
+        assert "Traceback" not in res.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]  # validated before writing
