@@ -1,3 +1,5 @@
+"""The results file: one trial record schema, header checks, atomic appends and resumes."""
+
 import json
 from dataclasses import asdict
 from pathlib import Path
@@ -6,30 +8,27 @@ import pytest
 
 from nbv_mj.errors import InputError
 from nbv_mj.experiments import results
-from nbv_mj.experiments.report import markdown_table, summarize, write_report
 from nbv_mj.experiments.results import ResultsWriter, read_results
 from nbv_mj.experiments.runner import RunSpec
 
 
-def _rec(trial, outcome, views, search, total, update=10.0):
+def _record(trial: int, outcome: str = "succeeded", views: int = 1) -> dict:
     """A trial record as ``nbv-mj run`` writes it (the run's policy is in the file's header)."""
-    stages = {s: {"median": update / 5, "max": update} for s in ("tsdf", "vgn", "select", "views", "ig")}
-    stages["total"] = {"median": update, "max": 2 * update}
     return {"trial": trial, "seed": 100 + trial, "outcome": outcome, "reason": "why", "views": views,
-            "updates": views, "search_s": search, "total_s": total, "update_ms": stages}
+            "search_s": 1.5}
 
 
 def test_resume_after_a_kill_duplicates_nothing_and_loses_nothing(tmp_path):
     out = tmp_path / "r.jsonl"
     w = ResultsWriter(out, {"policy": "nbv"})
     for t in range(3):
-        w.write(_rec(t, "succeeded", 1, 1.0, 2.0))
+        w.write(_record(t, "succeeded", 1))
     # A kill in the middle of a write leaves a torn line.
     with open(out, "a") as f:
         f.write('{"trial": 3, "policy": "nb')
     w2 = ResultsWriter(out, {"policy": "nbv"})
     assert w2.done == {0, 1, 2}
-    w2.write(_rec(3, "failed", 1, 1.0, 2.0))
+    w2.write(_record(3, "failed", 1))
     header, records = read_results(out)
     assert header["run"] == {"policy": "nbv"}
     assert sorted(r["trial"] for r in records) == [0, 1, 2, 3]
@@ -41,7 +40,7 @@ def test_records_hold_only_trial_fields_and_read_back_with_their_run_fields(tmp_
     out = tmp_path / "r.jsonl"
     run = {"policy": "nbv", "scene": "packed", "protocol": "reference", "objects": "vgn:packed/test",
            "config": {"window": 12}}
-    ResultsWriter(out, run).write({**_rec(0, "succeeded", 1, 1.0, 2.0), "objects": "vgn:packed/test", "draws": 2})
+    ResultsWriter(out, run).write({**_record(0, "succeeded", 1), "objects": "vgn:packed/test", "draws": 2})
     header_line, record_line = (json.loads(line) for line in out.read_text().splitlines())
     assert header_line["nbv_mj_results"] == results.FORMAT_VERSION == 2 and header_line["run"] == run
     assert set(record_line) <= set(results.TRIAL_FIELDS)  # no config, policy, scene or protocol
@@ -54,20 +53,19 @@ def test_format_1_files_with_the_config_in_every_record_still_load(tmp_path):
     run = {"policy": "top-view", "scene": "packed", "objects": None, "config": {"window": 12}}
     old = tmp_path / "old.jsonl"
     rows = [{"nbv_mj_results": 1, "run": run, "software": results.software_versions()}]
-    rows += [{**_rec(t, "aborted", 3, 1.5, 2.0), "policy": "top-view", "scene": "packed", "config": {"window": 12}}
+    rows += [{**_record(t, "aborted", 3), "policy": "top-view", "scene": "packed", "config": {"window": 12}}
              for t in range(3)]
     old.write_text("".join(json.dumps(r) + "\n" for r in rows))
     new = tmp_path / "new.jsonl"
     writer = ResultsWriter(new, run)
     for t in range(3):
-        writer.write(_rec(t, "aborted", 3, 1.5, 2.0))
+        writer.write(_record(t, "aborted", 3))
     old_records, new_records = read_results(old)[1], read_results(new)[1]
     assert [{k: v for k, v in r.items() if k != "config"} for r in old_records] == new_records
     assert new_records[0]["policy"] == "top-view" and new_records[0]["objects"] is None
-    assert summarize(old_records) == summarize(new_records)
     resumed = ResultsWriter(old, run)  # an old file resumes too; its new records hold trial fields only
     assert resumed.done == {0, 1, 2}
-    resumed.write(_rec(3, "succeeded", 3, 1.5, 2.0))
+    resumed.write(_record(3, "succeeded", 3))
     assert [r["policy"] for r in read_results(old)[1]] == ["top-view"] * 4
 
 
@@ -82,20 +80,20 @@ def test_a_record_outside_the_schema_is_refused_before_anything_is_written(tmp_p
     out = tmp_path / "r.jsonl"
     writer = ResultsWriter(out, {"policy": "nbv", "config": {"window": 12}})
     with pytest.raises(ValueError, match=r"fields outside the trial schema: \['config'\]"):
-        writer.write({**_rec(0, "succeeded", 1, 1.0, 2.0), "config": {"window": 12}})
+        writer.write({**_record(0, "succeeded", 1), "config": {"window": 12}})
     with pytest.raises(ValueError, match=r"lacks \['outcome'\]"):
         writer.write({"trial": 0, "reason": "why"})
     with pytest.raises(ValueError, match=r"\['views'\] have the wrong type"):
-        writer.write({**_rec(0, "succeeded", 1, 1.0, 2.0), "views": "1"})
+        writer.write({**_record(0, "succeeded", 1), "views": "1"})
     assert not out.exists()
 
 
 def test_reading_names_a_line_that_is_not_a_trial_record(tmp_path):
     out = tmp_path / "r.jsonl"
-    ResultsWriter(out, {"policy": "nbv"}).write(_rec(0, "succeeded", 1, 1.0, 2.0))
+    ResultsWriter(out, {"policy": "nbv"}).write(_record(0, "succeeded", 1))
     with open(out, "a") as f:  # a format-2 file: records repeat no run fields
-        f.write(json.dumps({**_rec(1, "succeeded", 1, 1.0, 2.0), "policy": "nbv"}) + "\n")
-        f.write(json.dumps(_rec(2, "succeeded", 1, 1.0, 2.0)) + "\n")
+        f.write(json.dumps({**_record(1, "succeeded", 1), "policy": "nbv"}) + "\n")
+        f.write(json.dumps(_record(2, "succeeded", 1)) + "\n")
     with pytest.raises(InputError, match=r"r.jsonl: line 3 is not a trial record .*\['policy'\]"):
         read_results(out)
     with pytest.raises(InputError, match="line 3 is not a trial record"):
@@ -106,7 +104,7 @@ def test_the_header_records_software_versions_and_a_resume_under_others_warns(tm
     import warnings
 
     out = tmp_path / "r.jsonl"
-    ResultsWriter(out, {"policy": "nbv"}).write(_rec(0, "succeeded", 1, 1.0, 2.0))
+    ResultsWriter(out, {"policy": "nbv"}).write(_record(0, "succeeded", 1))
     header, _ = read_results(out)
     assert header["software"] == results.software_versions()
     assert set(header["software"]) == {"python", *results.RECORDED_DISTRIBUTIONS}
@@ -118,14 +116,14 @@ def test_the_header_records_software_versions_and_a_resume_under_others_warns(tm
     monkeypatch.setattr(results, "software_versions", lambda: newer)
     with pytest.warns(UserWarning, match=r"mujoco .* -> 99\.0"):
         w = ResultsWriter(out, {"policy": "nbv"})
-    w.write(_rec(1, "succeeded", 1, 1.0, 2.0))
+    w.write(_record(1, "succeeded", 1))
     header, records = read_results(out)
     assert header["software"]["mujoco"] != "99.0" and len(records) == 2  # the first header stays
 
 
 def test_resume_with_another_config_is_refused(tmp_path):
     out = tmp_path / "r.jsonl"
-    ResultsWriter(out, {"policy": "nbv", "config": {"window": 12}}).write(_rec(0, "succeeded", 1, 1.0, 2.0))
+    ResultsWriter(out, {"policy": "nbv", "config": {"window": 12}}).write(_record(0, "succeeded", 1))
     with pytest.raises(InputError, match="different run config"):
         ResultsWriter(out, {"policy": "nbv", "config": {"window": 8}})
     ResultsWriter(out, {"policy": "nbv", "config": {"window": 8}}, force=True)
@@ -139,7 +137,7 @@ def test_an_edited_scene_file_or_new_weights_are_another_run(tmp_path):
     spec = RunSpec("nbv", str(scene), None, 0, str(weights), {})
     assert len(spec.scene_sha256) == len(spec.checkpoint_sha256) == 64
     out = tmp_path / "r.jsonl"
-    ResultsWriter(out, asdict(spec)).write(_rec(0, "succeeded", 1, 1.0, 2.0))
+    ResultsWriter(out, asdict(spec)).write(_record(0, "succeeded", 1))
     ResultsWriter(out, asdict(RunSpec("nbv", str(scene), None, 0, str(weights), {})))  # same files: resume
     scene.write_text("objects: [x]\n")
     with pytest.raises(InputError, match="different run config"):
@@ -149,29 +147,3 @@ def test_an_edited_scene_file_or_new_weights_are_another_run(tmp_path):
     with pytest.raises(InputError, match="different run config"):
         ResultsWriter(out, asdict(RunSpec("nbv", str(scene), None, 0, str(weights), {})))
     assert RunSpec("nbv", "packed", None, 0, None, {}).checkpoint_sha256  # the shipped weights
-
-
-def test_report_reproduces_a_hand_computed_table(tmp_path):
-    runs = {"nbv": [_rec(0, "succeeded", 10, 4.0, 14.0), _rec(1, "succeeded", 20, 6.0, 16.0),
-                    _rec(2, "aborted", 30, 8.0, 8.0), _rec(3, "failed", 20, 6.0, 18.0),
-                    _rec(4, "no_motion_plan", 5, 1.0, 1.0),
-                    {"trial": 5, "seed": 9, "outcome": "error", "reason": "ValueError: boom"}],
-            "top-view": [_rec(0, "succeeded", 1, 10.0, 20.0, update=20.0)]}
-    s = summarize([{**r, "policy": policy} for policy, rows in runs.items() for r in rows])
-    nbv = s["nbv"]
-    assert nbv["n"] == 4 and nbv["no_motion_plan"] == 1 and nbv["errors"] == 1  # errors counted apart
-    assert (nbv["sr"], nbv["fr"], nbv["ar"]) == (0.5, 0.25, 0.25)
-    assert nbv["views_mean"] == 20.0 and abs(nbv["views_std"] - 7.0710678) < 1e-6
-    assert nbv["search_s_mean"] == 6.0 and nbv["total_s_mean"] == 14.0
-    assert s["top-view"]["update_ms_median"] == 20.0
-    table = markdown_table(s)
-    assert "| nbv | 4 | 50 | 25 | 25 | 1 | 1 | 20 ± 7 | 6.0 ± 1.4 | 14.0 ± 3.7 | 10.0 |" in table
-    for policy, rows in runs.items():
-        writer = ResultsWriter(tmp_path / f"{policy}.jsonl", {"policy": policy})
-        for r in rows:
-            writer.write(r)
-    printed = write_report([tmp_path / "nbv.jsonl", tmp_path / "top-view.jsonl"], tmp_path / "report")
-    assert json.loads((tmp_path / "report" / "summary.json").read_text()) == json.loads(json.dumps(s))
-    assert printed.splitlines()[-1] == "error: nbv trial 5 (seed 9): ValueError: boom"
-    for name in ("summary.json", "table.md", "compute_breakdown.png", "sr_search_time.png"):
-        assert (tmp_path / "report" / name).stat().st_size > 0

@@ -1,0 +1,52 @@
+"""``nbv-mj report``: Table II's rates, means and timings from results files."""
+
+import json
+
+import pytest
+
+from nbv_mj.errors import InputError
+from nbv_mj.experiments.report import load_records, markdown_table, summarize, write_report
+from nbv_mj.experiments.results import ResultsWriter
+
+
+def _rec(trial, outcome, views, search, total, update=10.0):
+    """A trial record as ``nbv-mj run`` writes it, with stage timings (its policy is in the header)."""
+    stages = {s: {"median": update / 5, "max": update} for s in ("tsdf", "vgn", "select", "views", "ig")}
+    stages["total"] = {"median": update, "max": 2 * update}
+    return {"trial": trial, "seed": 100 + trial, "outcome": outcome, "reason": "why", "views": views,
+            "updates": views, "search_s": search, "total_s": total, "update_ms": stages}
+
+
+def test_report_reproduces_a_hand_computed_table(tmp_path):
+    runs = {"nbv": [_rec(0, "succeeded", 10, 4.0, 14.0), _rec(1, "succeeded", 20, 6.0, 16.0),
+                    _rec(2, "aborted", 30, 8.0, 8.0), _rec(3, "failed", 20, 6.0, 18.0),
+                    _rec(4, "no_motion_plan", 5, 1.0, 1.0),
+                    {"trial": 5, "seed": 9, "outcome": "error", "reason": "ValueError: boom"}],
+            "top-view": [_rec(0, "succeeded", 1, 10.0, 20.0, update=20.0)]}
+    s = summarize([{**r, "policy": policy} for policy, rows in runs.items() for r in rows])
+    nbv = s["nbv"]
+    assert nbv["n"] == 4 and nbv["no_motion_plan"] == 1 and nbv["errors"] == 1  # errors counted apart
+    assert (nbv["sr"], nbv["fr"], nbv["ar"]) == (0.5, 0.25, 0.25)
+    assert nbv["views_mean"] == 20.0 and abs(nbv["views_std"] - 7.0710678) < 1e-6
+    assert nbv["search_s_mean"] == 6.0 and nbv["total_s_mean"] == 14.0
+    assert s["top-view"]["update_ms_median"] == 20.0
+    table = markdown_table(s)
+    assert "| nbv | 4 | 50 | 25 | 25 | 1 | 1 | 20 ± 7 | 6.0 ± 1.4 | 14.0 ± 3.7 | 10.0 |" in table
+    for policy, rows in runs.items():
+        writer = ResultsWriter(tmp_path / f"{policy}.jsonl", {"policy": policy})
+        for r in rows:
+            writer.write(r)
+    printed = write_report([tmp_path / "nbv.jsonl", tmp_path / "top-view.jsonl"], tmp_path / "report")
+    assert json.loads((tmp_path / "report" / "summary.json").read_text()) == json.loads(json.dumps(s))
+    assert printed.splitlines()[-1] == "error: nbv trial 5 (seed 9): ValueError: boom"
+    for name in ("summary.json", "table.md", "compute_breakdown.png", "sr_search_time.png"):
+        assert (tmp_path / "report" / name).stat().st_size > 0
+
+
+def test_a_file_without_a_header_naming_the_policy_is_refused_in_one_line(tmp_path):
+    bare = tmp_path / "bare.jsonl"
+    bare.write_text(json.dumps(_rec(0, "succeeded", 1, 1.0, 2.0)) + "\n")
+    with pytest.raises(InputError, match="bare.jsonl has no header naming its policy"):
+        load_records([bare])
+    with pytest.raises(InputError, match="does not exist"):
+        load_records([tmp_path / "missing.jsonl"])
