@@ -244,64 +244,25 @@ def _ball_model(folder):
                        tuple(p["aabb_min"]), tuple(p["aabb_max"]), float(p["radius_xy"]))
 
 
-# ------------------------------------------------------------------- large hollow objects
+# ------------------------------------------------------------------- scales
 
-HOLLOW = SceneConfig(hollow_scale_range=(1.4, 2.0))
-
-
-@pytest.fixture(scope="module")
-def train_models():
-    return load_object_set("train")
-
-
-def test_hollow_scale_range_scales_only_cups_mugs_and_bowls(train_models):
-    assert {m.category for m in train_models} >= {"cup", "mug", "bowl", "box"}
-    plain, hollow = np.random.default_rng(7), np.random.default_rng(7)
-    for model in train_models * 3:
-        default_scale = SceneConfig().draw_scale(model, plain)
-        scale = HOLLOW.draw_scale(model, hollow)
-        if model.category in ("cup", "mug", "bowl"):
-            assert 1.4 <= scale <= 2.0
-        else:  # one draw either way: the other objects of a seeded scene keep their scales
-            assert scale == default_scale and 0.8 <= scale <= 1.0
+def test_scene_params_are_the_keys_of_the_dataset_manifests():
+    # The keys of every datagen manifest written so far (runs/data/*).
+    keys = {"arm_perturbation", "clearance", "max_attempts", "max_objects", "min_objects",
+            "pile_box_height", "pile_drop_height", "pile_spread", "placement_margin",
+            "placement_tries", "scale_range", "settle_time"}
+    assert set(SceneConfig().params()) == keys
 
 
-def test_piles_with_large_hollow_objects_scale_them(train_models):
-    hollow_seen = 0
-    for seed in range(2):
-        scene = generate_pile(train_models, seed, "train", HOLLOW)
-        by_name = {m.name: m for m in train_models}
-        for o in scene.objects:
-            lo, hi = HOLLOW.scale_range_of(by_name[o.model])
-            assert lo <= o.scale <= hi
-            hollow_seen += by_name[o.model].category in HOLLOW.hollow_categories
-    assert hollow_seen > 0
+@pytest.mark.parametrize("scale_range", [(2.0, 1.4), (0.0, 1.0), (1.0, float("inf"))])
+def test_bad_scale_ranges_are_refused(scale_range):
+    with pytest.raises(InputError, match="scale_range"):
+        SceneConfig(scale_range=scale_range)
 
 
-def test_scene_params_omit_the_hollow_fields_at_their_default():
-    # The keys of every manifest written before hollow_scale_range existed (runs/data/*).
-    old_keys = {"arm_perturbation", "clearance", "max_attempts", "max_objects", "min_objects",
-                "pile_box_height", "pile_drop_height", "pile_spread", "placement_margin",
-                "placement_tries", "scale_range", "settle_time"}
-    assert set(SceneConfig().params()) == old_keys
-    params = HOLLOW.params()
-    assert params["hollow_scale_range"] == (1.4, 2.0)
-    assert params["hollow_categories"] == ("cup", "mug", "bowl")
-
-
-@pytest.mark.parametrize("kwargs, match", [
-    ({"hollow_scale_range": (2.0, 1.4)}, "hollow_scale_range"),
-    ({"hollow_scale_range": (0.0, 1.0)}, "hollow_scale_range"),
-    ({"hollow_scale_range": (1.0, 2.0), "hollow_categories": ()}, "hollow_categories"),
-])
-def test_bad_hollow_scale_ranges_are_refused(kwargs, match):
-    with pytest.raises(InputError, match=match):
-        SceneConfig(**kwargs)
-
-
-def test_hollow_objects_that_do_not_fit_at_their_smallest_scale_are_refused(tmp_path):
-    bowl = replace(box_model(tmp_path, "crate", (0.12, 0.12, 0.05)), category="bowl")
-    generate_pile([bowl], 0, "one", SceneConfig(min_objects=1, max_objects=1))  # fits at 1.0
+def test_objects_that_do_not_fit_at_their_smallest_scale_are_refused(tmp_path):
+    crate = box_model(tmp_path, "crate", (0.12, 0.12, 0.05))
+    generate_pile([crate], 0, "one", SceneConfig(min_objects=1, max_objects=1))  # fits at 0.8
     with pytest.raises(NbvError, match="no object fits.*at scale 3.0"):
-        generate_pile([bowl], 0, "one", SceneConfig(min_objects=1, max_objects=1,
-                                                    hollow_scale_range=(3.0, 3.0)))
+        generate_pile([crate], 0, "one", SceneConfig(min_objects=1, max_objects=1,
+                                                     scale_range=(3.0, 3.0)))

@@ -23,24 +23,13 @@ from nbv_mj.sim.scenes.model import PlacedObject, Scene
 from nbv_mj.sim.simulation import Simulation
 from nbv_mj.workspace import WORKSPACE
 
-HOLLOW_CATEGORIES = ("cup", "mug", "bowl")
-
-
 @dataclass(frozen=True)
 class SceneConfig:
-    """Generation parameters; defaults follow VGN's protocols and the paper's setup.
-
-    ``hollow_scale_range``, when set, replaces ``scale_range`` for the objects whose category
-    is in ``hollow_categories`` (e.g. (1.4, 2.0): large bowls, cups and mugs, whose rims only
-    tilted grasps pinch). The draw takes the same random numbers either way, so the other
-    objects of a seeded scene keep their scales.
-    """
+    """Generation parameters; defaults follow VGN's protocols and the paper's setup."""
 
     min_objects: int = 4
     max_objects: int = 5
     scale_range: tuple[float, float] = (0.8, 1.0)
-    hollow_scale_range: tuple[float, float] | None = None
-    hollow_categories: tuple[str, ...] = HOLLOW_CATEGORIES
     placement_margin: float = 0.01  # packed footprints stay this far inside the workspace (m)
     clearance: float = 0.005  # packed: gap between footprints, so nothing touches at first (m)
     placement_tries: int = 20  # packed: positions drawn per object before it is left out
@@ -56,31 +45,12 @@ class SceneConfig:
             raise InputError(f"SceneConfig needs 1 <= min_objects <= max_objects, got "
                              f"{self.min_objects} and {self.max_objects}")
         _check_scale_range("scale_range", self.scale_range)
-        if self.hollow_scale_range is not None:
-            _check_scale_range("hollow_scale_range", self.hollow_scale_range)
-            if not self.hollow_categories:
-                raise InputError("SceneConfig.hollow_scale_range needs at least one category in "
-                                 "hollow_categories")
         if self.max_attempts < 1 or self.placement_tries < 1:
             raise InputError("SceneConfig.max_attempts and placement_tries must be >= 1")
 
-    def scale_range_of(self, model: ObjectModel) -> tuple[float, float]:
-        """The range ``model``'s scale is drawn from: the hollow one for hollow categories."""
-        if self.hollow_scale_range is not None and model.category in self.hollow_categories:
-            return self.hollow_scale_range
-        return self.scale_range
-
-    def draw_scale(self, model: ObjectModel, rng: np.random.Generator) -> float:
-        """A uniform scale for ``model`` (one ``rng.uniform`` draw whatever the range)."""
-        return float(rng.uniform(*self.scale_range_of(model)))
-
     def params(self) -> dict:
-        """The fields as a JSON-like dict for dataset manifests; the hollow fields only when
-        ``hollow_scale_range`` is set, so manifests written before they existed still match."""
-        params = asdict(self)
-        if self.hollow_scale_range is None:
-            del params["hollow_scale_range"], params["hollow_categories"]
-        return params
+        """The fields as a JSON-like dict, for dataset manifests."""
+        return asdict(self)
 
 
 def _check_scale_range(name: str, value: tuple[float, float]) -> None:
@@ -112,16 +82,16 @@ def _fitting_models(models: Sequence[ObjectModel], config: SceneConfig, workspac
         raise InputError("the object set is empty; pass a set with at least one object")
     room = np.subtract(workspace.upper[:2], workspace.lower[:2]) - 2 * config.placement_margin
     room = np.sort(room)
-    smallest_scale = {m.name: config.scale_range_of(m)[0] for m in models}
+    smallest_scale = config.scale_range[0]
     footprints = {}
     for m in models:
-        lo, hi = m.bounds(smallest_scale[m.name])
+        lo, hi = m.bounds(smallest_scale)
         footprints[m.name] = np.subtract(hi, lo)[:2]
     fitting = [m for m in models if np.all(np.sort(footprints[m.name]) <= room)]
     if not fitting:
         smallest = min(models, key=lambda m: float(np.prod(footprints[m.name])))
         raise NbvError(f"no object fits a {kind} scene: the smallest footprint, {smallest.name!r} "
-                       f"at scale {smallest_scale[smallest.name]}, is "
+                       f"at scale {smallest_scale}, is "
                        f"{np.round(footprints[smallest.name], 3).tolist()} m but "
                        f"the workspace leaves {np.round(room, 3).tolist()} m; use smaller objects "
                        "or a larger workspace")
@@ -176,7 +146,7 @@ def _place_upright(model: ObjectModel, name: str, rng: np.random.Generator,
                    workspace: Box) -> tuple[PlacedObject, np.ndarray] | None:
     """A random upright placement whose footprint (the rotated xy bounds, a rectangle) lies in
     the workspace and clears every earlier footprint; None after ``placement_tries`` draws."""
-    scale = config.draw_scale(model, rng)
+    scale = float(rng.uniform(*config.scale_range))
     lo, hi = model.bounds(scale)
     local = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
     for _ in range(config.placement_tries):
@@ -227,7 +197,7 @@ def generate_pile(models: Sequence[ObjectModel], seed: int, object_set: str = "t
         objs, top = [], 0.0
         for i in range(count):
             model = candidates[int(rng.integers(len(candidates)))]
-            scale = config.draw_scale(model, rng)
+            scale = float(rng.uniform(*config.scale_range))
             xy = rng.uniform(lo_xy, hi_xy)
             # Stack the drop heights by bounding spheres so no two objects start in contact.
             radius = float(np.linalg.norm(np.max(np.abs(model.bounds(scale)), axis=0)))
