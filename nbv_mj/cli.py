@@ -146,8 +146,10 @@ def run(policy: str = typer.Option("nbv", help="nbv, initial-view, top-view or t
 
         recordings = recording_paths(record, record_trials, trials)
     if robot == "franka":
-        _run_franka(policy, config, trials, out, host, bbox, bbox_file, calibration, arm, dry_run, checkpoint,
-                    recordings)
+        from nbv_mj.experiments.hardware_run import run_franka_trials
+
+        run_franka_trials(policy, config, trials, out, host, bbox, bbox_file, calibration, arm, dry_run, checkpoint,
+                          recordings, report=typer.echo)
         return
     if robot != "sim":
         raise NbvError(f"unknown --robot {robot!r}; use sim or franka")
@@ -173,51 +175,6 @@ def run(policy: str = typer.Option("nbv", help="nbv, initial-view, top-view or t
         typer.secho(f"warning: {tally.errors} trials in {out} raised an error (outcome 'error'); `nbv-mj report` "
                     "lists them, --retry-errors reruns them", fg=typer.colors.YELLOW, err=True)
     typer.echo(f"results in {out}")
-
-
-def _run_franka(policy: str, config, trials: int, out: Path, host: str | None, bbox, bbox_file: Path | None,
-               calibration: Path | None, arm: str, dry_run: bool, checkpoint: str | None,
-               recordings: dict[int, Path] | None = None) -> None:
-    """Episodes on the real robot, appended to the same JSONL format as simulation; the trials in
-    ``recordings`` are recorded into their Rerun files."""
-    from nbv_mj.experiments.hardware_episode import run_hardware_episode
-    from nbv_mj.policies.loop import stage_summary
-    from nbv_mj.experiments.results import ResultsWriter
-    from nbv_mj.grasping.detection import VGN
-    from nbv_mj.hardware import HardwareConfig, make_franka_robot, parse_bbox
-
-    if host is None or calibration is None:
-        raise NbvError("--robot franka needs --host and --calibration (see docs/hardware.md)")
-    if (bbox is None) == (bbox_file is None):
-        raise NbvError("--robot franka needs exactly one of --bbox or --bbox-file")
-    lo, hi = parse_bbox(values=bbox) if bbox is not None else parse_bbox(path=bbox_file)
-    vgn = VGN(checkpoint, device=config.device)
-    spec = {"policy": policy, "scene": "hardware", "robot": "franka", "host": host,
-            "bbox": [lo.tolist(), hi.tolist()], "config": config.to_dict()}
-    writer = ResultsWriter(out, spec)
-    hw = HardwareConfig(host=host, calibration=calibration, dry_run=dry_run, arm=arm,
-                        ig_downsample=config.ig_downsample)
-    with make_franka_robot(hw) as franka:
-        for trial in range(trials):
-            if trial in writer.done:
-                continue
-            recorder = None
-            if recordings and trial in recordings:
-                from nbv_mj.viz.rerun_recorder import RerunRecorder
-
-                recorder = RerunRecorder(recordings[trial], name=f"trial {trial}")
-            try:
-                r, stop_requested = run_hardware_episode(franka, lo, hi, policy, config, vgn, observer=recorder)
-            finally:
-                if recorder is not None:
-                    recorder.close()
-            writer.write({"trial": trial, "seed": None, "target": "bbox",
-                          "outcome": r.outcome, "reason": r.reason, "views": r.views, "updates": r.updates,
-                          "search_s": round(r.search_s, 4), "total_s": round(r.total_s, 4),
-                          "update_ms": stage_summary(r)})
-            typer.echo(f"trial {trial}: {r.outcome} ({r.reason})")
-            if stop_requested:
-                break
 
 
 @app.command()
@@ -357,13 +314,9 @@ def train(data: list[Path] = typer.Option(..., "--data", help="dataset folders (
 @app.command()
 def data(dirs: list[Path] = typer.Argument(..., help="dataset folders written by nbv-mj datagen")) -> None:
     """Scenes, grasps and positives per object set over dataset folders (their manifests' counts)."""
-    from nbv_mj.training.dataset import dataset_counts
+    from nbv_mj.training.dataset import counts_table
 
-    rows = dataset_counts(dirs)
-    typer.echo("| objects | scene | folders | scenes | grasps | positives |\n| --- | --- | ---: | ---: | ---: | ---: |")
-    for r in rows:
-        typer.echo(f"| {r['objects']} | {r['scene']} | {len(r['dirs'])} | {r['scenes']:,} | {r['grasps']:,} | "
-                   f"{r['positives']:,} ({100 * r['positive_rate']:.1f} %) |")
+    typer.echo(counts_table(dirs))
 
 
 @app.command()
@@ -373,15 +326,11 @@ def calibrate(checkpoint: str = typer.Option("shipped", help="VGN checkpoint, or
               out: Path = typer.Option(Path("out/calibration"), help="output folder"),
               device: str = typer.Option("cpu", help="cpu, cuda or auto")) -> None:
     """VGN's reliability on labelled grasps: predicted against measured success, precision at 0.9."""
-    from nbv_mj.training.calibration import calibrate as run_calibration
     from nbv_mj.grasping.checkpoint import checkpoint_file
+    from nbv_mj.training.calibration import calibrate as run_calibration
+    from nbv_mj.training.calibration import summary_line
 
-    table = run_calibration(checkpoint_file(checkpoint), data, out, device)
-    at = table["above"]["0.9"]
-    precision = "-" if at["precision"] is None else \
-        f"{100 * at['precision']:.1f} % ({100 * at['precision_balanced']:.1f} % balanced)"
-    typer.echo(f"{table['grasps']} grasps ({100 * table['base_rate']:.1f} % succeed); scored >= 0.9: "
-               f"{100 * at['share']:.1f} %, precision {precision}; {out}/reliability.png")
+    typer.echo(summary_line(run_calibration(checkpoint_file(checkpoint), data, out, device), out))
 
 
 @app.command()

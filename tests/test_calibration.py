@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from nbv_mj.errors import InputError
-from nbv_mj.training.calibration import calibrate, reliability_table
+from nbv_mj.training.calibration import calibrate, reliability_table, summary_line
 from nbv_mj.grasping.checkpoint import save_checkpoint
 from nbv_mj.training.dataset import ShardWriter
 from nbv_mj.grasping.network import VGNNet
@@ -31,6 +31,8 @@ def test_the_table_bins_predictions_against_outcomes():
     assert rare["above"]["0.9"]["precision_balanced"] == pytest.approx(1 / 1.25)
     with pytest.raises(InputError, match="no labelled grasps"):
         reliability_table(np.zeros(0), np.zeros(0))
+    assert summary_line(table, "out") == ("8 grasps (50.0 % succeed); scored >= 0.9: 50.0 %, precision 75.0 % "
+                                          "(75.0 % balanced); out/reliability.png")
 
 
 def test_calibrate_writes_the_table_and_the_plot(tmp_path):

@@ -107,3 +107,13 @@ def calibrate(checkpoint: str | os.PathLike, data: Sequence[str | os.PathLike], 
     (out / "reliability.json").write_text(json.dumps(table, indent=1))
     plot_reliability(table, out / "reliability.png", Path(str(checkpoint)).name)
     return table
+
+
+def summary_line(table: dict, out: str | os.PathLike) -> str:
+    """One line on a :func:`calibrate` table: the base rate, and the share and precision of the
+    grasps scored >= 0.9 (``nbv-mj calibrate``)."""
+    at = table["above"]["0.9"]
+    precision = "-" if at["precision"] is None else \
+        f"{100 * at['precision']:.1f} % ({100 * at['precision_balanced']:.1f} % balanced)"
+    return (f"{table['grasps']} grasps ({100 * table['base_rate']:.1f} % succeed); scored >= 0.9: "
+            f"{100 * at['share']:.1f} %, precision {precision}; {out}/reliability.png")

@@ -110,6 +110,15 @@ def dataset_counts(dirs: Iterable[str | os.PathLike]) -> list[dict]:
     return [*table, total]
 
 
+def counts_table(dirs: Iterable[str | os.PathLike]) -> str:
+    """:func:`dataset_counts` as a markdown table (``nbv-mj data``)."""
+    lines = ["| objects | scene | folders | scenes | grasps | positives |",
+             "| --- | --- | ---: | ---: | ---: | ---: |"]
+    lines += [f"| {r['objects']} | {r['scene']} | {len(r['dirs'])} | {r['scenes']:,} | {r['grasps']:,} | "
+              f"{r['positives']:,} ({100 * r['positive_rate']:.1f} %) |" for r in dataset_counts(dirs)]
+    return "\n".join(lines)
+
+
 def shard_paths(data_dir: str | os.PathLike) -> list[Path]:
     """Shard files of a dataset directory in write order."""
     d = Path(data_dir)
