@@ -1,16 +1,18 @@
-"""Helpers for tests that build scenes by hand: box objects and empty scenes."""
+"""Helpers for tests that build objects and scenes by hand: box objects, objects in VGN's layout,
+hand-placed scenes, and dropping objects on a plane."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import mink
+import mujoco
 import numpy as np
 import trimesh
 
 from nbv_mj.robot import panda
 from nbv_mj.sim.meshes import mass_summary, write_obj
-from nbv_mj.sim.objects import ObjectModel
+from nbv_mj.sim.objects import ObjectModel, add_object
 from nbv_mj.sim.scenes.model import PlacedObject, Scene
 
 
@@ -50,3 +52,67 @@ class NoQP:
     @staticmethod
     def solve_ik(*args, **kwargs):
         raise mink.NoSolutionFound("daqp")
+
+def drop_objects(objects: list[ObjectModel], seconds: float = 1.5, scale: float = 1.0,
+                 visual: bool = False) -> tuple[mujoco.MjModel, mujoco.MjData, np.ndarray]:
+    """Place objects upright 5 mm above a plane, 15 cm apart; simulate; return start pos."""
+    spec = mujoco.MjSpec()
+    spec.option.timestep = 0.002
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[1, 1, 0.1])
+    for k, obj in enumerate(objects):
+        lo, _ = obj.bounds(scale)
+        add_object(spec, obj, f"obj{k}", pos=[0.15 * k, 0, 0.005 - lo[2]], scale=scale,
+                   visual=visual)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    start = data.xpos[1:].copy()
+    mujoco.mj_step(model, data, int(seconds / model.opt.timestep))
+    return model, data, start
+
+
+def assert_settled(data: mujoco.MjData, start: np.ndarray, upright: bool = True) -> None:
+    """The dropped objects of ``drop_objects`` came to rest where they fell (and upright)."""
+    assert np.isfinite(data.qpos).all()
+    assert np.abs(data.qvel).max() < 0.05, "objects still move after settling"
+    drift = np.linalg.norm(data.xpos[1:, :2] - start[:, :2], axis=1)
+    assert drift.max() < 0.02, f"objects slid {drift.max():.3f} m"
+    assert (data.xpos[1:, 2] > start[:, 2] - 0.02).all(), "objects sank or fell"
+    if upright:
+        body_z = data.xmat[1:].reshape(-1, 3, 3)[:, :, 2]
+        assert (body_z[:, 2] > 0.99).all(), "upright objects tipped over"
+
+
+VGN_URDF = """<?xml version="1.0"?>
+<robot name="{name}"><link name="base_link">
+  <inertial><mass value="{mass}"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/>
+  </inertial>
+  <visual><geometry><mesh filename="{name}_visual.obj"/></geometry></visual>
+  <collision><geometry><mesh filename="{name}_collision.obj" {scale}/></geometry></collision>
+</link></robot>
+"""
+
+
+def write_vgn_object(folder: Path, name: str, mesh: trimesh.Trimesh, mass: float = 0.1,
+                     scale: str = "") -> Path:
+    """An object in VGN's layout (URDF, visual and collision mesh) in ``folder``; its URDF."""
+    write_obj(folder / f"{name}_visual.obj", mesh)
+    write_obj(folder / f"{name}_collision.obj", mesh)
+    path = folder / f"{name}.urdf"
+    path.write_text(VGN_URDF.format(name=name, mass=mass, scale=scale))
+    return path
+
+
+def l_shape() -> trimesh.Trimesh:
+    """A concave L-shaped prism (one closed component), 6 x 6 x 3 cm."""
+    outline = np.array([[0, 0], [0.06, 0], [0.06, 0.02], [0.02, 0.02], [0.02, 0.06], [0, 0.06]])
+    n = len(outline)
+    verts = np.vstack([np.c_[outline, np.zeros(n)], np.c_[outline, np.full(n, 0.03)]])
+    faces = [[0, 2, 1], [0, 3, 2], [0, 5, 3], [3, 5, 4]]  # bottom, split at the inner corner
+    faces += [[n + a, n + c, n + b] for a, b, c in faces]
+    for i in range(n):
+        j = (i + 1) % n
+        faces += [[i, j, n + j], [i, n + j, n + i]]
+    mesh = trimesh.Trimesh(verts, faces, process=True)
+    mesh.fix_normals()
+    return mesh
