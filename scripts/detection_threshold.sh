@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # Choose the policies' VGN detection threshold on scenes of the *training* objects (the test
 # objects of Table II stay unseen): top-view, N packed scenes, seed 1000, one run per threshold,
-# then SR / FR / AR per threshold. The default (PolicyConfig.detection_threshold) is the lowest
+# then SR / FR / AR per threshold. The default (PolicyConfig.detection.threshold) is the lowest
 # threshold whose failure rate, in whole per cent as the paper gives it, is within the paper's
 # Table II (<= 4 %). Resumable.
 # Usage: scripts/detection_threshold.sh [TRIALS=100] [WORKERS=2] [OUT_DIR=docs/results/detection_threshold] [RUN_ARGS...]
-# RUN_ARGS go to every `nbv-mj run`, e.g. `--set nms_window=1`. The runs are --protocol
+# RUN_ARGS go to every `nbv-mj run`, e.g. `--set detection.nms_window=1`. The runs are --protocol
 # unfiltered (the threshold is our own setting; the reference protocol fixes it at 0.9).
 set -euo pipefail
 TRIALS=${1:-100} WORKERS=${2:-2} OUT_DIR=${3:-docs/results/detection_threshold}
@@ -14,7 +14,7 @@ NBV=${NBV:-.venv/bin/nbv-mj}
 export MUJOCO_GL=${MUJOCO_GL:-egl}
 for q in 0.5 0.6 0.7 0.8 0.9; do
   "$NBV" run --protocol unfiltered --policy top-view --scene packed --objects train --trials "$TRIALS" --seed 1000 \
-    --workers "$WORKERS" --set detection_threshold=$q "$@" --out "$OUT_DIR/q$q/top-view.jsonl"
+    --workers "$WORKERS" --set detection.threshold=$q "$@" --out "$OUT_DIR/q$q/top-view.jsonl"
   "$NBV" report "$OUT_DIR/q$q/top-view.jsonl" --out "$OUT_DIR/q$q" > /dev/null
 done
 "$NBV" compare thresholds "$OUT_DIR"/q* | tee "$OUT_DIR/table.md"

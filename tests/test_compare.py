@@ -8,7 +8,7 @@ from typer.testing import CliRunner
 
 from nbv_mj.cli import app
 from nbv_mj.errors import InputError
-from nbv_mj.experiments.compare import config_value, outcome_comparison, sign_test, trial_agreement
+from nbv_mj.experiments.compare import detection_settings, outcome_comparison, sign_test, trial_agreement
 from nbv_mj.experiments.results import ResultsWriter
 
 
@@ -102,7 +102,7 @@ def test_sign_test_is_the_exact_two_sided_binomial():
 
 def test_thresholds_read_the_settings_from_each_header_and_sort_by_them(tmp_path):
     configs = {"x": {"quality_sigma": 1.0, "detection_threshold": 0.9},
-               "y": {"detection": {"quality_sigma": 0.5, "detection_threshold": 0.9}},  # a nested config
+               "y": {"detection": {"sigma": 0.5, "threshold": 0.9}, "quality_threshold": 0.8},  # nested
                "z": {"quality_sigma": 1.0, "detection_threshold": 0.7}}
     for (name, config), sr in zip(configs.items(), (0.25, 0.5, 0.75)):
         _results(tmp_path / name / "top-view.jsonl", [("succeeded", 1, 7.0)], config=config)
@@ -132,8 +132,10 @@ def test_thresholds_name_a_header_without_the_settings(tmp_path):
     assert code == 2 and "lacks 'quality_sigma'" in out and out.strip().count("\n") == 0
 
 
-def test_config_value_finds_flat_and_nested_names():
-    assert config_value({"a": 1, "b": {"c": 2}}, "a") == 1
-    assert config_value({"a": 1, "b": {"c": 2}}, "c") == 2
+def test_detection_settings_of_flat_and_nested_configs():
+    from nbv_mj.policies.config import PolicyConfig
+
+    assert detection_settings({"quality_sigma": 0.5, "detection_threshold": 0.8}) == (0.5, 0.8)
+    assert detection_settings(PolicyConfig().to_dict()) == (1.0, 0.7)
     with pytest.raises(KeyError):
-        config_value({"b": {"c": 2}}, "d")
+        detection_settings({"window": 12})

@@ -65,8 +65,9 @@ def test_rejects_grasps_with_a_fingertip_outside_the_box():
 
 
 def test_candidates_use_the_detection_threshold_and_stability_keeps_epsilon():
-    config = PolicyConfig(detection_threshold=0.65, quality_threshold=0.9)
+    config = PolicyConfig().with_overrides(["detection.threshold=0.65"])
     assert config.detection.threshold == 0.65 and config.quality_threshold == 0.9
+    assert PolicyConfig().detection.threshold == 0.7  # ours, below VGN's 0.9
 
 
 def test_thresholds_outside_the_unit_interval_are_refused():
@@ -74,8 +75,8 @@ def test_thresholds_outside_the_unit_interval_are_refused():
 
     from nbv_mj.errors import ConfigError
 
-    with pytest.raises(ConfigError, match="detection_threshold"):
-        PolicyConfig(detection_threshold=1.5)
+    with pytest.raises(ConfigError, match="threshold"):
+        PolicyConfig().with_overrides(["detection.threshold=1.5"])
     with pytest.raises(ConfigError, match="quality_threshold"):
         PolicyConfig().with_overrides(["quality_threshold=0"])
 
@@ -86,9 +87,9 @@ def test_candidates_use_the_configured_nms_window():
     from nbv_mj.errors import ConfigError
 
     assert PolicyConfig().detection.nms_window == 5
-    assert PolicyConfig(nms_window=1).detection.nms_window == 1
+    assert PolicyConfig().with_overrides(["detection.nms_window=1"]).detection.nms_window == 1
     with pytest.raises(ConfigError, match="nms_window"):
-        PolicyConfig().with_overrides(["nms_window=4"])
+        PolicyConfig().with_overrides(["detection.nms_window=4"])
 
 
 class TiltLimitedIK:
@@ -138,5 +139,6 @@ def test_steeper_approach_angles_outside_0_to_90_degrees_are_refused():
     from nbv_mj.errors import ConfigError
 
     with pytest.raises(ConfigError, match="steeper_approaches_deg"):
-        PolicyConfig().with_overrides(["steeper_approaches_deg=15,120"])
-    assert PolicyConfig().with_overrides(["steeper_approaches_deg="]).steeper_approaches_deg == ()
+        PolicyConfig().with_overrides(["selection.steeper_approaches_deg=15,120"])
+    off = PolicyConfig().with_overrides(["selection.steeper_approaches_deg="])
+    assert off.selection.steeper_approaches_deg == ()

@@ -8,7 +8,7 @@ from test_grasp_selection import HeightLimitedIK
 from nbv_mj.errors import ConfigError
 from nbv_mj.geometry import make_pose
 from nbv_mj.grasping.grasp import Grasp
-from nbv_mj.policies.config import PolicyConfig, SelectionConfig
+from nbv_mj.policies.config import SelectionConfig
 from nbv_mj.policies.hand_clearance import hand_enters_map, open_hand_points
 from nbv_mj.policies.scene_map import SceneMap
 from nbv_mj.policies.selection import GraspSelector
@@ -93,7 +93,7 @@ def test_selection_skips_a_grasp_whose_hand_enters_the_map():
 
 def test_a_collision_depth_the_tsdf_cannot_see_is_refused_up_front():
     with pytest.raises(ConfigError, match="map_collision_depth"):
-        PolicyConfig(map_collision_depth=-0.01)
+        SelectionConfig(map_collision_depth=-0.01)
     with pytest.raises(ConfigError, match="truncation"):  # 4 voxels = 3 cm
         _selector(SelectionConfig(map_collision_depth=0.05))
 

@@ -8,7 +8,7 @@ import torch
 
 from nbv_mj.experiments.hardware_episode import run_hardware_episode
 from nbv_mj.policies.loop import OUTCOMES
-from nbv_mj.grasping.detection import VGN
+from nbv_mj.grasping.detection import VGN, DetectionConfig
 from nbv_mj.grasping.network import VGNNet
 from nbv_mj.hardware import CameraConfig, HardwareConfig, make_franka_robot
 from nbv_mj.testing.hardware_peers import (
@@ -31,7 +31,7 @@ def test_dry_run_episode_runs_the_policy_on_the_driver(policy):
     torch.set_num_threads(1)
     vgn = VGN.from_network(VGNNet())
     config = PolicyConfig(max_updates=3, window=2, policy_rate=10.0, quality_threshold=0.99,
-                          detection_threshold=0.99)
+                          detection=DetectionConfig(threshold=0.99))
     hw = HardwareConfig(host="127.0.0.1", calibration=asset_path("calibration", "example_hand_eye.yaml"),
                         allow_example_calibration=True, realtime=False, confirm_motion=False, arm="fr3",
                         dry_run=True, ig_downsample=2, camera=CameraConfig(width=64, height=48))

@@ -11,15 +11,17 @@ import pytest
 import torch
 
 from nbv_mj.experiments.episode import run_episode
+from nbv_mj.experiments.results import read_results
 from nbv_mj.grasping.checkpoint import save_checkpoint
-from nbv_mj.grasping.detection import VGN
+from nbv_mj.grasping.detection import VGN, DetectionConfig
 from nbv_mj.grasping.network import VGNNet
 from nbv_mj.policies.config import POLICIES, PolicyConfig
 from nbv_mj.policies.loop import OUTCOMES, stage_summary
 from nbv_mj.sim.scenes import make_scene
 from sim_helpers import box_model, hand_scene, resting_box
 
-FAST = PolicyConfig(quality_threshold=0.5, detection_threshold=0.5, max_updates=6, window=3, policy_rate=8.0)
+FAST = PolicyConfig(quality_threshold=0.5, detection=DetectionConfig(threshold=0.5), max_updates=6, window=3,
+                    policy_rate=8.0)
 
 
 @pytest.fixture(scope="module")
@@ -85,16 +87,16 @@ def test_run_cli_writes_and_resumes(tmp_path):
     out = tmp_path / "r.jsonl"
     args = ["run", "--protocol", "unfiltered", "--policy", "initial-view", "--scene", "packed", "--objects", "test",
             "--trials", "2", "--seed", "3", "--workers", "1", "--out", str(out), "--checkpoint", str(ckpt),
-            "--set", "quality_threshold=0.5", "--set", "detection_threshold=0.5"]
+            "--set", "quality_threshold=0.5", "--set", "detection.threshold=0.5"]
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 0, res.output
-    lines = [json.loads(line) for line in out.read_text().splitlines()]
-    records = [r for r in lines if "trial" in r]
+    header, records = read_results(out)
     assert sorted(r["trial"] for r in records) == [0, 1]
     for r in records:
-        for key in ("seed", "policy", "scene", "target", "outcome", "views", "search_s", "total_s",
-                    "update_ms", "config"):
+        for key in ("seed", "policy", "scene", "target", "outcome", "views", "search_s", "total_s", "update_ms"):
             assert key in r
+    config = header["run"]["config"]  # the nested config, with the overrides
+    assert config["detection"]["threshold"] == 0.5 and config["quality_threshold"] == 0.5
     args[args.index("--trials") + 1] = "3"
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 0, res.output

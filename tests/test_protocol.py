@@ -101,8 +101,10 @@ def test_protocol_names_and_settings():
     with pytest.raises(ConfigError, match="unknown protocol 'paper'.*reference.*unfiltered"):
         check_protocol("paper")
     ref = policy_config("reference", ["window=8"])
-    assert (ref.detection_threshold, ref.nms_window, ref.width_filter, ref.stopping, ref.window) == \
-        (0.9, 3, False, "reference", 8)
+    d = ref.detection
+    assert (d.threshold, d.nms_window, d.min_width, d.max_width, ref.stopping, ref.window) == \
+        (0.9, 3, 0.0, float("inf"), "reference", 8)
+    assert ref.selection.grasp_on_target == "tcp" and d == ValidityCheck().detection
     assert policy_config("unfiltered") == policy_config("unfiltered", [])
     intr = REFERENCE_CAMERA.intrinsics
     assert (intr.width, intr.height, intr.near, intr.far) == (320, 240, 0.01, 1.0)

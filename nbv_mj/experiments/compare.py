@@ -156,18 +156,13 @@ THRESHOLD_HEADER = ("| quality σ (voxels) | detection threshold | n | SR (%) | 
                     "| ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
 
 
-def config_value(config: dict, name: str) -> object:
-    """``config[name]``, or the value under ``name`` in a nested section of ``config`` (the
-    flat PolicyConfig of older result headers and the nested one both hold it)."""
-    if name in config:
-        return config[name]
-    for section in config.values():
-        if isinstance(section, dict):
-            try:
-                return config_value(section, name)
-            except KeyError:
-                pass
-    raise KeyError(name)
+def detection_settings(config: dict) -> tuple[float, float]:
+    """(quality smoothing sigma, detection threshold) of a run's policy config: the nested
+    config's ``detection`` section, or the flat config of older headers."""
+    detection = config.get("detection")
+    if isinstance(detection, dict):
+        return float(detection["sigma"]), float(detection["threshold"])
+    return float(config["quality_sigma"]), float(config["detection_threshold"])
 
 
 def threshold_row(folder: Path) -> tuple[float, float, str]:
@@ -179,7 +174,7 @@ def threshold_row(folder: Path) -> tuple[float, float, str]:
         raise InputError(f"{folder} needs top-view.jsonl with its header and summary.json from nbv-mj report")
     try:
         config = header["run"]["config"]
-        sigma, threshold = float(config_value(config, "quality_sigma")), float(config_value(config, "detection_threshold"))
+        sigma, threshold = detection_settings(config)
         s = json.loads(summary_file.read_text())["top-view"]
         row = (f"| {sigma:g} | {threshold:g} | {s['n']} | {100 * s['sr']:.1f} | {100 * s['fr']:.1f} | "
                f"{100 * s['ar']:.1f} | {s['no_motion_plan']} |")

@@ -32,7 +32,7 @@ def run_episode(scene: Scene, models: dict[str, ObjectModel], policy_name: str, 
     ``camera``: the wrist camera's intrinsics and depth quantum (the protocol's).
     """
     sim = Simulation(scene, models, camera.intrinsics)
-    robot = SimRobot(sim, control_rate=config.control_rate)
+    robot = SimRobot(sim, control_rate=config.controller.control_rate)
     try:
         target = scene.target or select_target(sim, robot.camera).name
         bbox_min, bbox_max = WORKSPACE.check_bbox(*sim.object_bbox(target), name=f"target {target} box")

@@ -22,7 +22,7 @@ from nbv_mj.errors import ConfigError, InputError, NbvError
 from nbv_mj.geometry import Intrinsics, look_at, make_pose, on_sphere
 from nbv_mj.grasping.detection import VGN, DetectionConfig
 from nbv_mj.kernels.tsdf import TSDFVolume
-from nbv_mj.policies.config import PolicyConfig
+from nbv_mj.policies.config import PolicyConfig, SelectionConfig
 from nbv_mj.robot.interface import DepthFrame
 from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.object_sets import load_object_set
@@ -37,9 +37,11 @@ PROTOCOLS = ("reference", "unfiltered")
 DEFAULT_PROTOCOL = "reference"
 MAX_DRAWS = 100  # scenes drawn for one trial before a reference run gives up
 
+# The authors' detection: VGN's post-processing with a 3-voxel max filter, their 0.9, every width.
+REFERENCE_DETECTION = DetectionConfig(threshold=0.9, nms_window=3, min_width=0.0, max_width=float("inf"))
 # The policy parameters the authors' code runs with; everything else is Table I either way.
-REFERENCE_POLICY = {"detection_threshold": 0.9, "nms_window": 3, "width_filter": False,
-                    "grasp_on_target": "tcp", "stopping": "reference"}
+REFERENCE_POLICY = PolicyConfig(detection=REFERENCE_DETECTION, selection=SelectionConfig(grasp_on_target="tcp"),
+                                stopping="reference")
 REFERENCE_OBJECTS = "vgn:packed/test"  # the paper's Table II set
 UNFILTERED_OBJECTS = "test"  # the project's generated test split
 
@@ -76,8 +78,7 @@ class ValidityCheck:
     polar_deg: float = 45.0
     azimuths_deg: tuple[float, ...] = (0.0, 90.0, 180.0, 270.0)
     floor_offset: float = 0.05
-    detection: DetectionConfig = DetectionConfig(threshold=0.9, nms_window=3, min_width=0.0,
-                                                 max_width=float("inf"))
+    detection: DetectionConfig = REFERENCE_DETECTION
 
     def views(self) -> np.ndarray:
         """(4, 4, 4) camera poses (optical frame, world) looking at the workspace's floor centre."""
@@ -95,7 +96,7 @@ def check_protocol(name: str) -> str:
 
 def policy_config(protocol: str, overrides: list[str] | None = None) -> PolicyConfig:
     """The protocol's policy parameters, then the ``--set name=value`` overrides."""
-    base = PolicyConfig(**REFERENCE_POLICY) if check_protocol(protocol) == "reference" else PolicyConfig()
+    base = REFERENCE_POLICY if check_protocol(protocol) == "reference" else PolicyConfig()
     return base.with_overrides(list(overrides or []))
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import multiprocessing as mp
 import traceback
 from collections.abc import Callable
@@ -10,12 +11,12 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from nbv_mj.errors import ConfigError, NbvError
+from nbv_mj.errors import ConfigError, InputError, NbvError
 from nbv_mj.grasping.checkpoint import default_checkpoint_path
 from nbv_mj.paths import file_sha256
 from nbv_mj.policies.config import POLICIES, PolicyConfig
 from nbv_mj.experiments.protocol import DEFAULT_PROTOCOL, AcceptanceCounter, SceneDrawError, check_protocol
-from nbv_mj.experiments.results import ERROR, ResultsWriter
+from nbv_mj.experiments.results import ERROR, HEADER_KEY, ResultsWriter
 
 MAX_ERROR_SHARE = 0.02  # a run with more error trials than this share stops
 
@@ -64,7 +65,7 @@ def _init_worker(spec: RunSpec, recordings: dict[int, Path] | None = None) -> No
     torch.set_num_threads(1)  # one core per worker process
     _worker["spec"] = spec
     _worker["recordings"] = recordings or {}  # trial -> Rerun file (--record)
-    _worker["config"] = PolicyConfig(**_tuples(spec.config))
+    _worker["config"] = PolicyConfig.from_dict(spec.config)
     _worker["vgn"] = VGN(spec.checkpoint, device=_worker["config"].device)
     _worker["acceptance"] = AcceptanceCounter()
 
@@ -76,10 +77,6 @@ def _start_worker(*args) -> None:
         _init_worker(*args)
     except Exception as err:  # noqa: BLE001 - reported through the trials' records
         _worker["init_error"] = err
-
-
-def _tuples(config: dict) -> dict:
-    return {k: tuple(v) if isinstance(v, list) else v for k, v in config.items()}
 
 
 def trial_seed(run_seed: int, trial: int) -> int:
@@ -185,6 +182,7 @@ def run_trials(spec: RunSpec, trials: int, out: Path, workers: int = 1, force: b
     """
     if not 0.0 <= max_error_share <= 1.0:
         raise ConfigError(f"the error share limit must be in [0, 1], got {max_error_share}")
+    _check_nested_config(out)
     writer = ResultsWriter(out, asdict(spec), force=force)
     check_scene(spec)
     tally = RunTally()
@@ -227,6 +225,23 @@ def run_trials(spec: RunSpec, trials: int, out: Path, workers: int = 1, force: b
         bar.close()
     tally.errors = len(writer.errors)
     return tally
+
+
+def _check_nested_config(out: Path) -> None:
+    """Refuse to resume a file whose header holds the flat policy config of before the nested one
+    (``detection_threshold`` for today's ``detection.threshold``): its trials cannot be matched."""
+    if not out.is_file():
+        return
+    with open(out) as f:
+        try:
+            header = json.loads(f.readline())
+        except json.JSONDecodeError:
+            return  # not a results file: the writer says so
+    config = header.get("run", {}).get("config") if isinstance(header, dict) and HEADER_KEY in header else None
+    if isinstance(config, dict) and not isinstance(config.get("detection"), dict):
+        raise InputError(f"{out} holds trials run with the flat policy config of before the nested one "
+                         "(e.g. detection_threshold, now detection.threshold), so this code cannot resume "
+                         "it; write to another --out file (nbv-mj report still reads it)")
 
 
 def _check_error_share(errors: dict[int, int], total: int, limit: float, out: Path) -> None:

@@ -20,9 +20,10 @@ from nbv_mj.planning.views import ViewSphere
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """Paper: 5 cm/s linear velocity (ticked at the control rate, PolicyConfig.control_rate)."""
+    """Paper: 5 cm/s linear velocity, 30 Hz."""
 
     max_linear_velocity: float = 0.05
+    control_rate: float = 30.0  # Hz (the camera's rate): the episode loop commands twists this often
     position_gain: float = 1.0  # 1/s, proportional gain before the velocity cap
     radial_gain: float = 2.0  # 1/s, pushes the camera back out to the sphere
     orientation_gain: float = 2.0  # 1/s

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from nbv_mj.planning.controller import ControllerConfig, StallMonitor, camera_twist
+from nbv_mj.planning.controller import StallMonitor, camera_twist
 from nbv_mj.policies.config import PolicyConfig
 from nbv_mj.policies.policy import Decision, Policy
 from nbv_mj.robot import panda
@@ -68,9 +68,9 @@ def search(robot: Robot, policy: Policy, config: PolicyConfig, result: EpisodeRe
     depth quantum); default the frame as it comes. Each update's timings and camera position
     are appended to ``result``.
     """
-    ctrl = ControllerConfig(max_linear_velocity=config.linear_velocity)
+    ctrl = config.controller
     stall = StallMonitor(ctrl)
-    period, tick = 1.0 / config.policy_rate, 1.0 / config.control_rate
+    period, tick = 1.0 / config.policy_rate, 1.0 / ctrl.control_rate
     t_start = robot.time()
     while True:
         frame = robot.depth_frame()

@@ -52,7 +52,7 @@ class EpisodeLog(EpisodeObserver):
     def started(self, robot, policy) -> None:
         m = policy.map
         self.bbox = (m.bbox_min.copy(), m.bbox_max.copy())
-        self.detection_threshold = policy.config.detection_threshold
+        self.detection_threshold = policy.config.detection.threshold
         self.stable_threshold = policy.config.quality_threshold
         self._policy = policy
 

@@ -174,7 +174,7 @@ class RerunRecorder(EpisodeObserver):
         elif self._policy is not None and self._policy.trace is not None:
             best = best_target_grasp(self._policy)
             if best is not None:
-                threshold = self._policy.config.detection_threshold
+                threshold = self._policy.config.detection.threshold
                 self._log("world/grasp/best_target", rr.LineStrips3D(
                     _strips([best]), colors=[(255, 160, 0)],
                     labels=[f"best target grasp q {best.quality:.2f} vs threshold {threshold:.2f}"]))
