@@ -117,11 +117,19 @@ def test_tcp_box_limits_a_camera_twist() -> None:
     assert p_next[2] >= 0.05 - 1e-9
 
 
-def test_the_driver_package_loads_without_mujoco() -> None:
-    """The driver takes the Panda's limits from the robot description, which needs no MuJoCo."""
-    code = "import sys, nbv_mj.hardware; print(sorted({'mujoco', 'torch', 'warp'} & set(sys.modules)))"
+def test_the_driver_loads_only_the_robot_description_geometry_and_errors() -> None:
+    """Every driver module (the package imports them all) needs of nbv_mj only the robot
+    description (which loads its asset paths), geometry, the workspace and the errors, and no
+    MuJoCo: the Panda's limits come from robot/panda.py."""
+    code = "import sys, nbv_mj.hardware; print(' '.join(sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "[]"
+    loaded = set(out.stdout.split())
+    assert not {"mujoco", "torch", "warp"} & loaded
+    allowed = ("nbv_mj.hardware", "nbv_mj.robot", "nbv_mj.geometry", "nbv_mj.workspace",
+               "nbv_mj.errors", "nbv_mj.paths")
+    ours = {m for m in loaded if m.startswith("nbv_mj.")}
+    assert {"nbv_mj.hardware.robot", "nbv_mj.hardware.safety", "nbv_mj.robot.panda"} <= ours
+    assert sorted(m for m in ours if not m.startswith(allowed)) == []
 
 
 def test_joint_waypoint_checks() -> None:
