@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
-PACKAGES = ["nbv_mj.experiments", "nbv_mj.grasping", "nbv_mj.hardware", "nbv_mj.kernels", "nbv_mj.sim",
-            "nbv_mj.sim.scenes", "nbv_mj.testing", "nbv_mj.training"]
+PACKAGES = ["nbv_mj.experiments", "nbv_mj.grasping", "nbv_mj.hardware", "nbv_mj.kernels", "nbv_mj.planning",
+            "nbv_mj.policies", "nbv_mj.sim", "nbv_mj.sim.scenes", "nbv_mj.testing", "nbv_mj.training"]
 
 
 @pytest.mark.parametrize("package", PACKAGES)
@@ -49,3 +49,9 @@ def test_the_simulator_face_and_the_test_fixtures_load_nothing_until_a_name_is_u
     loaded = _loaded_after("import nbv_mj.sim, nbv_mj.sim.scenes, nbv_mj.testing")
     assert not {"mujoco", "trimesh", "warp"} & loaded
     assert "mujoco" in _loaded_after("from nbv_mj.sim import Simulation")  # the check can fail
+
+
+def test_the_policies_face_loads_neither_torch_nor_warp_nor_the_simulator_until_a_name_is_used() -> None:
+    loaded = _loaded_after("import nbv_mj.policies, nbv_mj.planning")
+    assert not {"torch", "warp"} & loaded and not any(m.startswith("nbv_mj.sim") for m in loaded)
+    assert "torch" in _loaded_after("from nbv_mj.policies import PolicyConfig")  # the check can fail

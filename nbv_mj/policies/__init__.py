@@ -1,1 +1,49 @@
-"""policies subpackage."""
+"""The closed-loop next-best-view policy and its baselines: the config (Table I and the nested
+detection, controller and selection configs), the map around the target, grasp selection with
+its hand check, the stopping criteria, the four policies and the search loop shared by
+simulation and hardware. Nothing here imports the simulator.
+
+The public names resolve on first use, so that ``import nbv_mj.policies`` loads neither torch
+nor Warp.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_MODULE_OF = {
+    "POLICIES": "config",
+    "PolicyConfig": "config",
+    "SelectionConfig": "config",
+    "parameter_names": "config",
+    "hand_enters_map": "hand_clearance",
+    "open_hand_points": "hand_clearance",
+    "EpisodeResult": "loop",
+    "OUTCOMES": "loop",
+    "robot_only_ik": "loop",
+    "search": "loop",
+    "stage_summary": "loop",
+    "Decision": "policy",
+    "InitialViewPolicy": "policy",
+    "NextBestViewPolicy": "policy",
+    "Policy": "policy",
+    "TopViewPolicy": "policy",
+    "UpdateTrace": "policy",
+    "make_policy": "policy",
+    "SceneMap": "scene_map",
+    "task_frame": "scene_map",
+    "GraspSelector": "selection",
+    "SelectedGrasp": "selection",
+    "QualityHistory": "stopping",
+    "budget_spent": "stopping",
+    "gain_exhausted": "stopping",
+    "grasp_is_stable": "stopping",
+}
+__all__ = sorted(_MODULE_OF)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _MODULE_OF:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{_MODULE_OF[name]}"), name)
