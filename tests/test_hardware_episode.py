@@ -44,6 +44,10 @@ def test_dry_run_episode_runs_the_policy_on_the_driver(policy):
                                                 policy, config, vgn)
             assert not stop
             assert result.outcome in OUTCOMES and result.updates >= 1 and result.views >= 1
+            # no grasp of an untrained network reaches 0.99: the search must end without one
+            assert result.outcome == "aborted" and result.reason.startswith("no grasp on the target")
+            assert result.grasp_pose is None and len(result.camera_path) == len(result.update_ms)
+            assert result.views == 1 if policy == "initial-view" else result.updates <= config.max_updates
             assert result.total_s >= result.search_s >= 0.0
             assert result.update_ms and "total" in result.update_ms[0]
             np.testing.assert_allclose(robot.joint_state().position, q0, atol=5e-3)  # dry run: nothing moved

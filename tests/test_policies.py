@@ -45,6 +45,8 @@ def test_each_policy_runs_an_episode_end_to_end(policy, untrained_vgn, two_boxes
     result = run_episode(scene, models, policy, FAST, untrained_vgn)
     assert result.outcome in OUTCOMES and result.target == "target"
     assert result.views >= 1 and result.updates >= 1
+    assert (result.grasp_pose is None) == (result.outcome == "aborted")  # a grasp was tried unless aborted
+    assert len(result.camera_path) == len(result.update_ms) == result.updates  # one entry per update
     assert 0.0 <= result.search_s <= result.total_s
     stages = stage_summary(result)
     assert "total" in stages and all(v["max"] >= v["median"] >= 0 for v in stages.values())
@@ -75,6 +77,8 @@ def test_generated_scene_episode(untrained_vgn):
     result = run_episode(scene, models, "initial-view", FAST, untrained_vgn)
     assert result.target in scene.object_names()
     assert result.outcome in OUTCOMES
+    assert result.views == result.updates == 1 and result.search_s == 0.0  # one image, no motion
+    assert (result.grasp_pose is None) == (result.outcome == "aborted")
 
 
 def test_run_cli_writes_and_resumes(tmp_path):
