@@ -8,10 +8,9 @@ loads only what that module needs.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from nbv_mj.lazy import lazy_exports
 
-_MODULE_OF = {
+__all__, __getattr__ = lazy_exports(__name__, {
     "DepthCamera": "camera",
     "generate_object_set": "object_generator",
     "GENERATED_SETS": "object_sets",
@@ -37,11 +36,4 @@ _MODULE_OF = {
     "compile_world": "world",
     "free_hand_spec": "world",
     "world_spec": "world",
-}
-__all__ = sorted(_MODULE_OF)
-
-
-def __getattr__(name: str) -> Any:
-    if name not in _MODULE_OF:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f"{__name__}.{_MODULE_OF[name]}"), name)
+})

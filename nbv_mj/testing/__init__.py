@@ -7,10 +7,9 @@ load MuJoCo or Warp for the box scene.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from nbv_mj.lazy import lazy_exports
 
-_MODULE_OF = {
+__all__, __getattr__ = lazy_exports(__name__, {
     "BoxScene": "box_scene",
     "DepthRenderer": "box_scene",
     "FusedScene": "box_scene",
@@ -21,11 +20,4 @@ _MODULE_OF = {
     "free_loopback_host": "hardware_peers",
     "realsense_unavailable": "hardware_peers",
     "time_limit": "hardware_peers",
-}
-__all__ = sorted(_MODULE_OF)
-
-
-def __getattr__(name: str) -> Any:
-    if name not in _MODULE_OF:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f"{__name__}.{_MODULE_OF[name]}"), name)
+})

@@ -12,10 +12,9 @@ the generators (they import ``simulation``).
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from nbv_mj.lazy import lazy_exports
 
-_MODULE_OF = {
+__all__, __getattr__ = lazy_exports(__name__, {
     "ReferenceSceneConfig": "generate",
     "SceneConfig": "generate",
     "generate_packed": "generate",
@@ -33,11 +32,4 @@ _MODULE_OF = {
     "snapshot_scene": "snapshot",
     "load_scene_yaml": "yaml_file",
     "rpy_to_quat": "yaml_file",
-}
-__all__ = sorted(_MODULE_OF)
-
-
-def __getattr__(name: str) -> Any:
-    if name not in _MODULE_OF:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f"{__name__}.{_MODULE_OF[name]}"), name)
+})
