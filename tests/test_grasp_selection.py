@@ -12,21 +12,6 @@ from nbv_mj.robot.ik import IKResult
 BOX_MIN, BOX_MAX = np.array([0.48, -0.03, 0.0]), np.array([0.52, 0.03, 0.06])
 
 
-class HeightLimitedIK:
-    """A stand-in IK that reaches every pose below ``max_z`` and nothing above it."""
-
-    def __init__(self, max_z: float) -> None:
-        self.max_z = max_z
-        self.solved: list[np.ndarray] = []
-
-    def solve(self, T: np.ndarray, seed: np.ndarray) -> IKResult:
-        self.solved.append(T[:3, 3].copy())
-        return IKResult(np.full(7, T[2, 3]), bool(T[2, 3] < self.max_z), 0.0, 0.0, 1)
-
-    def forward(self, q: np.ndarray) -> np.ndarray:
-        return make_pose(np.eye(3), [10.0, 10.0, 10.0])  # far outside every map: paths stay free
-
-
 def _top_down_grasp(x: float, z: float, quality: float) -> Grasp:
     T = make_pose(np.diag([1.0, -1.0, -1.0]), [x, 0.0, z])  # approach (z) points down
     return Grasp(T, T, 0.04, quality, (0, 0, 0))
@@ -39,8 +24,8 @@ def _selector(ik, config: SelectionConfig = SelectionConfig()) -> GraspSelector:
     return GraspSelector(config, scene_map, ik)
 
 
-def test_selects_the_best_grasp_with_a_whole_motion_plan():
-    ik = HeightLimitedIK(max_z=1.0)
+def test_selects_the_best_grasp_with_a_whole_motion_plan(height_limited_ik):
+    ik = height_limited_ik(max_z=1.0)
     best, second = _top_down_grasp(0.50, 0.03, 0.97), _top_down_grasp(0.505, 0.03, 0.93)
     chosen = _selector(ik).select([best, second], np.zeros(7))
     assert chosen is not None and chosen.grasp.quality == 0.97
@@ -50,17 +35,17 @@ def test_selects_the_best_grasp_with_a_whole_motion_plan():
     assert any(np.isclose(p[2], 0.13) for p in ik.solved)  # lifted 10 cm
 
 
-def test_rejects_a_grasp_whose_pregrasp_is_out_of_reach():
+def test_rejects_a_grasp_whose_pregrasp_is_out_of_reach(height_limited_ik):
     # The grasp pose itself is reachable (z = 3 cm), its pre-grasp (9 cm) is not: the grasp
     # must not be chosen, because it could never be executed.
-    chosen = _selector(HeightLimitedIK(max_z=0.05)).select([_top_down_grasp(0.50, 0.03, 0.97)], np.zeros(7))
+    chosen = _selector(height_limited_ik(max_z=0.05)).select([_top_down_grasp(0.50, 0.03, 0.97)], np.zeros(7))
     assert chosen is None
 
 
-def test_rejects_grasps_with_a_fingertip_outside_the_box():
+def test_rejects_grasps_with_a_fingertip_outside_the_box(height_limited_ik):
     off_target = _top_down_grasp(0.56, 0.03, 0.99)  # 4 cm past the box's +x face
     on_target = _top_down_grasp(0.50, 0.03, 0.91)
-    chosen = _selector(HeightLimitedIK(max_z=1.0)).select([off_target, on_target], np.zeros(7))
+    chosen = _selector(height_limited_ik(max_z=1.0)).select([off_target, on_target], np.zeros(7))
     assert chosen is not None and chosen.grasp.quality == 0.91
 
 

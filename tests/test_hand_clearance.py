@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 import warp as wp
-from test_grasp_selection import HeightLimitedIK
 
 from nbv_mj.errors import ConfigError
 from nbv_mj.geometry import make_pose
@@ -19,11 +18,17 @@ TRUNCATION = 4 * VOXEL
 DOWN = np.diag([1.0, -1.0, -1.0])  # TCP z (approach) pointing down, fingers closing along x
 
 
-def _selector(config: SelectionConfig) -> GraspSelector:
-    """Selection around a 6 cm box at (0.5, 0, 0.03) in the paper's 30 cm map, every pose reachable."""
-    scene_map = SceneMap(0.3, N, 0.05)
-    scene_map.reset(np.array([0.47, -0.03, 0.0]), np.array([0.53, 0.03, 0.06]))
-    return GraspSelector(config, scene_map, HeightLimitedIK(1.0))
+@pytest.fixture
+def make_selector(height_limited_ik):
+    """``make_selector(config)``: selection around a 6 cm box at (0.5, 0, 0.03) in the paper's 30 cm
+    map, every pose reachable."""
+
+    def make(config: SelectionConfig) -> GraspSelector:
+        scene_map = SceneMap(0.3, N, 0.05)
+        scene_map.reset(np.array([0.47, -0.03, 0.0]), np.array([0.53, 0.03, 0.06]))
+        return GraspSelector(config, scene_map, height_limited_ik(1.0))
+
+    return make
 
 
 def _grid_with_block(lo_voxel, hi_voxel, observed=True):
@@ -72,8 +77,8 @@ def test_depth_must_lie_inside_the_truncation_band():
         hand_enters_map(values, weights, VOXEL, TRUNCATION, np.eye(4)[None], 0.05)
 
 
-def test_selection_skips_a_grasp_whose_hand_enters_the_map():
-    selector = _selector(SelectionConfig(map_collision_depth=0.015))
+def test_selection_skips_a_grasp_whose_hand_enters_the_map(make_selector):
+    selector = make_selector(SelectionConfig(map_collision_depth=0.015))
     T_base_task = selector.map.T_base_task
     # Observed solid block on the +x side of the box, tall enough for the palm to hit.
     values, weights = _grid_with_block((int(0.21 / VOXEL), 14, 0), (int(0.24 / VOXEL), 26, 20))
@@ -88,14 +93,14 @@ def test_selection_skips_a_grasp_whose_hand_enters_the_map():
     along_y = grasp(np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]), 0.91)  # palm along y
     chosen = selector.select([along_x, along_y], np.zeros(7))
     assert chosen is not None and chosen.grasp.quality == 0.91
-    assert _selector(SelectionConfig()).hand_blocked(along_x.T_task_tcp) is False
+    assert make_selector(SelectionConfig()).hand_blocked(along_x.T_task_tcp) is False
 
 
-def test_a_collision_depth_the_tsdf_cannot_see_is_refused_up_front():
+def test_a_collision_depth_the_tsdf_cannot_see_is_refused_up_front(make_selector):
     with pytest.raises(ConfigError, match="map_collision_depth"):
         SelectionConfig(map_collision_depth=-0.01)
     with pytest.raises(ConfigError, match="truncation"):  # 4 voxels = 3 cm
-        _selector(SelectionConfig(map_collision_depth=0.05))
+        make_selector(SelectionConfig(map_collision_depth=0.05))
 
 
 def test_the_hand_sweep_is_refused_by_a_wall_beside_the_target_seen_or_unseen():
@@ -112,14 +117,14 @@ def test_the_hand_sweep_is_refused_by_a_wall_beside_the_target_seen_or_unseen():
     assert not hand_enters_map(*unseen, VOXEL, TRUNCATION, approach_poses(T, 0.06, 4), 0.005)
 
 
-def test_the_joint_path_to_the_pregrasp_is_checked_against_the_map():
+def test_the_joint_path_to_the_pregrasp_is_checked_against_the_map(make_selector):
     # A stand-in forward kinematics moving the hand along x through an observed wall, far above
     # the target: the approach itself is free, the way to its pre-grasp is not.
-    selector = _selector(SelectionConfig(map_collision_depth=0.005))
+    selector = make_selector(SelectionConfig(map_collision_depth=0.005))
     values, weights = _grid_with_block((10, 0, 25), (12, N, N))  # a wall across x at 7.5-9 cm, z > 19 cm
     origin = selector.map.T_base_task[:3, 3]
     selector.ik.forward = lambda q: make_pose(DOWN, origin + [q[0], 0.15, 0.25])
     grids = (values, weights)
     assert selector.path_blocked(np.array([0.02] * 7), np.array([0.25] * 7), grids)
     assert not selector.path_blocked(np.array([0.2] * 7), np.array([0.28] * 7), grids)  # the palm spans +-10 cm
-    assert not _selector(SelectionConfig()).path_blocked(np.zeros(7), np.ones(7))
+    assert not make_selector(SelectionConfig()).path_blocked(np.zeros(7), np.ones(7))

@@ -13,30 +13,14 @@ import torch
 from nbv_mj.experiments.episode import run_episode
 from nbv_mj.experiments.results import read_results
 from nbv_mj.grasping.checkpoint import save_checkpoint
-from nbv_mj.grasping.detection import VGN, DetectionConfig
+from nbv_mj.grasping.detection import DetectionConfig
 from nbv_mj.grasping.network import VGNNet
 from nbv_mj.policies.config import POLICIES, PolicyConfig
 from nbv_mj.policies.loop import OUTCOMES, stage_summary
 from nbv_mj.sim.scenes import make_scene
-from sim_helpers import box_model, hand_scene, resting_box
 
 FAST = PolicyConfig(quality_threshold=0.5, detection=DetectionConfig(threshold=0.5), max_updates=6, window=3,
                     policy_rate=8.0)
-
-
-@pytest.fixture(scope="module")
-def untrained_vgn():
-    torch.manual_seed(0)
-    torch.set_num_threads(1)
-    return VGN.from_network(VGNNet())
-
-
-@pytest.fixture(scope="module")
-def two_boxes(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("boxes")
-    big, small = box_model(folder, "big", (0.06, 0.12, 0.14)), box_model(folder, "small", (0.04, 0.05, 0.05))
-    scene = hand_scene((resting_box("front", big, 0.47, 0.0), resting_box("target", small, 0.56, 0.02)))
-    return scene.__class__(**{**scene.__dict__, "target": "target"}), {"big": big, "small": small}
 
 
 @pytest.mark.parametrize("policy", POLICIES)

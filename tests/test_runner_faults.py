@@ -18,7 +18,6 @@ from nbv_mj.policies.config import PolicyConfig
 from nbv_mj.robot import diff_ik
 from nbv_mj.robot.grasp_execution import GraspMotionError, GraspPlan, execute_grasp
 from sim_helpers import NoQP
-from test_policies import two_boxes, untrained_vgn  # noqa: F401 - fixtures
 
 FAST = {"quality_threshold": 0.5, "detection.threshold": 0.5, "max_updates": 6, "window": 3, "policy_rate": 8.0}
 # A 15 cm box lying along x at the workspace's far edge: the scene settles (its centre is inside
