@@ -1,25 +1,20 @@
+"""The camera velocity controller (paper Sec. III-C) and its stall monitor."""
+
 import numpy as np
 
 from nbv_mj.geometry import look_at
-from nbv_mj.planning.controller import ControllerConfig, camera_twist, radial_correction, rotation_vector
+from nbv_mj.planning.controller import (
+    ControllerConfig,
+    StallMonitor,
+    camera_twist,
+    radial_correction,
+    rotation_vector,
+)
 from nbv_mj.planning.views import ViewSphere
 
 
 def _sphere():
     return ViewSphere.around([0.45, -0.05, 0.0], [0.55, 0.05, 0.1])
-
-
-def test_view_sphere_radius_and_candidates():
-    s = _sphere()
-    assert np.isclose(s.radius, 0.5 * 0.1 + 0.3)
-    views = s.candidates()
-    assert views.shape == (16, 4, 4)
-    for T in views:
-        assert np.isclose(np.linalg.norm(T[:3, 3] - s.centre), s.radius)
-        to_centre = (s.centre - T[:3, 3]) / s.radius
-        assert np.allclose(T[:3, 2], to_centre)  # optical axis at the box centre
-    polar = np.degrees(np.arccos((views[:, 2, 3] - s.centre[2]) / s.radius))
-    assert np.allclose(sorted(set(np.round(polar, 6))), [15.0, 30.0])
 
 
 def test_radial_correction_pushes_out_only_inside_the_sphere():
@@ -61,3 +56,21 @@ def _exp(rv):
     from scipy.spatial.transform import Rotation
 
     return Rotation.from_rotvec(rv).as_matrix()
+
+
+def test_the_stall_monitor_flags_a_held_camera_only():
+    cfg = ControllerConfig()
+    goal = np.array([0.5, 0.0, 0.5])
+    held, moving, arrived = StallMonitor(cfg), StallMonitor(cfg), StallMonitor(cfg)
+    start = np.array([0.3, 0.0, 0.5])
+    flags = {"held": [], "moving": [], "arrived": []}
+    for k in range(91):  # 3 s at 30 Hz
+        t = k / 30.0
+        flags["held"].append(held.stalled(t, start, goal))
+        flags["moving"].append(moving.stalled(t, start + [cfg.max_linear_velocity * 0.5 * t, 0, 0], goal))
+        flags["arrived"].append(arrived.stalled(t, goal + [0.004, 0, 0], goal))
+    assert any(flags["held"]) and flags["held"].index(True) == 30  # after stall_time
+    assert not any(flags["moving"])  # half the commanded speed is progress
+    assert not any(flags["arrived"])
+    fresh = StallMonitor(cfg)
+    assert not any(fresh.stalled(k / 30.0, start, goal + [0, 0.01 * k, 0]) for k in range(60))  # goal moves

@@ -9,7 +9,6 @@ import mink
 import numpy as np
 import pytest
 
-from nbv_mj.planning.controller import ControllerConfig, StallMonitor
 from nbv_mj.robot import diff_ik
 from nbv_mj.sim.robot import SimRobot
 from nbv_mj.robot import panda
@@ -63,21 +62,3 @@ def test_no_solution_holds_still_for_the_tick(robot, monkeypatch):
     robot.command_camera_twist(TWIST, 0.5)  # never raises; the arm stays where it was
     assert robot.diff_ik.infeasible_ticks == 16
     np.testing.assert_allclose(robot.joint_state().position, q0, atol=2e-3)
-
-
-def test_the_stall_monitor_flags_a_held_camera_only():
-    cfg = ControllerConfig()
-    goal = np.array([0.5, 0.0, 0.5])
-    held, moving, arrived = StallMonitor(cfg), StallMonitor(cfg), StallMonitor(cfg)
-    start = np.array([0.3, 0.0, 0.5])
-    flags = {"held": [], "moving": [], "arrived": []}
-    for k in range(91):  # 3 s at 30 Hz
-        t = k / 30.0
-        flags["held"].append(held.stalled(t, start, goal))
-        flags["moving"].append(moving.stalled(t, start + [cfg.max_linear_velocity * 0.5 * t, 0, 0], goal))
-        flags["arrived"].append(arrived.stalled(t, goal + [0.004, 0, 0], goal))
-    assert any(flags["held"]) and flags["held"].index(True) == 30  # after stall_time
-    assert not any(flags["moving"])  # half the commanded speed is progress
-    assert not any(flags["arrived"])
-    fresh = StallMonitor(cfg)
-    assert not any(fresh.stalled(k / 30.0, start, goal + [0, 0.01 * k, 0]) for k in range(60))  # goal moves
