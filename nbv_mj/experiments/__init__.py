@@ -7,10 +7,9 @@ The public names resolve on first use, so that reading results (``experiments.re
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from nbv_mj.lazy import lazy_exports
 
-_MODULE_OF = {
+__all__, __getattr__ = lazy_exports(__name__, {
     "Agreement": "compare",
     "compare_trials": "compare",
     "outcome_comparison": "compare",
@@ -37,11 +36,4 @@ _MODULE_OF = {
     "run_trials": "runner",
     "trial_seed": "runner",
     "run_sweep": "sweep",
-}
-__all__ = sorted(_MODULE_OF)
-
-
-def __getattr__(name: str) -> Any:
-    if name not in _MODULE_OF:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f"{__name__}.{_MODULE_OF[name]}"), name)
+})
