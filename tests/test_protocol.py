@@ -16,7 +16,6 @@ from nbv_mj.experiments.protocol import (
     check_protocol,
     draw_reference_scene,
     policy_config,
-    protocol_summary,
     reference_world,
     scene_is_valid,
 )
@@ -109,14 +108,6 @@ def test_protocol_names_and_settings():
     intr = REFERENCE_CAMERA.intrinsics
     assert (intr.width, intr.height, intr.near, intr.far) == (320, 240, 0.01, 1.0)
     assert 2 * np.arctan(intr.height / 2 / intr.fy) == pytest.approx(0.96)
-
-
-def test_protocol_summary_gives_the_acceptance_rate():
-    rows = [{"protocol": "reference", "objects": "vgn:packed/test", "draws": d} for d in (1, 3)]
-    assert protocol_summary(rows) == {"protocol": "reference", "objects": "vgn:packed/test", "acceptance_rate": 0.5,
-                                      "filtered": True}
-    old = protocol_summary([{}])  # records from before the protocols, or of a scene file: every scene posed
-    assert old["protocol"] == "unfiltered" and not old["filtered"] and old["acceptance_rate"] == 1.0
 
 
 @pytest.mark.slow  # two runs with spawned workers: ~20 s

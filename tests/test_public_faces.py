@@ -39,8 +39,8 @@ def test_a_datagen_worker_never_loads_torch_or_warp() -> None:
     assert "torch" in _loaded_after("from nbv_mj.training import GraspDataset")  # the check can fail
 
 
-def test_reading_and_comparing_results_loads_neither_the_simulator_nor_torch() -> None:
-    loaded = _loaded_after("import nbv_mj.experiments, nbv_mj.experiments.compare")
+def test_reporting_and_comparing_results_loads_neither_the_simulator_nor_torch() -> None:
+    loaded = _loaded_after("import nbv_mj.experiments, nbv_mj.experiments.report, nbv_mj.experiments.compare")
     assert not {"mujoco", "torch", "warp"} & loaded and not any(m.startswith("nbv_mj.sim") for m in loaded)
     assert "mujoco" in _loaded_after("from nbv_mj.experiments import run_episode")  # the check can fail
 

@@ -5,7 +5,13 @@ import json
 import pytest
 
 from nbv_mj.errors import InputError
-from nbv_mj.experiments.report import load_records, markdown_table, summarize, write_report
+from nbv_mj.experiments.report import (
+    load_records,
+    markdown_table,
+    protocol_summary,
+    summarize,
+    write_report,
+)
 from nbv_mj.experiments.results import ResultsWriter
 
 
@@ -50,3 +56,11 @@ def test_a_file_without_a_header_naming_the_policy_is_refused_in_one_line(tmp_pa
         load_records([bare])
     with pytest.raises(InputError, match="does not exist"):
         load_records([tmp_path / "missing.jsonl"])
+
+
+def test_protocol_summary_gives_the_acceptance_rate():
+    rows = [{"protocol": "reference", "objects": "vgn:packed/test", "draws": d} for d in (1, 3)]
+    assert protocol_summary(rows) == {"protocol": "reference", "objects": "vgn:packed/test", "acceptance_rate": 0.5,
+                                      "filtered": True}
+    old = protocol_summary([{}])  # records from before the protocols, or of a scene file: every scene posed
+    assert old["protocol"] == "unfiltered" and not old["filtered"] and old["acceptance_rate"] == 1.0

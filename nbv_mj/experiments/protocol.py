@@ -216,16 +216,3 @@ def check_objects(objects: str) -> None:
         load_object_set(objects)
     except InputError as err:
         raise InputError(f"--objects: {err}") from None
-
-
-def protocol_summary(records: list[dict]) -> dict:
-    """``protocol``, ``objects`` and ``acceptance_rate`` (accepted / drawn scenes) of one
-    policy's records, and whether the validity check drew them (``filtered``: records without
-    draws, e.g. fixed scene files or ``unfiltered`` runs, pose every scene); records from before
-    the protocols existed are ``unfiltered``."""
-    protocols = sorted({r.get("protocol", "unfiltered") for r in records})
-    objects = sorted({str(r.get("objects")) for r in records})
-    drawn = sum(int(r.get("draws", 1)) for r in records)
-    return {"protocol": "+".join(protocols), "objects": "+".join(objects),
-            "acceptance_rate": len(records) / drawn if drawn else 0.0,
-            "filtered": any("draws" in r for r in records)}

@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 
 from nbv_mj.errors import InputError
-from nbv_mj.experiments.protocol import protocol_summary
 from nbv_mj.experiments.results import ERROR, read_results
 
 STAGES = ("tsdf", "vgn", "select", "views", "ig")
@@ -44,6 +43,19 @@ def summarize(records: list[dict]) -> dict[str, dict]:
             **protocol_summary(rows),
         }
     return summary
+
+
+def protocol_summary(records: list[dict]) -> dict:
+    """``protocol``, ``objects`` and ``acceptance_rate`` (accepted / drawn scenes) of one
+    policy's records, and whether the validity check drew them (``filtered``: records without
+    draws, e.g. fixed scene files or ``unfiltered`` runs, pose every scene); records from before
+    the protocols existed are ``unfiltered``."""
+    protocols = sorted({r.get("protocol", "unfiltered") for r in records})
+    objects = sorted({str(r.get("objects")) for r in records})
+    drawn = sum(int(r.get("draws", 1)) for r in records)
+    return {"protocol": "+".join(protocols), "objects": "+".join(objects),
+            "acceptance_rate": len(records) / drawn if drawn else 0.0,
+            "filtered": any("draws" in r for r in records)}
 
 
 def markdown_table(summary: dict[str, dict]) -> str:
