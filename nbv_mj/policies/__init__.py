@@ -9,10 +9,9 @@ nor Warp.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from nbv_mj.lazy import lazy_exports
 
-_MODULE_OF = {
+__all__, __getattr__ = lazy_exports(__name__, {
     "POLICIES": "config",
     "PolicyConfig": "config",
     "SelectionConfig": "config",
@@ -39,11 +38,4 @@ _MODULE_OF = {
     "budget_spent": "stopping",
     "gain_exhausted": "stopping",
     "grasp_is_stable": "stopping",
-}
-__all__ = sorted(_MODULE_OF)
-
-
-def __getattr__(name: str) -> Any:
-    if name not in _MODULE_OF:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f"{__name__}.{_MODULE_OF[name]}"), name)
+})
