@@ -7,10 +7,9 @@ does not load torch.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from nbv_mj.lazy import lazy_exports
 
-_MODULE_OF = {
+__all__, __getattr__ = lazy_exports(__name__, {
     "SHIPPED": "checkpoint",
     "checkpoint_file": "checkpoint",
     "default_checkpoint_path": "checkpoint",
@@ -28,11 +27,4 @@ _MODULE_OF = {
     "VGNNet": "network",
     "resolve_device": "network",
     "tsdf_to_network_input": "network",
-}
-__all__ = sorted(_MODULE_OF)
-
-
-def __getattr__(name: str) -> Any:
-    if name not in _MODULE_OF:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f"{__name__}.{_MODULE_OF[name]}"), name)
+})

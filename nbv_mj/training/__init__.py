@@ -7,10 +7,9 @@ need it).
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from nbv_mj.lazy import lazy_exports
 
-_MODULE_OF = {
+__all__, __getattr__ = lazy_exports(__name__, {
     "calibrate": "calibration",
     "reliability_table": "calibration",
     "ClutterConfig": "clutter",
@@ -39,11 +38,4 @@ _MODULE_OF = {
     "sample_views": "rig",
     "TrainConfig": "train",
     "TrainResult": "train",
-}
-__all__ = sorted(_MODULE_OF)
-
-
-def __getattr__(name: str) -> Any:
-    if name not in _MODULE_OF:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(importlib.import_module(f"{__name__}.{_MODULE_OF[name]}"), name)
+})
