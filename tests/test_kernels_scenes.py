@@ -8,7 +8,7 @@ policy's target-centred cube; then the 16 candidate views' rear-side gains.
 import numpy as np
 
 from nbv_mj.geometry import Intrinsics, invert
-from nbv_mj.kernels import reference
+from nbv_mj.kernels import numpy_tsdf, reference
 from nbv_mj.kernels.information_gain import rear_side_gain
 from nbv_mj.kernels.tsdf import TSDFVolume
 from nbv_mj.planning.views import ViewSphere
@@ -38,7 +38,7 @@ def test_fusion_and_gain_match_the_references_in_a_generated_scene():
     for f in frames:
         T_task_cam = invert(T_base_task) @ f.T_base_cam
         volume.integrate(f.depth, f.intrinsics, T_task_cam)
-        values, weights = reference.integrate(values, weights, f.depth, f.intrinsics, T_task_cam,
+        values, weights = numpy_tsdf.integrate(values, weights, f.depth, f.intrinsics, T_task_cam,
                                               volume.voxel_size, volume.truncation)
     np.testing.assert_allclose(volume.values, values, atol=1e-5)
     np.testing.assert_array_equal(volume.weights, weights)
