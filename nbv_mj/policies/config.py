@@ -95,7 +95,7 @@ class PolicyConfig:
     # authors' code: before each integration, the masked quality non-zero in all T updates with
     # mean > quality_threshold; the gain test once more than T views were taken)
     stopping: Literal["paper", "reference"] = "paper"
-    arrival_tolerance: float = 0.01  # m, baselines reach the top view within this
+    top_view_tolerance: float = 0.01  # m: the baselines are at the top view within this
     max_search_time: float = 60.0  # s of simulated time, a safety net above T_max
     device: str = "cpu"  # Warp/torch device for the TSDF, IG and VGN
     detection: DetectionConfig = DETECTION

@@ -273,7 +273,7 @@ class TopViewPolicy(Policy):
         if not self.goal_reachable:
             return Decision("abort", reason="top view unreachable", timings=timer.finish())
         # No update budget here: the episode's max_search_time ends a top view never reached.
-        arrived = np.linalg.norm(frame.T_base_cam[:3, 3] - self.goal[:3, 3]) < self.config.arrival_tolerance
+        arrived = np.linalg.norm(frame.T_base_cam[:3, 3] - self.goal[:3, 3]) < self.config.top_view_tolerance
         if not (self.integrate_on_the_way or arrived):
             return Decision("move", goal=self.goal[:3, 3])  # no perception: no compute to record
         self.integrate(frame)
