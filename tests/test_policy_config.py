@@ -21,11 +21,11 @@ def test_defaults_are_table_one_and_todays_detection():
 
 def test_overrides_reach_nested_fields_and_convert_by_type():
     c = PolicyConfig().with_overrides(["window=8", "view_thetas_deg=10,20,30", "detection.threshold=0.8",
-                                       "detection.max_width=inf", "detection.max_grasps=3",
+                                       "detection.max_width=none", "detection.max_grasps=3",
                                        "selection.map_unknown_blocks=true", "selection.grasp_on_target=tcp",
                                        "controller.control_rate=60", "policy_rate=40"])
     assert c.window == 8 and c.view_thetas_deg == (10.0, 20.0, 30.0)
-    assert (c.detection.threshold, c.detection.max_width, c.detection.max_grasps) == (0.8, float("inf"), 3)
+    assert (c.detection.threshold, c.detection.max_width, c.detection.max_grasps) == (0.8, None, 3)
     assert c.selection.map_unknown_blocks is True and c.selection.grasp_on_target == "tcp"
     assert (c.controller.control_rate, c.policy_rate) == (60.0, 40.0)  # checked together, not one by one
     assert c.detection.nms_window == 5 and PolicyConfig().detection.threshold == 0.7  # the rest untouched
@@ -38,6 +38,7 @@ def test_bad_overrides_are_one_line_errors_naming_the_fix():
                         ("detection=0.8", "unknown parameter 'detection'"),  # a group, not a value
                         ("window.size=3", "unknown parameter 'window.size'"),
                         ("window=eight", "expected int, like 12"),
+                        ("detection.max_width=inf", "expected float, like 0.08"),  # none = no limit
                         ("window", "expects name=value"),
                         ("policy_rate=100", "policy_rate"),
                         ("stopping=sometimes", r"expected one of \['paper', 'reference'\]"),
@@ -57,7 +58,7 @@ def test_literal_modes_are_checked_from_the_annotations():
 
 
 def test_the_nested_dict_round_trips_through_json():
-    c = PolicyConfig().with_overrides(["detection.max_width=inf", "selection.steeper_approaches_deg=10",
+    c = PolicyConfig().with_overrides(["detection.max_width=none", "selection.steeper_approaches_deg=10",
                                        "stopping=reference"])
     stored = json.loads(json.dumps(c.to_dict()))
     assert stored["detection"]["threshold"] == 0.7 and stored["controller"]["control_rate"] == 30.0

@@ -102,7 +102,7 @@ def test_protocol_names_and_settings():
     ref = policy_config("reference", ["window=8"])
     d = ref.detection
     assert (d.threshold, d.nms_window, d.min_width, d.max_width, ref.stopping, ref.window) == \
-        (0.9, 3, 0.0, float("inf"), "reference", 8)
+        (0.9, 3, 0.0, None, "reference", 8)
     assert ref.selection.grasp_on_target == "tcp" and d == ValidityCheck().detection
     assert policy_config("unfiltered") == policy_config("unfiltered", [])
     intr = REFERENCE_CAMERA.intrinsics

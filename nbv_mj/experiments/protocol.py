@@ -38,7 +38,7 @@ DEFAULT_PROTOCOL = "reference"
 MAX_DRAWS = 100  # scenes drawn for one trial before a reference run gives up
 
 # The authors' detection: VGN's post-processing with a 3-voxel max filter, their 0.9, every width.
-REFERENCE_DETECTION = DetectionConfig(threshold=0.9, nms_window=3, min_width=0.0, max_width=float("inf"))
+REFERENCE_DETECTION = DetectionConfig(threshold=0.9, nms_window=3, min_width=0.0, max_width=None)
 # The policy parameters the authors' code runs with; everything else is Table I either way.
 REFERENCE_POLICY = PolicyConfig(detection=REFERENCE_DETECTION, selection=SelectionConfig(grasp_on_target="tcp"),
                                 stopping="reference")

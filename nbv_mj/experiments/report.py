@@ -11,7 +11,7 @@ import numpy as np
 from nbv_mj.errors import InputError
 from nbv_mj.experiments.results import ERROR, read_results
 
-STAGES = ("tsdf", "vgn", "select", "views", "ig")
+STAGES = ("tsdf", "vgn", "select", "ig")
 LISTED_ERRORS = 10  # error trials printed per policy
 
 

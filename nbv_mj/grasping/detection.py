@@ -67,7 +67,8 @@ class DetectionConfig:
             behind a surface into unobserved ones.
         nms_window: Odd side of the cubic local-maximum window, in voxels.
         min_width: Smallest accepted predicted width, metres.
-        max_width: Largest accepted predicted width, metres (the Panda opens 0.08 m).
+        max_width: Largest accepted predicted width, metres (the Panda opens 0.08 m); None = no
+            upper bound (the authors' code opens the hand fully for every width).
         max_grasps: Keep at most this many grasps (None = all).
     """
 
@@ -77,7 +78,7 @@ class DetectionConfig:
     interior_dilation: int = 2
     nms_window: int = 5
     min_width: float = 0.01
-    max_width: float = 0.08
+    max_width: float | None = 0.08
     max_grasps: int | None = None
 
     def __post_init__(self) -> None:
@@ -92,7 +93,7 @@ class DetectionConfig:
                               f"{self.interior_dilation}")
         if int(self.nms_window) != self.nms_window or self.nms_window < 1 or self.nms_window % 2 == 0:
             raise ConfigError(f"DetectionConfig.nms_window must be an odd int >= 1, got {self.nms_window}")
-        if not 0 <= self.min_width <= self.max_width:
+        if not 0 <= self.min_width <= (math.inf if self.max_width is None else self.max_width):
             raise ConfigError(f"DetectionConfig needs 0 <= min_width <= max_width, got "
                               f"{self.min_width}, {self.max_width}")
         if self.max_grasps is not None and (int(self.max_grasps) != self.max_grasps or self.max_grasps < 1):
@@ -175,7 +176,10 @@ def select_smoothed(smoothed: Tensor, values: Tensor, weights: Tensor, config: D
     idx = torch.nonzero(q)
     if idx.shape[0]:
         w = width_at(idx)
-        bad = idx[(w < config.min_width) | (w > config.max_width)]
+        outside = w < config.min_width
+        if config.max_width is not None:
+            outside |= w > config.max_width
+        bad = idx[outside]
         q[bad[:, 0], bad[:, 1], bad[:, 2]] = 0.0
     idx = torch.nonzero((q == box_max(q, config.nms_window // 2)) & (q > 0))
     score = q[idx[:, 0], idx[:, 1], idx[:, 2]]

@@ -8,6 +8,7 @@ String modes are ``Literal[...]`` fields, checked from the annotations (:func:`c
 from __future__ import annotations
 
 import dataclasses
+import math
 import types
 import typing
 from dataclasses import dataclass, fields
@@ -62,7 +63,7 @@ class SelectionConfig:
 
 # VGN's post-processing as the policies run it: VGN's smoothing (sigma = 1 voxel), mask and
 # 5-voxel NMS, the 1-8 cm width filter (ours; the authors' code keeps every width and opens the
-# hand fully: min_width = 0, max_width = inf), and a lower threshold than VGN's 0.9: grasps
+# hand fully: min_width = 0, max_width = None), and a lower threshold than VGN's 0.9: grasps
 # below 0.7 smoothed quality are not candidates. 0.7 is chosen for the shipped weights on
 # training-object scenes: the lowest threshold whose top-view failure rate, in whole per cent
 # as the paper gives it, is within the paper's Table II (<= 4 %); turning NMS off (nms_window
@@ -212,7 +213,10 @@ def _convert(name: str, raw: str, hint: Any, current: Any) -> Any:
         if hint is int:
             return int(raw)
         if hint is float:
-            return float(raw)
+            value = float(raw)
+            if not math.isfinite(value):  # results headers are strict JSON; None means "no limit"
+                raise ValueError
+            return value
         if typing.get_origin(hint) is tuple:
             return tuple(float(x) for x in raw.split(",") if x.strip())
         return raw
