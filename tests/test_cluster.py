@@ -17,7 +17,6 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 import pytest
-from test_datagen import _config, box_set  # noqa: F401 - the fixture
 from typer.testing import CliRunner
 
 from nbv_mj.cli import app
@@ -85,10 +84,10 @@ def _kill_a_busy_worker(after: float = 0.0) -> threading.Thread:
     return thread
 
 
-def test_datagen_on_the_cluster_matches_local_despite_a_killed_worker(cluster, box_set, tmp_path):  # noqa: F811
-    local = run_datagen(_config(box_set, tmp_path / "local", grasps=24))
+def test_datagen_on_the_cluster_matches_local_despite_a_killed_worker(cluster, datagen_config, tmp_path):
+    local = run_datagen(datagen_config(tmp_path / "local", grasps=24))
     killer = _kill_a_busy_worker(after=0.3)
-    remote = run_datagen(_config(box_set, tmp_path / "ray", grasps=24, ray=cluster))
+    remote = run_datagen(datagen_config(tmp_path / "ray", grasps=24, ray=cluster))
     killer.join(timeout=5)
     assert killer.killed, "no worker was killed"
     assert remote["scenes"] == local["scenes"] == 4 and remote["grasps"] == local["grasps"]
@@ -97,7 +96,7 @@ def test_datagen_on_the_cluster_matches_local_despite_a_killed_worker(cluster, b
     for scene_id in a:
         for key in a[scene_id]:
             assert np.array_equal(a[scene_id][key], b[scene_id][key]), (scene_id, key)
-    again = run_datagen(_config(box_set, tmp_path / "ray", grasps=24, ray=cluster))  # resume: nothing left
+    again = run_datagen(datagen_config(tmp_path / "ray", grasps=24, ray=cluster))  # resume: nothing left
     assert again["scenes"] == 0 and again["scenes_done_before"] == 4
 
 
@@ -232,7 +231,7 @@ def test_trials_on_the_cluster_match_local_and_survive_a_killed_worker(cluster, 
     assert sorted(r["trial"] for r in kept) == [0, 1, 2, 3]
 
 
-def test_ctrl_c_on_the_driver_leaves_a_resumable_dataset(cluster, box_set, tmp_path):  # noqa: F811
+def test_ctrl_c_on_the_driver_leaves_a_resumable_dataset(cluster, box_set, tmp_path):
     import subprocess
 
     from nbv_mj.training.datagen import DatagenConfig

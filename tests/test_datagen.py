@@ -2,26 +2,22 @@
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
 from dataclasses import replace
-from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 import pytest
-import trimesh
 from typer.testing import CliRunner
 
 from nbv_mj.cli import app
 from nbv_mj.errors import ConfigError, InputError
 from nbv_mj.geometry import make_pose
 from nbv_mj.sim.camera import DepthCamera
-from nbv_mj.sim.meshes import mass_summary, write_obj
-from nbv_mj.sim.object_sets import MANIFEST_FORMAT, MANIFEST_NAME, load_object_set
+from nbv_mj.sim.object_sets import load_object_set
 from nbv_mj.sim.scenes.model import PlacedObject, Scene
 from nbv_mj.training.datagen import DatagenConfig, best_yaw, generate_scene, run_datagen
 from nbv_mj.training.dataset import (
@@ -34,23 +30,6 @@ from nbv_mj.training.dataset import (
 from nbv_mj.training.grasp_trial import GraspWorld, Outcome
 from nbv_mj.training.rig import CAMERA, camera_hook, fuse_views, sample_views
 from nbv_mj.workspace import WORKSPACE
-
-BOXES = {"box_a": (0.05, 0.03, 0.08), "box_b": (0.04, 0.045, 0.06)}  # extents x, y, z (m)
-
-
-@pytest.fixture(scope="module")
-def box_set(tmp_path_factory) -> Path:
-    """A generated-layout object set of two upright boxes (base at z = 0)."""
-    folder = tmp_path_factory.mktemp("boxes")
-    entries = []
-    for name, ext in BOXES.items():
-        mesh = trimesh.creation.box(extents=ext)
-        mesh.apply_translation([0.0, 0.0, ext[2] / 2])
-        write_obj(folder / f"{name}.obj", mesh)
-        entries.append({"name": name, "visual": f"{name}.obj", "collision": [f"{name}.obj"],
-                        "mass": 0.2, "category": "box", **mass_summary([mesh], 0.2)})
-    (folder / MANIFEST_NAME).write_text(json.dumps({"format": MANIFEST_FORMAT, "objects": entries}))
-    return folder
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +47,7 @@ TOP_DOWN = np.column_stack([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 def test_centred_top_down_grasp_on_box_succeeds(box_world):
     result = box_world.trial(make_pose(TOP_DOWN, [0.5, 0.0, 0.06]))  # 2 cm below the top face
     assert result.outcome == Outcome.SUCCESS
-    assert result.width == pytest.approx(BOXES["box_a"][1], abs=2e-3)  # closes on the 3 cm side
+    assert result.width == pytest.approx(0.03, abs=2e-3)  # closes on box_a's 3 cm side (conftest)
 
 
 def test_grasp_on_empty_space_fails(box_world):
@@ -105,15 +84,9 @@ def test_best_yaw_picks_the_middle_of_the_longest_run():
     assert best_yaw(np.zeros(12, dtype=bool)) == 0.0
 
 
-def _config(box_set: Path, out: Path, **kw) -> DatagenConfig:
-    base = dict(scene="packed", objects=str(box_set), grasps=12, grasps_per_scene=6, workers=1,
-                out=str(out), seed=3, views=(1, 2), progress=False)
-    return DatagenConfig(**{**base, **kw})
-
-
-def test_tiny_run_writes_loadable_shards_and_resumes(box_set, tmp_path):
+def test_tiny_run_writes_loadable_shards_and_resumes(datagen_config, tmp_path):
     out = tmp_path / "data"
-    config = _config(box_set, out)
+    config = datagen_config(out)
     summary = run_datagen(config)
     assert summary["scenes"] == 2 and summary["grasps"] == 12
     assert sum(summary["outcomes"].values()) == 12
@@ -139,17 +112,17 @@ def test_tiny_run_writes_loadable_shards_and_resumes(box_set, tmp_path):
         run_datagen(replace(config, seed=4))
 
 
-def test_scene_is_a_function_of_seed_and_id(box_set, tmp_path):
-    config = _config(box_set, tmp_path)
+def test_scene_is_a_function_of_seed_and_id(box_set, datagen_config, tmp_path):
+    config = datagen_config(tmp_path)
     models = load_object_set(box_set)
     a, b = generate_scene(1, config, models), generate_scene(1, config, models)
     assert np.array_equal(a.values, b.values) and np.array_equal(a.positions, b.positions)
     assert np.array_equal(a.outcomes, b.outcomes)
 
 
-def test_worker_pool_matches_in_process(box_set, tmp_path):
-    single = run_datagen(_config(box_set, tmp_path / "one", grasps=6))
-    pooled = run_datagen(_config(box_set, tmp_path / "two", grasps=12, workers=2))
+def test_worker_pool_matches_in_process(datagen_config, tmp_path):
+    single = run_datagen(datagen_config(tmp_path / "one", grasps=6))
+    pooled = run_datagen(datagen_config(tmp_path / "two", grasps=12, workers=2))
     assert pooled["workers"] == 2 and pooled["grasps"] == 12
     one = read_shard(shard_paths(tmp_path / "one")[0])
     two = {k: v for k, v in read_shard(shard_paths(tmp_path / "two")[0]).items()}
@@ -204,9 +177,9 @@ def test_the_numpy_tsdf_needs_no_warp():
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
 
 
-def test_a_changed_parameter_is_refused_and_the_manifest_counts_the_data(box_set, tmp_path):
+def test_a_changed_parameter_is_refused_and_the_manifest_counts_the_data(box_set, datagen_config, tmp_path):
     out = tmp_path / "data"
-    config = _config(box_set, out, grasps=6)
+    config = datagen_config(out, grasps=6)
     first = run_datagen(config)
     counts = read_manifest(out)["counts"]
     labels = np.concatenate([read_shard(p)["grasp_label"] for p in shard_paths(out)])

@@ -9,12 +9,10 @@ import mink
 import numpy as np
 import pytest
 
-from nbv_mj.robot import diff_ik
+from nbv_mj.robot import diff_ik, panda
 from nbv_mj.sim.robot import SimRobot
-from nbv_mj.robot import panda
 from nbv_mj.sim.scenes.model import Scene
 from nbv_mj.sim.simulation import Simulation
-from sim_helpers import NoQP
 
 TWIST = np.array([-0.03, -0.03, -0.01, 0.09, -0.09, 0.05])  # about the twist of trial 291's last tick
 DT = 0.034
@@ -54,8 +52,8 @@ def test_an_arm_joint_past_its_bound_may_stay_but_not_go_farther(robot):
     assert v[3] >= -1e-9
 
 
-def test_no_solution_holds_still_for_the_tick(robot, monkeypatch):
-    monkeypatch.setattr(diff_ik, "mink", NoQP())
+def test_no_solution_holds_still_for_the_tick(robot, monkeypatch, no_qp):
+    monkeypatch.setattr(diff_ik, "mink", no_qp)
     q0 = robot.joint_state().position
     v = robot.diff_ik.joint_velocities(robot.data.qpos, TWIST, DT)
     assert np.all(v == 0.0) and robot.diff_ik.infeasible_ticks == 1

@@ -3,7 +3,6 @@ lift, and the paper's success test (target lifted and still between the fingers)
 
 import numpy as np
 import pytest
-from sim_helpers import box_model, hand_scene, resting_box
 
 from nbv_mj.geometry import make_pose
 from nbv_mj.policies.loop import robot_only_ik
@@ -22,7 +21,7 @@ CONFIG = GraspExecutionConfig()
 
 
 @pytest.fixture(scope="module")
-def box(tmp_path_factory):
+def box(tmp_path_factory, box_model):
     return box_model(tmp_path_factory.mktemp("objects"), "box", BOX_SIZE)
 
 
@@ -49,7 +48,7 @@ def _run(sim: Simulation, target: str, T_grasp: np.ndarray):
         robot.camera.close()
 
 
-def test_top_down_grasp_lifts_a_lone_box(box):
+def test_top_down_grasp_lifts_a_lone_box(box, resting_box, hand_scene):
     sim = Simulation(hand_scene((resting_box("target", box, 0.5, 0.02),)), {"box": box})
     sim.settle()
     centre = sim.object_pose("target")[0]
@@ -64,7 +63,7 @@ def test_top_down_grasp_lifts_a_lone_box(box):
     assert np.linalg.norm(sim.object_pose("target")[0][:2] - tcp[:2]) < 0.01
 
 
-def test_grasp_in_empty_space_fails(box):
+def test_grasp_in_empty_space_fails(box, resting_box, hand_scene):
     sim = Simulation(hand_scene((resting_box("target", box, 0.5, 0.1),)), {"box": box})
     sim.settle()
     z0 = sim.object_pose("target")[0][2]
@@ -83,7 +82,7 @@ def test_unreachable_grasp_has_no_motion_plan():
     assert grasp_plan_failure(ik, _top_down([0.5, 0.0, 0.05]), ik.home_q, CONFIG) is None
 
 
-def test_grasp_through_a_neighbour_has_no_motion_plan(box):
+def test_grasp_through_a_neighbour_has_no_motion_plan(box, resting_box, hand_scene):
     # The target stands 2 cm from a neighbour across the closing direction: the fingers would
     # come down on the neighbour, so the approach is refused before anything moves.
     objects = (resting_box("target", box, 0.5, 0.0), resting_box("other", box, 0.5, 0.055))

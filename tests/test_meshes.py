@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import trimesh
-from sim_helpers import l_shape
 
 from nbv_mj.sim.meshes import is_convex_enough, mass_summary, round_mesh, write_obj
 from nbv_mj.sim.object_sets import load_object_set
@@ -20,9 +19,9 @@ def test_manifest_mass_properties_match_files():
         np.testing.assert_allclose(obj.bounds()[1], ref["aabb_max"], atol=1e-6)
 
 
-def test_convexity_of_a_box_and_an_l_shape():
+def test_convexity_of_a_box_and_an_l_shape(l_shape):
     assert is_convex_enough(trimesh.creation.box((0.04, 0.04, 0.04)))
-    assert not is_convex_enough(l_shape())
+    assert not is_convex_enough(l_shape)
 
 
 def test_obj_files_are_byte_stable_and_match_the_rounded_mesh(tmp_path):

@@ -8,7 +8,6 @@ from dataclasses import dataclass
 
 import pytest
 import trimesh
-from sim_helpers import write_vgn_object
 
 from nbv_mj.errors import InputError
 from nbv_mj.paths import asset_path
@@ -108,7 +107,7 @@ def test_missing_shared_set_names_env_var(tmp_path, monkeypatch):
         load_object_set("vgn-pile")
 
 
-def test_folder_without_meshes(tmp_path):
+def test_folder_without_meshes(tmp_path, write_vgn_object):
     with pytest.raises(InputError, match="no valid meshes"):
         load_object_set(str(tmp_path))
     (tmp_path / "notes.txt").write_text("nothing here")

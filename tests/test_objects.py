@@ -5,7 +5,6 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
-from sim_helpers import assert_settled, drop_objects
 
 from nbv_mj.errors import InputError
 from nbv_mj.sim import object_generator as gen
@@ -51,7 +50,7 @@ def test_add_object_rejects_bad_input():
         add_object(spec, obj, "y", pos=(0, np.nan, 0))
 
 
-def test_committed_set_drops_stably():
+def test_committed_set_drops_stably(drop_objects, assert_settled):
     objects = load_object_set("train")
     one_each = [next(o for o in objects if o.category == c) for c in gen.CATEGORIES]
     model, data, start = drop_objects(one_each, visual=True)
@@ -59,7 +58,7 @@ def test_committed_set_drops_stably():
     assert_settled(data, start)
 
 
-def test_scaled_objects_drop_stably():
+def test_scaled_objects_drop_stably(drop_objects, assert_settled):
     objects = load_object_set("test")[:6]
     _, data, start = drop_objects(objects, scale=0.8)
     assert_settled(data, start)

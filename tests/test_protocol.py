@@ -5,7 +5,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from sim_helpers import box_model, hand_scene, resting_box
 
 from nbv_mj.errors import ConfigError
 from nbv_mj.experiments.protocol import (
@@ -33,24 +32,30 @@ def vgn():
     return VGN()  # the shipped weights: the check uses the run's detector
 
 
-def _world(tmp_path: Path, target_size, neighbour_size=None):
-    target = box_model(tmp_path, "target_box", target_size)
-    models, objects = {"target_box": target}, [resting_box("target", target, 0.5, 0.0)]
-    if neighbour_size is not None:
-        neighbour = box_model(tmp_path, "neighbour_box", neighbour_size)
-        models["neighbour_box"] = neighbour
-        objects.append(resting_box("neighbour", neighbour, 0.5, 0.1))
-    return reference_world(hand_scene(tuple(objects), arm_q=REFERENCE_ARM), models)
+@pytest.fixture
+def world(tmp_path: Path, box_model, resting_box, hand_scene):
+    """``world(target_size, neighbour_size=None)``: the reference world of a box target (and a
+    box beside it)."""
+    def build(target_size, neighbour_size=None):
+        target = box_model(tmp_path, "target_box", target_size)
+        models, objects = {"target_box": target}, [resting_box("target", target, 0.5, 0.0)]
+        if neighbour_size is not None:
+            neighbour = box_model(tmp_path, "neighbour_box", neighbour_size)
+            models["neighbour_box"] = neighbour
+            objects.append(resting_box("neighbour", neighbour, 0.5, 0.1))
+        return reference_world(hand_scene(tuple(objects), arm_q=REFERENCE_ARM), models)
+
+    return build
 
 
-def test_validity_accepts_a_graspable_target(tmp_path, vgn):
-    assert scene_is_valid(_world(tmp_path, (0.05, 0.05, 0.08)), "target", vgn)
+def test_validity_accepts_a_graspable_target(world, vgn):
+    assert scene_is_valid(world((0.05, 0.05, 0.08)), "target", vgn)
 
 
-def test_validity_rejects_a_target_without_a_confident_grasp(tmp_path, vgn):
+def test_validity_rejects_a_target_without_a_confident_grasp(world, vgn):
     # a 20 cm wide, 1 cm flat plate: wider than the hand, too thin to pinch; the graspable box
     # beside it has grasps, but none on the target
-    sim = _world(tmp_path, (0.2, 0.08, 0.01), neighbour_size=(0.05, 0.05, 0.08))
+    sim = world((0.2, 0.08, 0.01), neighbour_size=(0.05, 0.05, 0.08))
     assert not scene_is_valid(sim, "target", vgn)
     assert scene_is_valid(sim, "neighbour", vgn)
 
@@ -66,7 +71,7 @@ def test_validity_views_circle_the_workspace_floor_centre():
         np.testing.assert_allclose(T[:3, 2], to_centre, atol=1e-9)
 
 
-def test_reference_scene_generation(tmp_path):
+def test_reference_scene_generation(tmp_path, box_model):
     models = [box_model(tmp_path, f"box_{i}", (0.04, 0.04, 0.06 + 0.01 * i)) for i in range(3)]
     scene = generate_reference(models, seed=5)
     assert scene == generate_reference(models, seed=5)

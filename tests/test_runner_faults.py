@@ -17,7 +17,6 @@ from nbv_mj.grasping.network import VGNNet
 from nbv_mj.policies.config import PolicyConfig
 from nbv_mj.robot import diff_ik
 from nbv_mj.robot.grasp_execution import GraspMotionError, GraspPlan, execute_grasp
-from sim_helpers import NoQP
 
 FAST = {"quality_threshold": 0.5, "detection.threshold": 0.5, "max_updates": 6, "window": 3, "policy_rate": 8.0}
 # A 15 cm box lying along x at the workspace's far edge: the scene settles (its centre is inside
@@ -124,8 +123,8 @@ def test_a_run_refused_at_validation_leaves_no_file(tmp_path, checkpoint):
     assert not out.exists()
 
 
-def test_an_episode_whose_controller_is_infeasible_ends_with_a_reason(two_boxes, untrained_vgn, monkeypatch):
-    monkeypatch.setattr(diff_ik, "mink", NoQP())
+def test_an_episode_whose_controller_is_infeasible_ends_with_a_reason(two_boxes, untrained_vgn, monkeypatch, no_qp):
+    monkeypatch.setattr(diff_ik, "mink", no_qp)
     scene, models = two_boxes
     config = PolicyConfig().with_overrides([f"{k}={v}" for k, v in FAST.items()])
     result = run_episode(scene, models, "top-view", config, untrained_vgn)

@@ -12,7 +12,6 @@ import mujoco
 import numpy as np
 import pytest
 from PIL import Image
-from sim_helpers import box_model, hand_scene
 from typer.testing import CliRunner
 
 from nbv_mj.cli import app
@@ -63,7 +62,7 @@ def test_settled_objects_are_inside_the_workspace(models, generate):
             assert lo[2] > -0.005  # on the table, not in it
 
 
-def test_packed_objects_stand_upright_scaled_and_apart(models):
+def test_packed_objects_stand_upright_scaled_and_apart(models, hand_scene):
     by_name = {m.name: m for m in models}
     for seed in range(5):
         placed = place_packed(models, np.random.default_rng(seed))
@@ -105,7 +104,7 @@ def test_impossible_scenes_fail_after_bounded_attempts(models, generate, config,
 
 
 @pytest.mark.parametrize("generate", [generate_packed, generate_pile])
-def test_huge_objects_are_refused_at_once(tmp_path, generate):
+def test_huge_objects_are_refused_at_once(tmp_path, generate, box_model):
     huge = box_model(tmp_path, "crate", (0.4, 0.35, 0.3))
     with pytest.raises(NbvError, match="no object fits"):
         generate([huge], 0, "huge")
@@ -260,7 +259,7 @@ def test_bad_scale_ranges_are_refused(scale_range):
         SceneConfig(scale_range=scale_range)
 
 
-def test_objects_that_do_not_fit_at_their_smallest_scale_are_refused(tmp_path):
+def test_objects_that_do_not_fit_at_their_smallest_scale_are_refused(tmp_path, box_model):
     crate = box_model(tmp_path, "crate", (0.12, 0.12, 0.05))
     generate_pile([crate], 0, "one", SceneConfig(min_objects=1, max_objects=1))  # fits at 0.8
     with pytest.raises(NbvError, match="no object fits.*at scale 3.0"):

@@ -3,7 +3,6 @@ the initial view, and its axis-aligned bounding box in the base frame."""
 
 import numpy as np
 import pytest
-from sim_helpers import box_model, hand_scene, resting_box
 
 from nbv_mj.errors import NbvError
 from nbv_mj.sim.camera import DepthCamera
@@ -20,16 +19,21 @@ PLACES = {"wall": ("tall", 0.46, 0.0), "peek": ("medium", 0.52, 0.06),
 
 
 @pytest.fixture(scope="module")
-def models(tmp_path_factory):
+def models(tmp_path_factory, box_model):
     folder = tmp_path_factory.mktemp("objects")
     return {name: box_model(folder, name, size) for name, size in SIZES.items()}
 
 
-def _sim(models, names, yaw=0.0):
-    objects = tuple(resting_box(n, models[PLACES[n][0]], *PLACES[n][1:], yaw=yaw) for n in names)
-    sim = Simulation(hand_scene(objects), models)
-    sim.settle()
-    return sim
+@pytest.fixture(scope="module")
+def placed(models, resting_box, hand_scene):
+    """``placed(names, yaw=0.0)``: a settled simulation of the named ``PLACES``."""
+    def simulation(names, yaw=0.0) -> Simulation:
+        objects = tuple(resting_box(n, models[PLACES[n][0]], *PLACES[n][1:], yaw=yaw) for n in names)
+        sim = Simulation(hand_scene(objects), models)
+        sim.settle()
+        return sim
+
+    return simulation
 
 
 def _counts(sim):
@@ -37,8 +41,8 @@ def _counts(sim):
         return visible_pixels(sim, camera.render_segmentation(sim.data))
 
 
-def test_picks_the_most_hidden_visible_object(models):
-    sim = _sim(models, PLACES)
+def test_picks_the_most_hidden_visible_object(placed):
+    sim = placed(PLACES)
     with DepthCamera(sim.model) as camera:
         choice = select_target(sim, camera, min_pixels=100)
     counts = choice.visible_pixels
@@ -46,13 +50,13 @@ def test_picks_the_most_hidden_visible_object(models):
     assert counts["hidden"] < 100  # fully hidden: never the target
     assert 100 <= counts["peek"] < min(counts["open"], counts["wall"])
     # Without the wall, "peek" shows far more pixels than "open", and "hidden" becomes visible.
-    unoccluded = _counts(_sim(models, ["peek", "hidden", "open"]))
+    unoccluded = _counts(placed(["peek", "hidden", "open"]))
     assert unoccluded["peek"] > 1.5 * counts["peek"] and unoccluded["peek"] > counts["open"]
     assert unoccluded["hidden"] >= 100
 
 
-def test_target_box_is_the_object_aabb_in_the_base_frame(models):
-    sim = _sim(models, ["peek", "open"])
+def test_target_box_is_the_object_aabb_in_the_base_frame(placed):
+    sim = placed(["peek", "open"])
     with DepthCamera(sim.model) as camera:
         choice = select_target(sim, camera)
     assert choice.name == "open"  # nothing hides "peek" now, and it is the larger one
@@ -62,9 +66,9 @@ def test_target_box_is_the_object_aabb_in_the_base_frame(models):
     assert np.allclose(choice.bbox_max, centre + half, atol=1e-3)
 
 
-def test_aabb_of_a_turned_object_grows_with_its_yaw(models):
+def test_aabb_of_a_turned_object_grows_with_its_yaw(placed):
     yaw = np.deg2rad(30)
-    sim = _sim(models, ["peek"], yaw=yaw)
+    sim = placed(["peek"], yaw=yaw)
     lo, hi = sim.object_bbox("peek")
     sx, sy, sz = SIZES["medium"]
     half = np.array([abs(np.cos(yaw)) * sx + abs(np.sin(yaw)) * sy,
@@ -73,7 +77,7 @@ def test_aabb_of_a_turned_object_grows_with_its_yaw(models):
     assert np.allclose(lo, centre - half, atol=1e-3) and np.allclose(hi, centre + half, atol=1e-3)
 
 
-def test_no_visible_object_is_an_error(models):
-    sim = _sim(models, ["wall", "hidden"])
+def test_no_visible_object_is_an_error(placed):
+    sim = placed(["wall", "hidden"])
     with DepthCamera(sim.model) as camera, pytest.raises(NbvError, match="min_pixels"):
         select_target(sim, camera, min_pixels=100_000)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
-from sim_helpers import assert_settled, drop_objects, l_shape, write_vgn_object
 
 from nbv_mj.errors import InputError
 from nbv_mj.sim import vgn_import
@@ -23,7 +22,7 @@ def _private_cache(tmp_path_factory, monkeypatch):
 
 
 @needs_vgn
-def test_vgn_packed_loads_fast_and_compiles():
+def test_vgn_packed_loads_fast_and_compiles(drop_objects, assert_settled):
     objects = load_object_set("vgn-packed")
     assert len(objects) == 114
     assert all(o.category == "vgn" and o.mass > 0 for o in objects)
@@ -33,7 +32,7 @@ def test_vgn_packed_loads_fast_and_compiles():
 
 
 @needs_vgn
-def test_vgn_pile_multipart_objects():
+def test_vgn_pile_multipart_objects(drop_objects):
     folder = VGN / "pile" / "train"
     multipart = [p for p in sorted(folder.glob("*.urdf"))
                  if (folder / f"{p.stem}_collision.obj").read_text().count("\no ") > 1][:2]
@@ -43,8 +42,9 @@ def test_vgn_pile_multipart_objects():
     assert np.isfinite(data.qpos).all() and np.abs(data.qvel).max() < 0.1
 
 
-def test_importer_decomposes_concave_part_once(tmp_path, monkeypatch):
-    write_vgn_object(tmp_path, "ell", l_shape(), mass=0.2)
+def test_importer_decomposes_concave_part_once(tmp_path, monkeypatch, drop_objects, assert_settled,
+                                               write_vgn_object, l_shape):
+    write_vgn_object(tmp_path, "ell", l_shape, mass=0.2)
     write_vgn_object(tmp_path, "cube", trimesh.creation.box((0.04, 0.04, 0.04)), mass=0.05,
                 scale='scale="0.5 0.5 0.5"')
     objects = {o.name: o for o in load_object_set(str(tmp_path))}

@@ -8,10 +8,9 @@ import numpy as np
 from nbv_mj.sim.simulation import Simulation
 from nbv_mj.viz.overview import OverviewCamera
 from nbv_mj.viz.shapes import box_edges, gripper_outline
-from tests.sim_helpers import box_model, hand_scene, resting_box
 
 
-def test_projection_hits_the_rendered_box(tmp_path):
+def test_projection_hits_the_rendered_box(tmp_path, box_model, resting_box, hand_scene):
     model = box_model(tmp_path, "box", (0.06, 0.06, 0.12))
     sim = Simulation(hand_scene((resting_box("box", model, 0.5, 0.1),)), {"box": model})
     mujoco.mj_forward(sim.model, sim.data)
