@@ -259,3 +259,14 @@ def datagen_config(box_set):
         return DatagenConfig(**{**base, **changes})
 
     return make
+
+
+@pytest.fixture(scope="module")
+def untrained_net():
+    """A seeded, untrained VGN network in eval mode (one per test module)."""
+    import torch
+
+    from nbv_mj.grasping.network import VGNNet
+
+    torch.manual_seed(0)
+    return VGNNet().eval()

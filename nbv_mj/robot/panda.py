@@ -103,7 +103,7 @@ def mujoco_principal_pixel(intrinsics: Intrinsics) -> tuple[float, float]:
 
     Our pixel centres sit at integer coordinates, so the image centre is ((W-1)/2, (H-1)/2).
     MuJoCo shifts the frustum so the optical axis lands ``offset`` pixels left/up of the
-    centre for a positive offset (checked by rendering in tests/test_render.py).
+    centre for a positive offset (checked by rendering in tests/test_camera.py).
     """
     return ((intrinsics.width - 1) / 2.0 - intrinsics.cx, (intrinsics.height - 1) / 2.0 - intrinsics.cy)
 
