@@ -11,7 +11,7 @@ from nbv_mj.errors import InputError
 from nbv_mj.geometry import Intrinsics, look_at, transform_points
 from nbv_mj.robot import panda
 from nbv_mj.sim import world
-from nbv_mj.sim.camera import DepthCamera
+from nbv_mj.sim.camera import DepthCamera, free_camera_hook
 
 BOX_CENTRE = np.array([0.5, 0.02, 0.06])
 BOX_HALF = np.array([0.04, 0.03, 0.06])
@@ -132,15 +132,28 @@ def test_no_hit_and_far_clipping_give_zero():
     with DepthCamera(model, "probe", intrinsics) as cam:
         assert np.all(cam.render_depth(data) == 0.0)
         assert np.all(cam.render_segmentation(data) == -1)
-        cam_id = cam.camera_id
-        model.cam_pos[cam_id] = far_view[:3, 3]
-        quat = np.empty(4)
-        mujoco.mju_mat2Quat(quat, (far_view[:3, :3] @ np.diag([1.0, -1.0, -1.0])).ravel())
-        model.cam_quat[cam_id] = quat
+        cam.place(far_view)
         mujoco.mj_forward(model, data)
         np.testing.assert_allclose(cam.T_world_cam(data), far_view, atol=1e-6)
         assert analytic_box_hits(intrinsics, far_view).sum() > 100  # in view, but beyond far
         assert np.all(cam.render_depth(data) == 0.0)
+
+
+def test_a_free_camera_renders_from_where_it_is_placed_and_a_mounted_one_is_refused(arm_world):
+    intrinsics = Intrinsics(320, 240, 270.0, 270.0, 159.5, 119.5)
+    views = [look_at([0.2, -0.3, 0.45], BOX_CENTRE), look_at([0.8, 0.25, 0.5], BOX_CENTRE)]
+    spec = world.world_spec(intrinsics, objects=[add_box, free_camera_hook("rig", intrinsics)])
+    model, data = world.compile_world(spec)
+    assert model.cam_bodyid[model.camera("rig").id] == 0  # on the world body
+    with DepthCamera(model, "rig", intrinsics) as cam:
+        for T in views:
+            cam.place(T)
+            mujoco.mj_forward(model, data)
+            np.testing.assert_allclose(cam.T_world_cam(data), T, atol=1e-6)
+            check_depth_on_surfaces(model, data, cam)
+    arm_model, _ = arm_world
+    with DepthCamera(arm_model) as wrist, pytest.raises(ValueError, match="mounted on a body"):
+        wrist.place(views[0])
 
 
 def test_helper_volumes_and_sites_are_not_rendered():

@@ -24,7 +24,7 @@ from nbv_mj.grasping.detection import VGN, DetectionConfig
 from nbv_mj.kernels.tsdf import TSDFVolume
 from nbv_mj.policies.config import PolicyConfig, SelectionConfig
 from nbv_mj.robot.interface import DepthFrame
-from nbv_mj.sim.camera import DepthCamera
+from nbv_mj.sim.camera import DepthCamera, free_camera_hook
 from nbv_mj.sim.object_sets import load_object_set
 from nbv_mj.sim.objects import ObjectModel
 from nbv_mj.sim.scenes.generate import generate_reference
@@ -115,23 +115,13 @@ def check_scene_source(protocol: str, scene: str) -> None:
                           "use --scene packed, a scene file, or --protocol unfiltered")
 
 
-_OPTICAL_TO_MJ = np.diag([1.0, -1.0, -1.0])  # optical frame (z forward, y down) to MuJoCo's camera
 _CHECK_CAMERA = "validity_camera"
-
-
-def _camera_hook(intrinsics: Intrinsics):
-    from nbv_mj.robot import panda
-
-    def add(spec: mujoco.MjSpec) -> None:
-        panda.set_camera_intrinsics(spec.worldbody.add_camera(name=_CHECK_CAMERA), intrinsics)
-
-    return add
 
 
 def reference_world(scene: Scene, models: dict[str, ObjectModel]) -> Simulation:
     """The scene with the reference camera on the wrist and a free camera for the check."""
     return Simulation(scene, models, REFERENCE_CAMERA.intrinsics,
-                      extra_hooks=(_camera_hook(REFERENCE_CAMERA.intrinsics),))
+                      extra_hooks=(free_camera_hook(_CHECK_CAMERA, REFERENCE_CAMERA.intrinsics),))
 
 
 def scene_is_valid(sim: Simulation, target: str, vgn: VGN, check: ValidityCheck = ValidityCheck()) -> bool:
@@ -142,12 +132,9 @@ def scene_is_valid(sim: Simulation, target: str, vgn: VGN, check: ValidityCheck 
     T_base_task = make_pose(np.eye(3), np.asarray(WORKSPACE.lower) - [0.0, 0.0, check.floor_offset])
     T_task_base = np.linalg.inv(T_base_task)
     tsdf = TSDFVolume(WORKSPACE.size, 40, device="cpu")
-    cam_id = m.camera(_CHECK_CAMERA).id
     with DepthCamera(m, _CHECK_CAMERA, intr) as camera:
         for T_world_cam in check.views():
-            quat = np.empty(4)
-            mujoco.mju_mat2Quat(quat, (T_world_cam[:3, :3] @ _OPTICAL_TO_MJ).ravel())
-            m.cam_pos[cam_id], m.cam_quat[cam_id] = T_world_cam[:3, 3], quat
+            camera.place(T_world_cam)
             mujoco.mj_forward(m, d)
             frame = DepthFrame(camera.render_depth(d), intr, camera.T_world_cam(d), 0.0)
             tsdf.integrate(REFERENCE_CAMERA.quantised(frame).depth, intr, T_task_base @ frame.T_base_cam)

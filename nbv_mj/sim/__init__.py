@@ -12,6 +12,7 @@ from nbv_mj.lazy import lazy_exports
 
 __all__, __getattr__ = lazy_exports(__name__, {
     "DepthCamera": "camera",
+    "free_camera_hook": "camera",
     "generate_object_set": "object_generator",
     "GENERATED_SETS": "object_sets",
     "SHARED_SETS": "object_sets",

@@ -12,12 +12,14 @@ by OpenGL, as a real sensor's minimum range would drop it.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import mujoco
 import numpy as np
 
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import Intrinsics
-from nbv_mj.robot.panda import CAMERA, apply_camera_intrinsics
+from nbv_mj.robot.panda import CAMERA, apply_camera_intrinsics, set_camera_intrinsics
 
 # Geom groups that are rendered: 0-2 (robot, objects, table). Groups 3-5 hold collision-only
 # geoms and helper volumes (e.g. the workspace box) that a depth sensor must not see.
@@ -27,7 +29,18 @@ RENDERED_GEOM_GROUPS = (0, 1, 2)
 _FAR_TOLERANCE = 1e-5
 
 # MuJoCo cameras look along -z with y up; the optical frame looks along +z with y down.
+# The flip is its own inverse, so it also takes an optical rotation to MuJoCo's.
 _MJ_TO_OPTICAL = np.diag([1.0, -1.0, -1.0])
+
+
+def free_camera_hook(name: str, intrinsics: Intrinsics) -> Callable[[mujoco.MjSpec], None]:
+    """Spec hook adding a free camera ``name`` with ``intrinsics`` to the world body, for a
+    rig that renders a scene from poses of its own (:meth:`DepthCamera.place`)."""
+
+    def add(spec: mujoco.MjSpec) -> None:
+        set_camera_intrinsics(spec.worldbody.add_camera(name=name), intrinsics)
+
+    return add
 
 
 class DepthCamera:
@@ -76,6 +89,18 @@ class DepthCamera:
     @property
     def camera_id(self) -> int:
         return self._cam_id
+
+    def place(self, T_world_cam: np.ndarray) -> None:
+        """Move this free camera (one on the world body, :func:`free_camera_hook`) to the
+        optical-frame pose ``T_world_cam``; the data sees it once ``mj_camlight`` (or
+        ``mj_forward``) has run."""
+        if self._model.cam_bodyid[self._cam_id] != 0:
+            raise ValueError(f"camera {self._model.camera(self._cam_id).name!r} is mounted on a body; "
+                             "only a free camera (on the world body) can be placed")
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, (T_world_cam[:3, :3] @ _MJ_TO_OPTICAL).ravel())
+        self._model.cam_pos[self._cam_id] = T_world_cam[:3, 3]
+        self._model.cam_quat[self._cam_id] = quat
 
     def _render(self, data: mujoco.MjData, segmentation: bool) -> np.ndarray:
         if self._renderer is None:

@@ -18,8 +18,7 @@ import numpy as np
 
 from nbv_mj.geometry import Intrinsics, look_at, make_pose, on_sphere
 from nbv_mj.kernels.numpy_tsdf import NumpyTSDF
-from nbv_mj.robot import panda
-from nbv_mj.sim.camera import DepthCamera
+from nbv_mj.sim.camera import DepthCamera, free_camera_hook
 from nbv_mj.training.grasp_trial import GraspWorld
 from nbv_mj.workspace import WORKSPACE
 
@@ -27,18 +26,10 @@ CAMERA = "datagen_camera"
 GRID_RESOLUTION = 40
 TRUNCATION_VOXELS = 4.0
 
-# MuJoCo cameras look along -z with y up; the optical frame looks along +z with y down.
-_OPTICAL_TO_MJ = np.diag([1.0, -1.0, -1.0])
-
 
 def camera_hook(intrinsics: Intrinsics) -> Callable[[mujoco.MjSpec], None]:
-    """Spec hook adding the free rig camera (moved per view through ``model.cam_pos``)."""
-
-    def add(spec: mujoco.MjSpec) -> None:
-        cam = spec.worldbody.add_camera(name=CAMERA)
-        panda.set_camera_intrinsics(cam, intrinsics)
-
-    return add
+    """Spec hook adding the free rig camera :data:`CAMERA` (placed per view)."""
+    return free_camera_hook(CAMERA, intrinsics)
 
 
 class ViewRanges(Protocol):
@@ -97,15 +88,11 @@ def fuse_views(world: GraspWorld, camera: DepthCamera, views: np.ndarray, intrin
                backend: str = "warp"):
     """Render each view of the world at rest and fuse them into a new TSDF (:func:`new_tsdf`)."""
     m, d = world.model, world.data
-    cam_id = camera.camera_id
     tsdf = new_tsdf(backend)
     T_task_world = make_pose(np.eye(3), -np.asarray(WORKSPACE.lower))
     world.reset()
     for T_world_cam in views:
-        quat = np.empty(4)
-        mujoco.mju_mat2Quat(quat, (T_world_cam[:3, :3] @ _OPTICAL_TO_MJ).ravel())
-        m.cam_pos[cam_id] = T_world_cam[:3, 3]
-        m.cam_quat[cam_id] = quat
+        camera.place(T_world_cam)
         mujoco.mj_kinematics(m, d)
         mujoco.mj_camlight(m, d)
         depth = camera.render_depth(d)
