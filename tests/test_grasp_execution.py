@@ -4,10 +4,13 @@ lift, and the paper's success test (target lifted and still between the fingers)
 import numpy as np
 import pytest
 
+from nbv_mj.errors import InputError
 from nbv_mj.geometry import make_pose
 from nbv_mj.policies.loop import robot_only_ik
 from nbv_mj.robot.grasp_execution import (
     GraspExecutionConfig,
+    GraspMotionError,
+    GraspPlan,
     execute_grasp,
     grasp_plan_failure,
     judge_grasp,
@@ -102,3 +105,33 @@ def test_grasp_through_a_neighbour_has_no_motion_plan(box, resting_box, hand_sce
     (0.1, 0.03, False, False)])
 def test_success_needs_lift_width_and_contact(lifted, width, held, success):
     assert judge_grasp(lifted, width, held).success is success
+
+
+class _RefusingRobot:
+    """A robot whose joint motions the controller refuses after the first ``allowed``."""
+
+    def __init__(self, allowed: int):
+        self.allowed = allowed
+
+    def joint_state(self):
+        from nbv_mj.robot.interface import JointState
+
+        return JointState(np.zeros(7), np.zeros(7), 0.0)
+
+    def open_gripper(self, width):
+        pass
+
+    def grasp(self, force):
+        return 0.03
+
+    def execute_joint_trajectory(self, waypoints, speed_scale=1.0):
+        if self.allowed == 0:
+            raise InputError("ruckig could not time the segment")
+        self.allowed -= 1
+
+
+@pytest.mark.parametrize("allowed, step", [(0, "pre-grasp"), (1, "approach"), (2, "lift")])
+def test_an_infeasible_grasp_motion_step_is_named(allowed, step):
+    plan = GraspPlan(np.zeros(7), np.zeros((5, 7)), np.zeros(7))
+    with pytest.raises(GraspMotionError, match=f"at the {step} step: ruckig could not time"):
+        execute_grasp(_RefusingRobot(allowed), plan, 0.05)

@@ -3,7 +3,9 @@
 import json
 
 import pytest
+from typer.testing import CliRunner
 
+from nbv_mj.cli import app
 from nbv_mj.errors import InputError
 from nbv_mj.experiments.report import (
     load_records,
@@ -64,3 +66,23 @@ def test_protocol_summary_gives_the_acceptance_rate():
                                       "filtered": True}
     old = protocol_summary([{}])  # records from before the protocols, or of a scene file: every scene posed
     assert old["protocol"] == "unfiltered" and not old["filtered"] and old["acceptance_rate"] == 1.0
+
+
+def test_report_on_a_file_without_trial_records_is_one_line(tmp_path):
+    rounds = tmp_path / "clutter.rounds.jsonl"  # what `nbv-mj clutter` writes beside its summary
+    rounds.write_text(json.dumps({"round": 0, "attempts": 5, "successes": 3}) + "\n")
+    res = CliRunner().invoke(app, ["report", str(rounds), "--out", str(tmp_path / "rep")])
+    assert res.exit_code == 2
+    assert res.output.strip().count("\n") == 0 and "Traceback" not in res.output
+    assert "line 1 is not a trial record of `nbv-mj run`" in res.output and "'trial'" in res.output
+
+
+def test_an_unwritable_report_out_is_one_line(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    rows = tmp_path / "r.jsonl"
+    rows.write_text(json.dumps({"trial": 0, "policy": "nbv", "outcome": "aborted", "views": 1, "search_s": 0.0,
+                                "total_s": 0.0}) + "\n")
+    res = CliRunner().invoke(app, ["report", str(rows), "--out", str(blocker / "report")])
+    assert res.exit_code == 2 and "cannot write the report" in res.output and "Traceback" not in res.output
+    assert res.output.strip().count("\n") == 0

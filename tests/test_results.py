@@ -148,3 +148,8 @@ def test_an_edited_scene_file_or_new_weights_are_another_run(tmp_path):
     with pytest.raises(InputError, match="different run config"):
         ResultsWriter(out, asdict(RunSpec("nbv", str(scene), None, 0, str(weights), {})))
     assert RunSpec("nbv", "packed", None, 0, None, {}).checkpoint_sha256  # the shipped weights
+
+
+def test_a_results_path_that_is_a_directory_is_refused(tmp_path):
+    with pytest.raises(InputError, match="is a directory"):
+        ResultsWriter(tmp_path, {})

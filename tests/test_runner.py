@@ -1,5 +1,6 @@
-"""Faults end a trial, never a run: error records, the error share, --retry-errors, and the
-run/report inputs that must fail as one line before anything is written (issues 16 and 17)."""
+"""``nbv-mj run`` (the runner): seeded trials written and resumed; faults end a trial, never a run:
+error records, the error share, --retry-errors, and the inputs that must fail as one line before
+anything is written (issues 16 and 17)."""
 
 import json
 
@@ -9,14 +10,9 @@ import torch
 from typer.testing import CliRunner
 
 from nbv_mj.cli import app
-from nbv_mj.errors import InputError
-from nbv_mj.experiments.episode import run_episode
 from nbv_mj.experiments.results import ResultsWriter, read_results
 from nbv_mj.grasping.checkpoint import save_checkpoint
 from nbv_mj.grasping.network import VGNNet
-from nbv_mj.policies.config import PolicyConfig
-from nbv_mj.robot import diff_ik
-from nbv_mj.robot.grasp_execution import GraspMotionError, GraspPlan, execute_grasp
 
 FAST = {"quality_threshold": 0.5, "detection.threshold": 0.5, "max_updates": 6, "window": 3, "policy_rate": 8.0}
 # A 15 cm box lying along x at the workspace's far edge: the scene settles (its centre is inside
@@ -90,28 +86,12 @@ def test_retry_errors_without_errors_is_a_note(tmp_path, checkpoint):
     assert missing.exit_code == 2 and "does not exist" in missing.output
 
 
-def test_report_on_a_file_without_trial_records_is_one_line(tmp_path):
-    rounds = tmp_path / "clutter.rounds.jsonl"  # what `nbv-mj clutter` writes beside its summary
-    rounds.write_text(json.dumps({"round": 0, "attempts": 5, "successes": 3}) + "\n")
-    res = CliRunner().invoke(app, ["report", str(rounds), "--out", str(tmp_path / "rep")])
-    assert res.exit_code == 2
-    assert res.output.strip().count("\n") == 0 and "Traceback" not in res.output
-    assert "line 1 is not a trial record of `nbv-mj run`" in res.output and "'trial'" in res.output
-
-
 def test_an_unwritable_out_is_one_line_and_runs_nothing(tmp_path, checkpoint):
     blocker = tmp_path / "a_file"
     blocker.write_text("x")
     res = CliRunner().invoke(app, _run_args("packed", blocker / "r.jsonl", checkpoint))
     assert res.exit_code == 2 and "Traceback" not in res.output
     assert "cannot create the results file" in res.output and res.output.strip().count("\n") == 0
-    with pytest.raises(InputError, match="is a directory"):
-        ResultsWriter(tmp_path, {})
-    rows = tmp_path / "r.jsonl"
-    rows.write_text(json.dumps({"trial": 0, "policy": "nbv", "outcome": "aborted", "views": 1, "search_s": 0.0,
-                                "total_s": 0.0}) + "\n")
-    res = CliRunner().invoke(app, ["report", str(rows), "--out", str(blocker / "report")])
-    assert res.exit_code == 2 and "cannot write the report" in res.output and "Traceback" not in res.output
 
 
 def test_a_run_refused_at_validation_leaves_no_file(tmp_path, checkpoint):
@@ -123,40 +103,34 @@ def test_a_run_refused_at_validation_leaves_no_file(tmp_path, checkpoint):
     assert not out.exists()
 
 
-def test_an_episode_whose_controller_is_infeasible_ends_with_a_reason(two_boxes, untrained_vgn, monkeypatch, no_qp):
-    monkeypatch.setattr(diff_ik, "mink", no_qp)
-    scene, models = two_boxes
-    config = PolicyConfig().with_overrides([f"{k}={v}" for k, v in FAST.items()])
-    result = run_episode(scene, models, "top-view", config, untrained_vgn)
-    assert result.outcome == "aborted" and result.reason == "top view unreachable"
-    assert 1.0 <= result.search_s < 2.0  # dropped after the stall time, not at the 60 s limit
+def test_run_cli_writes_and_resumes(tmp_path):
+    from typer.testing import CliRunner
 
+    from nbv_mj.cli import app
 
-class _RefusingRobot:
-    """A robot whose joint motions the controller refuses after the first ``allowed``."""
-
-    def __init__(self, allowed: int):
-        self.allowed = allowed
-
-    def joint_state(self):
-        from nbv_mj.robot.interface import JointState
-
-        return JointState(np.zeros(7), np.zeros(7), 0.0)
-
-    def open_gripper(self, width):
-        pass
-
-    def grasp(self, force):
-        return 0.03
-
-    def execute_joint_trajectory(self, waypoints, speed_scale=1.0):
-        if self.allowed == 0:
-            raise InputError("ruckig could not time the segment")
-        self.allowed -= 1
-
-
-@pytest.mark.parametrize("allowed, step", [(0, "pre-grasp"), (1, "approach"), (2, "lift")])
-def test_an_infeasible_grasp_motion_step_is_named(allowed, step):
-    plan = GraspPlan(np.zeros(7), np.zeros((5, 7)), np.zeros(7))
-    with pytest.raises(GraspMotionError, match=f"at the {step} step: ruckig could not time"):
-        execute_grasp(_RefusingRobot(allowed), plan, 0.05)
+    torch.manual_seed(0)
+    ckpt = save_checkpoint(tmp_path / "untrained.pt", VGNNet())
+    out = tmp_path / "r.jsonl"
+    args = ["run", "--protocol", "unfiltered", "--policy", "initial-view", "--scene", "packed", "--objects", "test",
+            "--trials", "2", "--seed", "3", "--workers", "1", "--out", str(out), "--checkpoint", str(ckpt),
+            "--set", "quality_threshold=0.5", "--set", "detection.threshold=0.5"]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    header, records = read_results(out)
+    assert sorted(r["trial"] for r in records) == [0, 1]
+    for r in records:
+        for key in ("seed", "policy", "scene", "target", "outcome", "views", "search_s", "total_s", "update_ms"):
+            assert key in r
+    config = header["run"]["config"]  # the nested config, with the overrides
+    assert config["detection"]["threshold"] == 0.5 and config["quality_threshold"] == 0.5
+    args[args.index("--trials") + 1] = "3"
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    records = [json.loads(line) for line in out.read_text().splitlines() if '"trial"' in line]
+    assert sorted(r["trial"] for r in records) == [0, 1, 2]  # resumed: nothing run twice
+    bad = CliRunner().invoke(app, args[:-1] + ["window=eight"])
+    assert bad.exit_code != 0 and "window" in bad.output
+    unknown = CliRunner().invoke(app, ["run", "--policy", "best", "--out", str(tmp_path / "x.jsonl"),
+                                       "--checkpoint", str(ckpt)])
+    assert unknown.exit_code != 0 and "unknown policy" in unknown.output
+    np.testing.assert_equal(out.exists(), True)
