@@ -39,6 +39,36 @@ def height_limited_ik() -> type[HeightLimitedIK]:
     return HeightLimitedIK
 
 
+@pytest.fixture(scope="session")
+def tilted_tcp_pose():
+    """``tilted_tcp_pose(deg)``: a TCP pose at (0.5, 0, 0.03), closing along y, its approach tilted
+    ``deg`` from straight down (towards +x)."""
+    def pose(deg: float) -> np.ndarray:
+        a = np.radians(deg)
+        x = np.array([0.0, 1.0, 0.0])
+        z = np.array([np.sin(a), 0.0, -np.cos(a)])
+        return make_pose(np.column_stack([x, np.cross(z, x), z]), [0.50, 0.0, 0.03])
+
+    return pose
+
+
+@pytest.fixture(scope="session")
+def grid_with_block():
+    """``grid_with_block(lo_voxel, hi_voxel, observed=True, n=40)``: the (values, weights) of an
+    n^3 TSDF of free observed space with one solid block, its band observed negative (or, with
+    ``observed=False``, unknown)."""
+    def grid(lo_voxel, hi_voxel, observed: bool = True, n: int = 40):
+        values = np.ones((n, n, n), np.float32)
+        weights = np.ones((n, n, n), np.float32)
+        block = tuple(slice(a, b) for a, b in zip(lo_voxel, hi_voxel))
+        values[block] = -1.0
+        if not observed:
+            weights[block] = 0.0
+        return values, weights
+
+    return grid
+
+
 def _box_model(folder: Path, name: str, size: tuple[float, float, float], mass: float = 0.15):
     """A box object (one convex part) of ``size`` (x, y, z) in metres, centred on its origin."""
     import trimesh

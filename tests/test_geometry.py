@@ -2,7 +2,16 @@ import numpy as np
 import pytest
 
 from nbv_mj.errors import InputError
-from nbv_mj.geometry import Box, Intrinsics, check_depth, check_rigid, check_rigid_batch, invert, look_at
+from nbv_mj.geometry import (
+    Box,
+    Intrinsics,
+    check_depth,
+    check_rigid,
+    check_rigid_batch,
+    invert,
+    look_at,
+    steeper_approach,
+)
 
 
 def test_look_at_points_optical_axis_at_target():
@@ -113,3 +122,12 @@ def test_check_bbox_allows_the_margin():
     assert lo.shape == hi.shape == (3,)
     with pytest.raises(InputError, match="outside"):
         box.check_bbox([-0.04, 0.0, 0.0], [0.5, 0.5, 0.5], margin=0.01)
+
+
+def test_steeper_keeps_the_contacts_and_stops_at_straight_down(tilted_tcp_pose):
+    T = tilted_tcp_pose(50.0)
+    for deg, expected_tilt in ((15.0, 35.0), (30.0, 20.0), (90.0, 0.0)):
+        S = steeper_approach(T, deg)
+        assert np.allclose(S[:3, 3], T[:3, 3]) and np.allclose(S[:3, 0], T[:3, 0])  # same fingertips
+        assert np.isclose(np.degrees(np.arccos(-S[2, 2])), expected_tilt, atol=1e-6)
+        assert np.allclose(S[:3, :3].T @ S[:3, :3], np.eye(3))

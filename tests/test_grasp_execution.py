@@ -11,6 +11,7 @@ from nbv_mj.robot.grasp_execution import (
     GraspExecutionConfig,
     GraspMotionError,
     GraspPlan,
+    approach_poses,
     execute_grasp,
     grasp_plan_failure,
     judge_grasp,
@@ -135,3 +136,10 @@ def test_an_infeasible_grasp_motion_step_is_named(allowed, step):
     plan = GraspPlan(np.zeros(7), np.zeros((5, 7)), np.zeros(7))
     with pytest.raises(GraspMotionError, match=f"at the {step} step: ruckig could not time"):
         execute_grasp(_RefusingRobot(allowed), plan, 0.05)
+
+
+def test_approach_poses_run_from_the_pregrasp_to_the_grasp():
+    down = np.diag([1.0, -1.0, -1.0])  # TCP z (approach) pointing down
+    poses = approach_poses(make_pose(down, [0.1, 0.1, 0.05]), 0.06, 4)
+    assert poses.shape == (5, 4, 4)
+    assert poses[0, 2, 3] == pytest.approx(0.11) and poses[-1, 2, 3] == pytest.approx(0.05)

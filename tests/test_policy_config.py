@@ -81,3 +81,30 @@ def test_every_parameter_name_can_be_set():
             value = getattr(value, part)
         raw = ",".join(map(str, value)) if isinstance(value, tuple) else str(value)
         assert defaults.with_overrides([f"{name}={raw}"]) == defaults, name
+
+
+def test_candidates_use_the_detection_threshold_and_stability_keeps_epsilon():
+    config = PolicyConfig().with_overrides(["detection.threshold=0.65"])
+    assert config.detection.threshold == 0.65 and config.quality_threshold == 0.9
+    assert PolicyConfig().detection.threshold == 0.7  # ours, below VGN's 0.9
+
+
+def test_thresholds_outside_the_unit_interval_are_refused():
+    with pytest.raises(ConfigError, match="threshold"):
+        PolicyConfig().with_overrides(["detection.threshold=1.5"])
+    with pytest.raises(ConfigError, match="quality_threshold"):
+        PolicyConfig().with_overrides(["quality_threshold=0"])
+
+
+def test_candidates_use_the_configured_nms_window():
+    assert PolicyConfig().detection.nms_window == 5
+    assert PolicyConfig().with_overrides(["detection.nms_window=1"]).detection.nms_window == 1
+    with pytest.raises(ConfigError, match="nms_window"):
+        PolicyConfig().with_overrides(["detection.nms_window=4"])
+
+
+def test_steeper_approach_angles_outside_0_to_90_degrees_are_refused():
+    with pytest.raises(ConfigError, match="steeper_approaches_deg"):
+        PolicyConfig().with_overrides(["selection.steeper_approaches_deg=15,120"])
+    off = PolicyConfig().with_overrides(["selection.steeper_approaches_deg="])
+    assert off.selection.steeper_approaches_deg == ()

@@ -1,0 +1,123 @@
+"""Grasp selection: the best grasp on the target is one the arm can also approach and lift, with
+steeper variants of unreachable approaches and the hand and joint path checked against the map."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+from nbv_mj.errors import ConfigError
+from nbv_mj.geometry import make_pose
+from nbv_mj.grasping.grasp import Grasp
+from nbv_mj.policies.config import SelectionConfig
+from nbv_mj.policies.scene_map import SceneMap
+from nbv_mj.policies.selection import GraspSelector
+from nbv_mj.robot.ik import IKResult
+
+BOX = np.array([0.48, -0.03, 0.0]), np.array([0.52, 0.03, 0.06])
+WIDE_BOX = np.array([0.47, -0.03, 0.0]), np.array([0.53, 0.03, 0.06])  # 6 cm, for the map checks
+N, VOXEL = 40, 0.0075  # the paper's 30 cm map
+DOWN = np.diag([1.0, -1.0, -1.0])  # TCP z (approach) pointing down, fingers closing along x
+
+
+def _top_down_grasp(x: float, z: float, quality: float) -> Grasp:
+    T = make_pose(np.diag([1.0, -1.0, -1.0]), [x, 0.0, z])  # approach (z) points down
+    return Grasp(T, T, 0.04, quality, (0, 0, 0))
+
+
+def _selector(ik, config: SelectionConfig = SelectionConfig(), box=BOX) -> GraspSelector:
+    """Selection around the test box in the paper's 30 cm map."""
+    scene_map = SceneMap(0.3, N, 0.05)
+    scene_map.reset(*box)
+    return GraspSelector(config, scene_map, ik)
+
+
+@pytest.fixture
+def make_selector(height_limited_ik):
+    """``make_selector(config)``: selection around ``WIDE_BOX``, every pose reachable."""
+    return lambda config: _selector(height_limited_ik(1.0), config, WIDE_BOX)
+
+
+def test_selects_the_best_grasp_with_a_whole_motion_plan(height_limited_ik):
+    ik = height_limited_ik(max_z=1.0)
+    best, second = _top_down_grasp(0.50, 0.03, 0.97), _top_down_grasp(0.505, 0.03, 0.93)
+    chosen = _selector(ik).select([best, second], np.zeros(7))
+    assert chosen is not None and chosen.grasp.quality == 0.97
+    # The plan runs from the pre-grasp 6 cm above down to the grasp; the lift was solved too.
+    assert chosen.plan.approach_q[0][0] > chosen.plan.approach_q[-1][0]
+    assert np.isclose(chosen.q[0], 0.03)
+    assert any(np.isclose(p[2], 0.13) for p in ik.solved)  # lifted 10 cm
+
+
+def test_rejects_a_grasp_whose_pregrasp_is_out_of_reach(height_limited_ik):
+    # The grasp pose itself is reachable (z = 3 cm), its pre-grasp (9 cm) is not: the grasp
+    # must not be chosen, because it could never be executed.
+    chosen = _selector(height_limited_ik(max_z=0.05)).select([_top_down_grasp(0.50, 0.03, 0.97)], np.zeros(7))
+    assert chosen is None
+
+
+def test_rejects_grasps_with_a_fingertip_outside_the_box(height_limited_ik):
+    off_target = _top_down_grasp(0.56, 0.03, 0.99)  # 4 cm past the box's +x face
+    on_target = _top_down_grasp(0.50, 0.03, 0.91)
+    chosen = _selector(height_limited_ik(max_z=1.0)).select([off_target, on_target], np.zeros(7))
+    assert chosen is not None and chosen.grasp.quality == 0.91
+
+
+class TiltLimitedIK:
+    """A stand-in IK that reaches every pose whose approach is within ``max_deg`` of straight down."""
+
+    def __init__(self, max_deg: float) -> None:
+        self.max_deg = max_deg
+
+    def solve(self, T: np.ndarray, seed: np.ndarray) -> IKResult:
+        tilt = np.degrees(np.arccos(np.clip(-T[2, 2], -1.0, 1.0)))
+        return IKResult(np.full(7, T[2, 3]), bool(tilt < self.max_deg), 0.0, 0.0, 1)
+
+
+def test_an_unreachable_approach_is_replaced_by_a_steeper_one(tilted_tcp_pose):
+    T = tilted_tcp_pose(50.0)
+    grasp = Grasp(T, T, 0.04, 0.95, (0, 0, 0))
+    chosen = _selector(TiltLimitedIK(max_deg=25.0)).select([grasp], np.zeros(7))
+    assert chosen is not None and np.isclose(np.degrees(np.arccos(-chosen.grasp.T_base_tcp[2, 2])), 20.0)
+    assert np.allclose(chosen.grasp.T_base_tcp[:3, 3], grasp.T_base_tcp[:3, 3])
+    # Off, the grasp has no plan.
+    off = _selector(TiltLimitedIK(max_deg=25.0), SelectionConfig(steeper_approaches_deg=()))
+    assert off.select([grasp], np.zeros(7)) is None
+
+
+def test_selection_skips_a_grasp_whose_hand_enters_the_map(make_selector, grid_with_block):
+    selector = make_selector(SelectionConfig(map_collision_depth=0.015))
+    T_base_task = selector.map.T_base_task
+    # Observed solid block on the +x side of the box, tall enough for the palm to hit.
+    values, weights = grid_with_block((int(0.21 / VOXEL), 14, 0), (int(0.24 / VOXEL), 26, 20))
+    wp.copy(selector.map.tsdf.values_wp, wp.array(values, dtype=wp.float32, device="cpu"))
+    wp.copy(selector.map.tsdf.weights_wp, wp.array(weights, dtype=wp.float32, device="cpu"))
+
+    def grasp(R, quality):
+        T_task = make_pose(R, [0.15, 0.15, 0.03 + 0.05])
+        return Grasp(T_task, T_base_task @ T_task, 0.04, quality, (20, 20, 10))
+
+    along_x = grasp(DOWN, 0.97)  # palm reaches across the block
+    along_y = grasp(np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]), 0.91)  # palm along y
+    chosen = selector.select([along_x, along_y], np.zeros(7))
+    assert chosen is not None and chosen.grasp.quality == 0.91
+    assert make_selector(SelectionConfig()).hand_blocked(along_x.T_task_tcp) is False
+
+
+def test_a_collision_depth_the_tsdf_cannot_see_is_refused_up_front(make_selector):
+    with pytest.raises(ConfigError, match="map_collision_depth"):
+        SelectionConfig(map_collision_depth=-0.01)
+    with pytest.raises(ConfigError, match="truncation"):  # 4 voxels = 3 cm
+        make_selector(SelectionConfig(map_collision_depth=0.05))
+
+
+def test_the_joint_path_to_the_pregrasp_is_checked_against_the_map(make_selector, grid_with_block):
+    # A stand-in forward kinematics moving the hand along x through an observed wall, far above
+    # the target: the approach itself is free, the way to its pre-grasp is not.
+    selector = make_selector(SelectionConfig(map_collision_depth=0.005))
+    values, weights = grid_with_block((10, 0, 25), (12, N, N))  # a wall across x at 7.5-9 cm, z > 19 cm
+    origin = selector.map.T_base_task[:3, 3]
+    selector.ik.forward = lambda q: make_pose(DOWN, origin + [q[0], 0.15, 0.25])
+    grids = (values, weights)
+    assert selector.path_blocked(np.array([0.02] * 7), np.array([0.25] * 7), grids)
+    assert not selector.path_blocked(np.array([0.2] * 7), np.array([0.28] * 7), grids)  # the palm spans +-10 cm
+    assert not make_selector(SelectionConfig()).path_blocked(np.zeros(7), np.ones(7))
