@@ -1,16 +1,25 @@
-"""Smoke tests of the CLI commands that other tests do not drive (sweep, clutter, objects help),
-and of how the CLI reports errors and warnings."""
+"""The CLI commands that other tests do not drive (sweep, clutter, scene, objects help), and how
+the CLI reports errors and warnings."""
 
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
+import numpy as np
+import pytest
 import torch
 import typer
+from PIL import Image
 from typer.testing import CliRunner
 
 from nbv_mj.cli import app
 from nbv_mj.grasping.checkpoint import save_checkpoint
 from nbv_mj.grasping.network import VGNNet
+from nbv_mj.paths import asset_path
+from nbv_mj.sim.scenes import make_scene
+from nbv_mj.workspace import WORKSPACE
 
 
 def test_sweep_runs_each_value_and_plots(tmp_path):
@@ -96,3 +105,46 @@ def test_every_command_reports_bad_input_in_one_line_and_writes_nothing(tmp_path
         assert res.output.startswith("error: ") and res.output.strip().count("\n") == 0, (name, res.output)
         assert "Traceback" not in res.output
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]  # validated before writing
+
+
+FAVOURABLE = str(asset_path("scenes", "generated", "a_favourable.yaml"))  # no VGN folder needed
+
+
+@pytest.mark.parametrize("kind", ["packed", "pile", FAVOURABLE])
+def test_scene_command_writes_json_and_images(kind, tmp_path):
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["scene", "--scene", kind, "--seed", "1", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    doc = json.loads((out / "scene.json").read_text())
+    assert doc["seed"] == 1 and doc["target"] in [o["name"] for o in doc["objects"]]
+    lo, hi = np.array(doc["bbox_min"]), np.array(doc["bbox_max"])
+    assert np.all(hi > lo) and WORKSPACE.contains((lo + hi) / 2)
+    assert len(doc["arm_q"]) == 7
+    depth = np.array(Image.open(out / "depth.png"))
+    seg = np.array(Image.open(out / "segmentation.png"))
+    assert depth.dtype == np.uint16 and depth.shape == (480, 640)
+    assert 300 < np.median(depth[depth > 0]) < 1000  # mm: the table 0.5-0.7 m away
+    target_label = 1 + [o["name"] for o in doc["objects"]].index(doc["target"])
+    assert np.count_nonzero(seg == target_label) >= 100
+    assert set(np.unique(seg)) <= set(range(len(doc["objects"]) + 1))
+
+
+def test_console_script_matches_in_process_scene(tmp_path):
+    # A fresh process (the installed nbv-mj entry point) places the same objects at the same
+    # poses as this one.
+    script = Path(sys.executable).with_name("nbv-mj")
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    subprocess.run([str(script), "scene", "--scene", "packed", "--seed", "2", "--out",
+                    str(tmp_path / "cli")], check=True, env=env, capture_output=True, timeout=120)
+    scene, _ = make_scene("packed", 2)
+    written = json.loads((tmp_path / "cli" / "scene.json").read_text())
+    assert written["objects"] == scene.to_json()["objects"]
+    for name in ("depth.png", "segmentation.png"):
+        assert (tmp_path / "cli" / name).stat().st_size > 0
+
+
+def test_scene_command_reports_bad_input_without_a_traceback(tmp_path):
+    result = CliRunner().invoke(app, ["scene", "--scene", "heap", "--out", str(tmp_path)])
+    assert result.exit_code != 0
+    assert "unknown scene 'heap'" in result.output
+    assert "Traceback" not in result.output
