@@ -300,3 +300,44 @@ def untrained_net():
 
     torch.manual_seed(0)
     return VGNNet().eval()
+
+
+@pytest.fixture(scope="session")
+def fused_generated_scene():
+    """Depth rendered in a generated packed scene (test split, seed 6) at 1/4 resolution, the
+    initial view and a shifted one, fused into the policy's target-centred cube by the Warp
+    kernel and by the numpy reference. A namespace: target, T_base_task, intrinsics, volume (the
+    Warp TSDFVolume), values and weights (the reference's)."""
+    from types import SimpleNamespace
+
+    from nbv_mj.geometry import Intrinsics, invert
+    from nbv_mj.kernels import numpy_tsdf
+    from nbv_mj.kernels.tsdf import TSDFVolume
+    from nbv_mj.policies.config import PolicyConfig
+    from nbv_mj.policies.scene_map import task_frame
+    from nbv_mj.sim.robot import SimRobot
+    from nbv_mj.sim.scenes import make_scene
+    from nbv_mj.sim.simulation import Simulation
+    from nbv_mj.sim.targets import select_target
+
+    intr = Intrinsics.centred(160, 120, fx=135.0)  # 1/4 resolution: the reference is slow
+    scene, models = make_scene("packed", 6, "test")
+    sim = Simulation(scene, models, intrinsics=intr)
+    robot = SimRobot(sim)
+    target = select_target(sim, robot.camera)
+    config = PolicyConfig()
+    T_base_task = task_frame(target.bbox_min, target.bbox_max, config.tsdf_size, config.task_floor_offset)
+    volume = TSDFVolume(config.tsdf_size, config.tsdf_resolution)
+    values = np.zeros((40, 40, 40), np.float32)
+    weights = np.zeros((40, 40, 40), np.float32)
+    frames = [robot.depth_frame()]
+    robot.command_camera_twist(np.array([0.0, 0.05, 0.0, 0.0, 0.0, 0.0]), 1.0)  # a second, shifted view
+    frames.append(robot.depth_frame())
+    robot.camera.close()
+    for f in frames:
+        T_task_cam = invert(T_base_task) @ f.T_base_cam
+        volume.integrate(f.depth, f.intrinsics, T_task_cam)
+        values, weights = numpy_tsdf.integrate(values, weights, f.depth, f.intrinsics, T_task_cam,
+                                              volume.voxel_size, volume.truncation)
+    return SimpleNamespace(target=target, T_base_task=T_base_task, intrinsics=intr, volume=volume,
+                           values=values, weights=weights)

@@ -1,4 +1,5 @@
-"""Rear-side information gain in Warp (CPU backend): the rule, the numpy reference, edge cases, bad input."""
+"""Rear-side information gain in Warp (CPU backend): the rule, the numpy reference (on hand-made
+volumes and in a generated scene), edge cases, bad input."""
 
 from __future__ import annotations
 
@@ -9,9 +10,10 @@ import pytest
 import warp as wp
 
 from nbv_mj.errors import InputError
-from nbv_mj.geometry import Intrinsics, look_at, make_pose
+from nbv_mj.geometry import Intrinsics, invert, look_at, make_pose
 from nbv_mj.kernels import RearSideGain, rear_side_gain
 from nbv_mj.kernels import reference as ref
+from nbv_mj.planning.views import ViewSphere
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 CAMERA = Intrinsics()  # 640x480; the tests cast few rays through `downsample`
@@ -258,3 +260,19 @@ def test_mismatched_devices() -> None:
     values = wp.zeros((8, 8, 8), dtype=wp.float32, device="cpu")
     with pytest.raises(InputError, match="mismatched|not available"):
         rear_side_gain(values, values, 0.05, _VIEWS, CAMERA, 10, [0.1] * 3, [0.3] * 3, device="cuda:0")
+
+
+def test_gain_matches_the_reference_in_a_generated_scene(fused_generated_scene):
+    """The 16 candidate views' rear-side gains on the fused generated scene (conftest): Warp on
+    its TSDF equals the reference on the reference's TSDF."""
+    fused = fused_generated_scene
+    target, T_base_task, intr, volume = fused.target, fused.T_base_task, fused.intrinsics, fused.volume
+    views = ViewSphere.around(target.bbox_min, target.bbox_max).candidates()
+    T_task_cams = invert(T_base_task)[None] @ views
+    lo, hi = target.bbox_min - T_base_task[:3, 3], target.bbox_max - T_base_task[:3, 3]
+    gains = rear_side_gain(volume.values, volume.weights, volume.voxel_size, T_task_cams, intr, 2.0, lo, hi,
+                           (intr.near, 1.0))
+    ref_gains, _ = ref.rear_side_gain(fused.values, fused.weights, volume.voxel_size, T_task_cams, intr, 2.0,
+                                      lo, hi, (intr.near, 1.0))
+    np.testing.assert_array_equal(gains, ref_gains)
+    assert len(gains) == 16 and gains.sum() > 0  # the views do reveal hidden target voxels here

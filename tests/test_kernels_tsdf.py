@@ -1,4 +1,5 @@
-"""TSDF fusion in Warp (CPU backend) against the numpy reference, the grid convention, and bad input."""
+"""TSDF fusion in Warp (CPU backend) against the numpy reference (on hand-made views and in a
+generated scene), the grid convention, and bad input."""
 
 from __future__ import annotations
 
@@ -194,3 +195,12 @@ def test_bad_construction_and_device() -> None:
     if wp.get_cuda_device_count() == 0:
         with pytest.raises(InputError, match="not available"):
             TSDFVolume(resolution=8, device="cuda:0")
+
+
+def test_fusion_matches_the_reference_in_a_generated_scene(fused_generated_scene):
+    """Two wrist-camera views of a generated packed scene (conftest): Warp and numpy agree."""
+    fused = fused_generated_scene
+    np.testing.assert_allclose(fused.volume.values, fused.values, atol=1e-5)
+    np.testing.assert_array_equal(fused.volume.weights, fused.weights)
+    observed = fused.weights > 0
+    assert observed.mean() > 0.05 and (fused.values[observed] < 0).any()  # a real, non-trivial TSDF
