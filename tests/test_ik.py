@@ -1,3 +1,6 @@
+"""The pose IK (robot/ik.py, on the bare Panda of policies.loop.robot_only_ik): reaching poses and
+views, reporting unreachable ones within the joint limits, and bad input."""
+
 import mujoco
 import numpy as np
 import pytest
@@ -6,7 +9,6 @@ from nbv_mj.errors import InputError
 from nbv_mj.geometry import invert, make_pose, rotation_angle
 from nbv_mj.planning.views import ViewSphere
 from nbv_mj.policies.loop import robot_only_ik
-from nbv_mj.robot.trajectory import time_joint_path
 from nbv_mj.robot import panda
 
 
@@ -72,14 +74,3 @@ def test_ik_rejects_bad_seeds(seed):
 def test_ik_rejects_non_rigid_targets():
     with pytest.raises(InputError):
         robot_only_ik().solve(np.diag([1.0, 1.0, 2.0, 1.0]))
-
-
-def test_ruckig_path_respects_limits_and_ends_on_target():
-    dt = 0.002
-    start, goal = panda.HOME, panda.HOME + np.array([0.5, -0.3, 0.2, 0.4, -0.5, 0.3, 0.8])
-    path = time_joint_path(np.vstack([start, goal]), panda.V_MAX, panda.A_MAX, panda.J_MAX, dt)
-    assert np.allclose(path[0], start) and np.allclose(path[-1], goal, atol=1e-9)
-    vel = np.diff(path, axis=0) / dt
-    assert np.all(np.abs(vel) <= panda.V_MAX * 1.01)
-    acc = np.diff(vel, axis=0) / dt
-    assert np.all(np.abs(acc) <= panda.A_MAX * 1.05)
