@@ -277,6 +277,22 @@ def box_set(tmp_path_factory) -> Path:
     return folder
 
 
+@pytest.fixture(scope="module")
+def box_world(box_set):
+    """A :class:`GraspWorld` of box_a standing alone at (0.5, 0) with datagen's camera (one per
+    test module)."""
+    from nbv_mj.sim.object_sets import load_object_set
+    from nbv_mj.sim.scenes.model import PlacedObject, Scene
+    from nbv_mj.training.datagen import DatagenConfig
+    from nbv_mj.training.grasp_trial import GraspWorld
+    from nbv_mj.training.rig import camera_hook
+
+    models = {m.name: m for m in load_object_set(box_set)}
+    box = PlacedObject("object_0", "box_a", (0.5, 0.0, 0.0), (1, 0, 0, 0))
+    scene = Scene("packed", 0, str(box_set), (box,), (0.0,) * 7)
+    return GraspWorld(scene, models, extra_hooks=(camera_hook(DatagenConfig().intrinsics),))
+
+
 @pytest.fixture(scope="session")
 def datagen_config(box_set):
     """``datagen_config(out, **changes)``: a tiny seeded :class:`DatagenConfig` on ``box_set``
@@ -284,8 +300,8 @@ def datagen_config(box_set):
     from nbv_mj.training.datagen import DatagenConfig
 
     def make(out: Path, **changes) -> DatagenConfig:
-        base = dict(scene="packed", objects=str(box_set), grasps=12, grasps_per_scene=6, workers=1,
-                    out=str(out), seed=3, views=(1, 2), progress=False)
+        base = {"scene": "packed", "objects": str(box_set), "grasps": 12, "grasps_per_scene": 6,
+                "workers": 1, "out": str(out), "seed": 3, "views": (1, 2), "progress": False}
         return DatagenConfig(**{**base, **changes})
 
     return make
@@ -310,9 +326,10 @@ def fused_generated_scene():
     Warp TSDFVolume), values and weights (the reference's)."""
     from types import SimpleNamespace
 
-    from nbv_mj.geometry import Intrinsics, invert
     from nbv_mj.kernels import numpy_tsdf
     from nbv_mj.kernels.tsdf import TSDFVolume
+
+    from nbv_mj.geometry import Intrinsics, invert
     from nbv_mj.policies.config import PolicyConfig
     from nbv_mj.policies.scene_map import task_frame
     from nbv_mj.sim.robot import SimRobot

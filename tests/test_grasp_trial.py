@@ -1,0 +1,44 @@
+"""Grasp trials in the free-hand world (``GraspWorld``): success, empty space and collision on a
+lone box, independent trials, and the yaws the hand is free at."""
+
+import numpy as np
+import pytest
+
+from nbv_mj.geometry import make_pose
+from nbv_mj.training.grasp_trial import Outcome
+
+# TCP x (closing) along world y, z (approach) straight down.
+TOP_DOWN = np.column_stack([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+
+
+def test_centred_top_down_grasp_on_box_succeeds(box_world):
+    result = box_world.trial(make_pose(TOP_DOWN, [0.5, 0.0, 0.06]))  # 2 cm below the top face
+    assert result.outcome == Outcome.SUCCESS
+    assert result.width == pytest.approx(0.03, abs=2e-3)  # closes on box_a's 3 cm side (conftest)
+
+
+def test_grasp_on_empty_space_fails(box_world):
+    result = box_world.trial(make_pose(TOP_DOWN, [0.5, 0.12, 0.05]))
+    assert result.outcome == Outcome.EMPTY and not result.success
+
+
+def test_grasp_into_the_box_collides(box_world):
+    # TCP 6 cm below the top face: the palm (4.5 cm behind the TCP) would be inside the box.
+    result = box_world.trial(make_pose(TOP_DOWN, [0.5, 0.0, 0.02]))
+    assert result.outcome == Outcome.COLLISION
+
+
+def test_trials_are_independent(box_world):
+    pose = make_pose(TOP_DOWN, [0.5, 0.0, 0.06])
+    first = box_world.trial(pose)
+    box_world.trial(make_pose(TOP_DOWN, [0.52, 0.0, 0.07]))
+    assert box_world.trial(pose) == first
+
+
+def test_free_yaws_on_top_and_next_to_the_table(box_world):
+    yaws = 2 * np.pi * np.arange(12) / 12
+    # From the top the box is at most 5.9 cm across: every yaw fits the 8 cm opening.
+    assert box_world.free_yaws(make_pose(TOP_DOWN, [0.5, 0.0, 0.06]), yaws).all()
+    # Approaching the box's side 1.5 cm above the table: the palm or a finger hits the table.
+    side = np.column_stack([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+    assert not box_world.free_yaws(make_pose(side, [0.49, 0.0, 0.015]), yaws).any()
