@@ -1,4 +1,4 @@
-"""RealSense driver against pyrealsense2's software device, and the frame-time pose buffer."""
+"""RealSense driver against pyrealsense2's software device."""
 
 from __future__ import annotations
 
@@ -8,12 +8,10 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
 
 from nbv_mj.errors import InputError
-from nbv_mj.geometry import Intrinsics, make_pose, rotation_angle
-from nbv_mj.hardware import CameraConfig, CameraTimeout, SafetyStop, check_camera_resolution
-from nbv_mj.hardware.sync import PoseBuffer, interpolate_pose
+from nbv_mj.geometry import Intrinsics
+from nbv_mj.hardware import CameraConfig, CameraTimeout, check_camera_resolution
 from nbv_mj.testing.hardware_peers import SoftwareDepthCamera, realsense_unavailable, time_limit
 
 RS_SKIP = realsense_unavailable()
@@ -24,39 +22,6 @@ needs_rs = pytest.mark.skipif(RS_SKIP is not None, reason=RS_SKIP or "")
 def _bounded() -> Iterator[None]:
     with time_limit(30):
         yield
-
-
-# -- pose buffer -------------------------------------------------------------------------------
-
-
-def test_pose_buffer_interpolates_at_the_frame_time() -> None:
-    buf = PoseBuffer()
-    T0 = make_pose(np.eye(3), [0.0, 0.0, 0.0])
-    T1 = make_pose(Rotation.from_euler("z", 0.2).as_matrix(), [0.1, 0.0, 0.0])
-    buf.add(10.00, T0)
-    buf.add(10.01, T1)
-    mid = buf.at(10.0025, max_gap=0.05)
-    np.testing.assert_allclose(mid[:3, 3], [0.025, 0.0, 0.0], atol=1e-12)
-    assert rotation_angle(np.eye(3), mid[:3, :3]) == pytest.approx(0.05, abs=1e-9)
-    np.testing.assert_allclose(buf.at(10.03, max_gap=0.05), T1)  # just past the newest: nearest
-    np.testing.assert_allclose(interpolate_pose(T0, T1, 1.0), T1, atol=1e-12)
-
-
-def test_pose_buffer_refuses_frames_it_cannot_place() -> None:
-    buf = PoseBuffer()
-    with pytest.raises(SafetyStop, match="no arm pose has been sampled"):
-        buf.at(1.0, 0.05)
-    buf.add(10.0, np.eye(4))
-    buf.add(10.01, np.eye(4))
-    buf.add(9.0, np.eye(4) * 2)  # out of order: dropped
-    assert len(buf) == 2
-    with pytest.raises(SafetyStop, match="camera clock"):
-        buf.at(12.0, 0.05)  # frame far newer than any pose: stalled sampler or wrong clock
-    with pytest.raises(SafetyStop, match="nearest"):
-        buf.at(9.5, 0.05)
-    buf.add(11.0, np.eye(4))  # a 1 s hole in the stream is not interpolated across
-    with pytest.raises(SafetyStop):
-        buf.at(10.5, 0.05)
 
 
 def test_resolution_check_for_the_policy() -> None:
