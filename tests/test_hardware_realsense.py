@@ -11,7 +11,7 @@ import pytest
 
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import Intrinsics
-from nbv_mj.hardware import CameraConfig, CameraTimeout, check_camera_resolution
+from nbv_mj.hardware import CameraConfig, CameraTimeout
 from nbv_mj.testing.hardware_peers import SoftwareDepthCamera, realsense_unavailable, time_limit
 
 RS_SKIP = realsense_unavailable()
@@ -22,14 +22,6 @@ needs_rs = pytest.mark.skipif(RS_SKIP is not None, reason=RS_SKIP or "")
 def _bounded() -> Iterator[None]:
     with time_limit(30):
         yield
-
-
-def test_resolution_check_for_the_policy() -> None:
-    grid = check_camera_resolution(Intrinsics(), 10.0)
-    assert (grid.width, grid.height) == (64, 48)
-    check_camera_resolution(Intrinsics.centred(848, 480, 420.0), 10.0)
-    with pytest.raises(InputError, match="information-gain rays"):
-        check_camera_resolution(Intrinsics.centred(160, 120, 135.0), 10.0)
 
 
 # -- software device ----------------------------------------------------------------------------

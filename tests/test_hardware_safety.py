@@ -1,5 +1,6 @@
 """The hardware's safety math (pure): camera twists mapped to the end-effector, speed limits that
-scale the whole twist, the camera and TCP boxes, joint waypoint checks, and the target box."""
+scale the whole twist, the camera and TCP boxes, joint waypoint checks, the target box, and the
+camera resolution the policy needs."""
 
 from pathlib import Path
 
@@ -9,8 +10,8 @@ import yaml
 from scipy.spatial.transform import Rotation
 
 from nbv_mj.errors import InputError
-from nbv_mj.geometry import Box, make_pose
-from nbv_mj.hardware import SafetyConfig, UnsafeCommand, parse_bbox
+from nbv_mj.geometry import Box, Intrinsics, make_pose
+from nbv_mj.hardware import SafetyConfig, UnsafeCommand, check_camera_resolution, parse_bbox
 from nbv_mj.hardware.safety import (
     JOINT_LIMITS,
     box_scale,
@@ -96,3 +97,11 @@ def test_parse_bbox(tmp_path: Path) -> None:
         parse_bbox(path=tmp_path / "missing.yaml")
     with pytest.raises(InputError, match="either"):
         parse_bbox()
+
+
+def test_resolution_check_for_the_policy() -> None:
+    grid = check_camera_resolution(Intrinsics(), 10.0)
+    assert (grid.width, grid.height) == (64, 48)
+    check_camera_resolution(Intrinsics.centred(848, 480, 420.0), 10.0)
+    with pytest.raises(InputError, match="information-gain rays"):
+        check_camera_resolution(Intrinsics.centred(160, 120, 135.0), 10.0)
