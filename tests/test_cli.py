@@ -15,6 +15,7 @@ from PIL import Image
 from typer.testing import CliRunner
 
 from nbv_mj.cli import app
+from nbv_mj.experiments.results import read_results
 from nbv_mj.grasping.checkpoint import save_checkpoint
 from nbv_mj.grasping.network import VGNNet
 from nbv_mj.paths import asset_path
@@ -34,8 +35,13 @@ def test_sweep_runs_each_value_and_plots(tmp_path):
     assert summary["param"] == "window" and set(summary["results"]) == {"2", "3"}
     assert (summary["protocol"], summary["objects"]) == ("unfiltered", "test")
     assert summary["results"]["2"]["acceptance_rate"] == 1.0 and not summary["results"]["2"]["filtered"]
-    assert (out / "sweep.png").stat().st_size > 0
-    assert (out / "window=2.jsonl").exists() and (out / "window=3.jsonl").exists()
+    with Image.open(out / "sweep.png") as png:
+        assert png.size[0] > 200 and png.size[1] > 200
+    for value in (2, 3):  # one run per value, each with its value in the header and one trial
+        header, records = read_results(out / f"window={value}.jsonl")
+        assert header["run"]["config"]["window"] == value and [r["trial"] for r in records] == [0]
+        row = summary["results"][str(value)]
+        assert row["n"] + row["no_motion_plan"] + row["errors"] == 1  # the one trial, counted once
 
 
 def test_clutter_writes_its_summary(tmp_path):
@@ -47,6 +53,11 @@ def test_clutter_writes_its_summary(tmp_path):
     assert summary["config"]["checkpoint"] is None  # 'shipped' names the default weights
     assert {"scene", "rounds", "gsr", "dr", "attempts"} <= set(summary)
     assert summary["rounds"] == 1 and 0.0 <= summary["gsr"] <= 1.0 and 0.0 <= summary["dr"] <= 1.0
+    # The summary is the rates of the round written beside it.
+    (round_row,) = [json.loads(line) for line in out.with_suffix(".rounds.jsonl").read_text().splitlines()]
+    assert round_row["round"] == 0 and summary["attempts"] == round_row["attempts"] >= 1
+    assert summary["gsr"] == round_row["successes"] / round_row["attempts"]
+    assert summary["dr"] == round_row["removed"] / round_row["initial"]
 
 
 def test_bad_scene_and_policy_names_fail_cleanly(tmp_path):
@@ -140,7 +151,8 @@ def test_console_script_matches_in_process_scene(tmp_path):
     written = json.loads((tmp_path / "cli" / "scene.json").read_text())
     assert written["objects"] == scene.to_json()["objects"]
     for name in ("depth.png", "segmentation.png"):
-        assert (tmp_path / "cli" / name).stat().st_size > 0
+        with Image.open(tmp_path / "cli" / name) as png:
+            assert png.size == (640, 480)
 
 
 def test_scene_command_reports_bad_input_without_a_traceback(tmp_path):

@@ -98,7 +98,12 @@ def test_grasp_through_a_neighbour_has_no_motion_plan(box, resting_box, hand_sce
     assert plan_grasp(ik, _top_down(centre), ik.home_q, CONFIG, checker) is None
     # Turned 90 degrees the fingers close along x, away from the neighbour: a valid plan.
     along_x = _top_down(centre, closing=(1.0, 0.0, 0.0))
-    assert plan_grasp(ik, along_x, ik.home_q, CONFIG, checker) is not None
+    plan = plan_grasp(ik, along_x, ik.home_q, CONFIG, checker)
+    assert plan is not None and len(plan.approach_q) == CONFIG.approach_steps + 1
+    # The plan starts at the pre-grasp straight above the grasp and ends at the grasp itself.
+    above = along_x[:3, 3] + [0.0, 0.0, CONFIG.pregrasp_offset]
+    np.testing.assert_allclose(ik.forward(plan.pregrasp_q)[:3, 3], above, atol=2e-3)
+    np.testing.assert_allclose(ik.forward(plan.approach_q[-1])[:3, 3], along_x[:3, 3], atol=2e-3)
 
 
 @pytest.mark.parametrize("lifted, width, held, success", [

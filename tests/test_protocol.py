@@ -89,7 +89,7 @@ def test_the_same_seed_draws_the_same_accepted_scene_for_every_policy(vgn):
     a = draw_reference_scene(1234, "test", vgn, AcceptanceCounter())
     b = draw_reference_scene(1234, "test", vgn, AcceptanceCounter())
     assert a[0].to_json() == b[0].to_json() and a[2] == b[2]
-    assert a[0].target is not None
+    assert a[0].target in a[0].object_names()
 
 
 def test_a_detector_that_accepts_nothing_is_a_one_line_error(tmp_path):

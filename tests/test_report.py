@@ -2,7 +2,9 @@
 
 import json
 
+import numpy as np
 import pytest
+from PIL import Image
 from typer.testing import CliRunner
 
 from nbv_mj.cli import app
@@ -47,8 +49,11 @@ def test_report_reproduces_a_hand_computed_table(tmp_path):
     printed = write_report([tmp_path / "nbv.jsonl", tmp_path / "top-view.jsonl"], tmp_path / "report")
     assert json.loads((tmp_path / "report" / "summary.json").read_text()) == json.loads(json.dumps(s))
     assert printed.splitlines()[-1] == "error: nbv trial 5 (seed 9): ValueError: boom"
-    for name in ("summary.json", "table.md", "compute_breakdown.png", "sr_search_time.png"):
-        assert (tmp_path / "report" / name).stat().st_size > 0
+    assert (tmp_path / "report" / "table.md").read_text().strip() == table.strip()
+    for name in ("compute_breakdown.png", "sr_search_time.png"):
+        with Image.open(tmp_path / "report" / name) as png:  # a real, non-blank plot
+            assert png.size[0] > 200 and png.size[1] > 200
+            assert np.asarray(png.convert("L")).std() > 5
 
 
 def test_a_file_without_a_header_naming_the_policy_is_refused_in_one_line(tmp_path):
