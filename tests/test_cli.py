@@ -160,3 +160,12 @@ def test_scene_command_reports_bad_input_without_a_traceback(tmp_path):
     assert result.exit_code != 0
     assert "unknown scene 'heap'" in result.output
     assert "Traceback" not in result.output
+
+
+def test_cli_refuses_an_unknown_protocol(tmp_path):
+    out = tmp_path / "r.jsonl"
+    res = CliRunner().invoke(app, ["run", "--protocol", "paper", "--out", str(out)])
+    assert res.exit_code == 2 and "unknown protocol 'paper'" in res.output and "Traceback" not in res.output
+    assert not out.exists()
+    res = CliRunner().invoke(app, ["run", "--objects", "vgn:packed/val", "--out", str(out)])
+    assert res.exit_code == 2 and "unknown object set 'vgn:packed/val'" in res.output

@@ -133,16 +133,3 @@ def test_two_policies_run_on_the_same_accepted_scenes(tmp_path):
     summary = summarize(read_results(tmp_path / "top-view.jsonl")[1])["top-view"]
     draws = sum(d for _, _, d, _ in runs["top-view"])
     assert summary["filtered"] and summary["acceptance_rate"] == pytest.approx(1 / draws)
-
-
-def test_cli_refuses_an_unknown_protocol(tmp_path):
-    from typer.testing import CliRunner
-
-    from nbv_mj.cli import app
-
-    out = tmp_path / "r.jsonl"
-    res = CliRunner().invoke(app, ["run", "--protocol", "paper", "--out", str(out)])
-    assert res.exit_code == 2 and "unknown protocol 'paper'" in res.output and "Traceback" not in res.output
-    assert not out.exists()
-    res = CliRunner().invoke(app, ["run", "--objects", "vgn:packed/val", "--out", str(out)])
-    assert res.exit_code == 2 and "unknown object set 'vgn:packed/val'" in res.output

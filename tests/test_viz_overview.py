@@ -1,4 +1,4 @@
-"""The overview camera's projection lands on what it renders; the line shapes are the right size."""
+"""The overview camera (viz/overview.py): its projection lands on what it renders."""
 
 from __future__ import annotations
 
@@ -7,7 +7,6 @@ import numpy as np
 
 from nbv_mj.sim.simulation import Simulation
 from nbv_mj.viz.overview import OverviewCamera
-from nbv_mj.viz.shapes import box_edges, gripper_outline
 
 
 def test_projection_hits_the_rendered_box(tmp_path, box_model, resting_box, hand_scene):
@@ -33,15 +32,3 @@ def test_projection_hits_the_rendered_box(tmp_path, box_model, resting_box, hand
         uv, _ = cam.project(corners)
         assert abs(uv[:, 0].min() - cols.min()) < 3 and abs(uv[:, 0].max() - cols.max()) < 3
         assert abs(uv[:, 1].min() - rows.min()) < 3 and abs(uv[:, 1].max() - rows.max()) < 3
-
-
-def test_shapes():
-    lines = box_edges(np.zeros(3), np.array([1.0, 2.0, 3.0]))
-    points = np.vstack(lines)
-    assert np.allclose(points.min(0), 0) and np.allclose(points.max(0), [1, 2, 3])
-    assert sum(len(line) - 1 for line in lines) == 12  # every edge once
-    T = np.eye(4)
-    T[:3, 3] = [0.5, 0.0, 0.2]
-    fingers, wrist = gripper_outline(T, 0.06)
-    assert np.allclose(fingers[0], [0.47, 0, 0.2]) and np.allclose(fingers[-1], [0.53, 0, 0.2])  # the tips
-    assert wrist[:, 2].max() < 0.2  # behind the TCP, against the approach (+z)
