@@ -83,17 +83,18 @@ def test_worker_pool_matches_in_process(datagen_config, tmp_path):
 def test_empty_object_set_is_an_input_error(tmp_path):
     empty = tmp_path / "empty"
     empty.mkdir()
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=f"object folder {empty} has no valid meshes"):
         run_datagen(DatagenConfig(objects=str(empty), out=str(tmp_path / "out"), workers=1,
                                   progress=False))
+    assert not (tmp_path / "out").exists()  # refused before anything is written
 
 
 def test_bad_config_is_rejected():
-    with pytest.raises(ConfigError):
+    with pytest.raises(ConfigError, match="scene must be one of .*'heap'"):
         DatagenConfig(scene="heap")
-    with pytest.raises(ConfigError):
+    with pytest.raises(ConfigError, match=r"views must be an integer range .*\(0, 3\)"):
         DatagenConfig(views=(0, 3))
-    with pytest.raises(ConfigError):
+    with pytest.raises(ConfigError, match="grasps must be a positive integer, got 0"):
         DatagenConfig(grasps=0)
 
 

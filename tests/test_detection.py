@@ -159,10 +159,11 @@ def test_bad_inputs_are_rejected():
         detect_grasps(out, values, weights, T_BASE_TASK, -1.0)
     with pytest.raises(InputError, match="outputs.rotation"):
         detect_grasps((out[0], out[0], out[2]), values, weights, T_BASE_TASK, VS)
-    bad_configs = (dict(threshold=1.5), dict(nms_window=4), dict(min_width=0.1, max_width=0.05),
-                   dict(max_grasps=0))
-    for bad in bad_configs:
-        with pytest.raises(ConfigError):
+    bad_configs = ((dict(threshold=1.5), "threshold"), (dict(nms_window=4), "nms_window"),
+                   (dict(min_width=0.1, max_width=0.05), "min_width <= max_width"),
+                   (dict(max_grasps=0), "max_grasps"))
+    for bad, named in bad_configs:  # each refusal names the field it refuses
+        with pytest.raises(ConfigError, match=named):
             DetectionConfig(**bad)
 
 

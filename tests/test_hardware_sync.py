@@ -36,5 +36,5 @@ def test_pose_buffer_refuses_frames_it_cannot_place() -> None:
     with pytest.raises(SafetyStop, match="nearest"):
         buf.at(9.5, 0.05)
     buf.add(11.0, np.eye(4))  # a 1 s hole in the stream is not interpolated across
-    with pytest.raises(SafetyStop):
+    with pytest.raises(SafetyStop, match="nearest 490 ms"):
         buf.at(10.5, 0.05)

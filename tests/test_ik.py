@@ -72,5 +72,5 @@ def test_ik_rejects_bad_seeds(seed):
 
 
 def test_ik_rejects_non_rigid_targets():
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match="not orthonormal"):
         robot_only_ik().solve(np.diag([1.0, 1.0, 2.0, 1.0]))

@@ -120,7 +120,7 @@ def test_bad_tsdf_is_rejected(bad, match):
 def test_resolve_device():
     assert resolve_device("cpu").type == "cpu"
     assert resolve_device("auto").type in ("cpu", "cuda")
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match="'tpu' is not a torch device"):
         resolve_device("tpu")
     if not torch.cuda.is_available():
         with pytest.raises(InputError, match="CUDA"):

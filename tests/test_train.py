@@ -223,7 +223,7 @@ def test_bad_training_inputs(tmp_path):
         train([tmp_path], tmp_path / "x.pt", TrainConfig(device="cpu"))
     with pytest.raises(InputError, match=".pt"):
         train([tmp_path], tmp_path / "x.ckpt", TrainConfig(device="cpu"))
-    with pytest.raises(ConfigError):
+    with pytest.raises(ConfigError, match="batch_size"):
         TrainConfig(batch_size=0)
 
 
