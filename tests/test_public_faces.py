@@ -9,7 +9,8 @@ import sys
 import pytest
 
 PACKAGES = ["nbv_mj.experiments", "nbv_mj.grasping", "nbv_mj.hardware", "nbv_mj.kernels", "nbv_mj.planning",
-            "nbv_mj.policies", "nbv_mj.sim", "nbv_mj.sim.scenes", "nbv_mj.testing", "nbv_mj.training"]
+            "nbv_mj.policies", "nbv_mj.robot", "nbv_mj.sim", "nbv_mj.sim.scenes", "nbv_mj.testing",
+            "nbv_mj.training", "nbv_mj.viz"]
 
 
 @pytest.mark.parametrize("package", PACKAGES)
@@ -55,3 +56,9 @@ def test_the_policies_face_loads_neither_torch_nor_warp_nor_the_simulator_until_
     loaded = _loaded_after("import nbv_mj.policies, nbv_mj.planning")
     assert not {"torch", "warp"} & loaded and not any(m.startswith("nbv_mj.sim") for m in loaded)
     assert "torch" in _loaded_after("from nbv_mj.policies import PolicyConfig")  # the check can fail
+
+
+def test_robot_and_viz_load_neither_mujoco_nor_mink_until_a_name_is_used() -> None:
+    loaded = _loaded_after("import nbv_mj.robot, nbv_mj.robot.interface, nbv_mj.viz, nbv_mj.viz.observer")
+    assert not {"mujoco", "mink", "matplotlib"} & loaded
+    assert "mink" in _loaded_after("from nbv_mj.robot import DifferentialIK")  # the check can fail

@@ -8,14 +8,13 @@ candidates by gain and the grasp; the first and last wrist depth; the quality an
 
 from __future__ import annotations
 
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from nbv_mj.errors import InputError
 from nbv_mj.experiments.episode import run_episode
 from nbv_mj.grasping.detection import VGN
+from nbv_mj.paths import writable_folder
 from nbv_mj.policies.config import PolicyConfig
 from nbv_mj.policies.loop import EpisodeResult
 from nbv_mj.sim.scenes import make_scene
@@ -37,17 +36,6 @@ class DepthSaver(EpisodeObserver):
     def updated(self, frame, policy, decision) -> None:
         save_depth_png(self.folder / f"{self.count:03d}.png", frame.depth)
         self.count += 1
-
-
-def writable_folder(folder: Path, what: str) -> Path:
-    """Create ``folder`` if needed and check a file can be written there, before any episode runs."""
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=folder):
-            pass
-    except OSError as err:
-        raise InputError(f"{what} {folder} is not writable ({err.strerror or err}); choose another folder") from None
-    return folder
 
 
 def run_demo(seed: int, out: Path, scene_kind: str = "packed", objects: str | None = None,

@@ -207,7 +207,7 @@ def recording_paths(record: Path, trials: str, n_trials: int) -> dict[int, Path]
         raise InputError(f"--record-trials {trials!r}: indices must lie in 0..{n_trials - 1} (--trials {n_trials})")
     if record.suffix != ".rrd":
         raise InputError(f"--record {record}: the file must end in .rrd, e.g. episode.rrd")
-    from nbv_mj.experiments.demo import writable_folder
+    from nbv_mj.paths import writable_folder
 
     writable_folder(record.parent, "--record's folder")
     if len(chosen) == 1:
