@@ -1,0 +1,23 @@
+"""``nbv-mj clutter`` (training/clutter.py): VGN's clutter-removal rounds and their summary."""
+
+import json
+
+from typer.testing import CliRunner
+
+from nbv_mj.cli import app
+
+
+def test_clutter_writes_its_summary(tmp_path):
+    out = tmp_path / "clutter.json"
+    res = CliRunner().invoke(app, ["clutter", "--rounds", "1", "--threshold", "0.7", "--checkpoint", "shipped",
+                                   "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    summary = json.loads(out.read_text())
+    assert summary["config"]["checkpoint"] is None  # 'shipped' names the default weights
+    assert {"scene", "rounds", "gsr", "dr", "attempts"} <= set(summary)
+    assert summary["rounds"] == 1 and 0.0 <= summary["gsr"] <= 1.0 and 0.0 <= summary["dr"] <= 1.0
+    # The summary is the rates of the round written beside it.
+    (round_row,) = [json.loads(line) for line in out.with_suffix(".rounds.jsonl").read_text().splitlines()]
+    assert round_row["round"] == 0 and summary["attempts"] == round_row["attempts"] >= 1
+    assert summary["gsr"] == round_row["successes"] / round_row["attempts"]
+    assert summary["dr"] == round_row["removed"] / round_row["initial"]
