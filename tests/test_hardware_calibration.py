@@ -26,9 +26,6 @@ def write(tmp_path: Path, data: object, name: str = "hand_eye.yaml") -> Path:
 def test_example_file_loads_only_when_allowed() -> None:
     calib = load_hand_eye(EXAMPLE, allow_example=True)
     check_rigid(calib.T_flange_cam)
-    np.testing.assert_allclose(calib.T_flange_cam[:3, 3], [0.0, 0.0, 0.05])
-    turn = Rotation.from_rotvec([0.0, 0.0, -np.pi / 4]).as_matrix()  # the quaternion's -45 deg about z
-    np.testing.assert_allclose(calib.T_flange_cam[:3, :3], turn, atol=1e-4)
     assert calib.example
     # The documented values: -45 deg about z, camera 4.5 cm down the flange axis.
     np.testing.assert_allclose(calib.T_flange_cam[:3, 3], [0.0495, -0.0495, 0.045])
