@@ -8,7 +8,6 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering unless the user chose otherwise
 
-import click  # noqa: E402
 import typer  # noqa: E402
 from typer.core import TyperGroup  # noqa: E402
 
@@ -27,7 +26,7 @@ class _OneLineErrors(TyperGroup):
     also ``InputError`` and ``ConfigError``) or a file the command cannot read or write becomes
     one line and exit code 2, never a traceback."""
 
-    def invoke(self, ctx: click.Context) -> object:
+    def invoke(self, ctx: typer.Context) -> object:
         try:
             return super().invoke(ctx)
         except NbvError as err:
