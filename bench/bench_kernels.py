@@ -14,6 +14,9 @@ three views into the paper's 0.3 m TSDF; 16 candidate views on the paper's hemis
   (``paper``: a jitted call per view returns the visited voxels, numpy counts unique ones;
   ``mask``: one jitted call for all views with a per-view mask), and the ratios to Warp;
 - ``open3d_*``: Open3D's UniformTSDFVolume on the same frame, when ``import open3d`` works;
+- ``hand_*``: the hand check of one grasp approach (the open hand's points at the 5 poses from
+  the pre-grasp to the grasp, above the target) against the fused map, the Warp kernel and the
+  vectorised numpy version the policy ran before it, with their ratio;
 - ``compile_*``: import plus first calls in a fresh process, with an empty kernel cache (cold)
   and with the cache the cold run filled (warm).
 """
@@ -311,6 +314,38 @@ print(json.dumps({"import_init": (t1 - t0) * 1e3, "tsdf": (t2 - t1) * 1e3, "ig":
 """
 
 
+def _numpy_hand_blocked(values, weights, voxel_size, truncation, points, T_grid_hands, depth) -> bool:
+    """The baseline: the same rule vectorised in numpy (what the policy ran before the kernel)."""
+    world = np.einsum("kij,pj->kpi", T_grid_hands[:, :3, :3], points) + T_grid_hands[:, None, :3, 3]
+    idx = np.floor(world.reshape(-1, 3) / voxel_size).astype(np.int64)
+    idx = idx[np.all((idx >= 0) & (idx < values.shape[0]), axis=1)]
+    i, j, k = idx.T
+    return bool(np.any((weights[i, j, k] > 0) & (values[i, j, k] < -depth / truncation)))
+
+
+def bench_hand(scene, device: str, repeat: int) -> list[dict]:
+    from nbv_mj.geometry import make_pose
+    from nbv_mj.kernels.hand_clearance import HandClearance
+    from nbv_mj.policies.hand_clearance import open_hand_points
+    from nbv_mj.robot.grasp_execution import approach_poses
+
+    volume = scene.volume
+    points = open_hand_points()
+    centre = (np.asarray(scene.bbox_min) + np.asarray(scene.bbox_max)) / 2
+    poses = approach_poses(make_pose(np.diag([1.0, -1.0, -1.0]), centre), 0.06, 4)
+    hand = HandClearance(points, device)
+    args = (volume.voxel_size, volume.truncation, poses, 0.015)
+    warp_record = _measure("hand_check_approach_warp", lambda: hand.blocked(volume.values_wp, volume.weights_wp, *args),
+                           repeat, device=device, note=f"{len(points)} points x {len(poses)} poses")
+    values, weights = volume.values, volume.weights
+    numpy_record = _measure("hand_check_approach_numpy",
+                            lambda: _numpy_hand_blocked(values, weights, volume.voxel_size, volume.truncation, points,
+                                                        poses, 0.015), repeat)
+    ratio = value("ratio_hand_check_numpy_over_warp", numpy_record["median_ms"] / warp_record["median_ms"], "x",
+                  device=device)
+    return [warp_record, numpy_record, ratio]
+
+
 def bench_compile(device: str) -> list[dict]:
     results = []
     with tempfile.TemporaryDirectory() as cache:
@@ -330,7 +365,7 @@ def main() -> None:
     parser.add_argument("--device", default="cpu", help="Warp device: cpu or cuda (default cpu)")
     parser.add_argument("--json", action="store_true", help="one JSON object per line")
     parser.add_argument("--repeat", type=int, default=30, help="timed samples per benchmark")
-    parser.add_argument("--skip", nargs="*", default=[], choices=["tsdf", "ig", "numba", "open3d", "compile"],
+    parser.add_argument("--skip", nargs="*", default=[], choices=["tsdf", "ig", "numba", "open3d", "hand", "compile"],
                         help="sections to leave out")
     args = parser.parse_args()
 
@@ -358,6 +393,8 @@ def main() -> None:
                                  device=args.device, cpu_ratio=o3d40["cpu_median_ms"] / warp40["cpu_median_ms"]))
     if "ig" not in args.skip:
         results += bench_ig(scene, args.device, args.repeat, numba_mod)
+    if "hand" not in args.skip:
+        results += bench_hand(scene, args.device, args.repeat)
     if "compile" not in args.skip:
         results += bench_compile(args.device)
     for r in results:

@@ -1,6 +1,7 @@
-"""Warp kernels (installed as ``nbv_mj.kernels``): TSDF fusion and rear-side information gain.
+"""Warp kernels (installed as ``nbv_mj.kernels``): TSDF fusion, rear-side information gain and
+the hand check of grasp approaches.
 
-Both run on ``cpu`` and ``cuda`` devices; ``kernels.numpy_tsdf`` and ``kernels.reference`` hold
+All run on ``cpu`` and ``cuda`` devices; ``kernels.numpy_tsdf`` and ``kernels.reference`` hold
 the numpy references the tests compare them with. See ``kernels.tsdf`` for the grid convention
 and ``kernels.information_gain`` for the exact gain rule.
 
@@ -14,6 +15,7 @@ import importlib
 from typing import Any
 
 _MODULE_OF = {
+    "HandClearance": "hand_clearance",
     "NumpyTSDF": "numpy_tsdf",
     "RearSideGain": "information_gain",
     "TSDFVolume": "tsdf",

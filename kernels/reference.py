@@ -89,3 +89,19 @@ def _traverse(origin, direction, ray_range, voxel_size, shape, values, weights):
         if not 0 <= index[a] < shape[a]:
             return
         t_next[a] += t_delta[a]
+
+
+def hand_blocked(values: np.ndarray, weights: np.ndarray, voxel_size: float, truncation: float,
+                 points: np.ndarray, T_grid_hands: np.ndarray, depth: float) -> bool:
+    """``kernels.hand_clearance``'s rule: does any hand point, at any pose, land in an observed
+    voxel more than ``depth`` behind a surface?"""
+    min_value = np.float32(-depth / truncation)
+    for T in np.asarray(T_grid_hands, dtype=np.float64):
+        for p in np.asarray(points, dtype=np.float64):
+            x = T[:3, :3] @ p + T[:3, 3]
+            i, j, k = (int(math.floor(c / voxel_size)) for c in x)
+            if not all(0 <= a < n for a, n in zip((i, j, k), values.shape)):
+                continue
+            if weights[i, j, k] > 0 and values[i, j, k] < min_value:
+                return True
+    return False

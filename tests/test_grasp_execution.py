@@ -18,7 +18,7 @@ from nbv_mj.robot.grasp_execution import (
     plan_grasp,
 )
 from nbv_mj.sim.robot import SimRobot
-from nbv_mj.sim.simulation import ApproachChecker, Simulation
+from nbv_mj.sim.simulation import ArmCollisionChecker, Simulation
 
 BOX_SIZE = (0.05, 0.035, 0.08)  # the short side (y) is the one the fingers close across
 CONFIG = GraspExecutionConfig()
@@ -40,9 +40,8 @@ def _run(sim: Simulation, target: str, T_grasp: np.ndarray):
     """Plan and execute like the episode does; returns (plan, verdict, lifted, width)."""
     robot = SimRobot(sim)
     try:
-        plan = plan_grasp(robot_only_ik(), T_grasp, robot.joint_state().position, CONFIG,
-                          ApproachChecker(sim, target))
-        if plan is None:
+        plan = plan_grasp(robot_only_ik(), T_grasp, robot.joint_state().position, CONFIG)
+        if plan is None or not ArmCollisionChecker(sim).free(plan.pregrasp_q):
             return None, None, 0.0, 0.0
         z0 = sim.object_pose(target)[0][2]
         width = execute_grasp(robot, plan, 0.08, CONFIG)
@@ -86,24 +85,30 @@ def test_unreachable_grasp_has_no_motion_plan():
     assert grasp_plan_failure(ik, _top_down([0.5, 0.0, 0.05]), ik.home_q, CONFIG) is None
 
 
-def test_grasp_through_a_neighbour_has_no_motion_plan(box, resting_box, hand_scene):
-    # The target stands 2 cm from a neighbour across the closing direction: the fingers would
-    # come down on the neighbour, so the approach is refused before anything moves.
+def test_an_approach_through_a_neighbour_collides(box, resting_box, hand_scene):
+    # The target stands 2 cm from a neighbour across the closing direction: the open fingers
+    # come down on the neighbour, though the pre-grasp above it is free.
     objects = (resting_box("target", box, 0.5, 0.0), resting_box("other", box, 0.5, 0.055))
     sim = Simulation(hand_scene(objects), {"box": box})
     sim.settle()
-    checker = ApproachChecker(sim, "target")
+    checker = ArmCollisionChecker(sim)
     ik = robot_only_ik()
     centre = sim.object_pose("target")[0]
-    assert plan_grasp(ik, _top_down(centre), ik.home_q, CONFIG, checker) is None
-    # Turned 90 degrees the fingers close along x, away from the neighbour: a valid plan.
+    plan = plan_grasp(ik, _top_down(centre), ik.home_q, CONFIG)
+    assert checker.free(plan.pregrasp_q) and not checker.free(plan.approach_q)
+    # Turned 90 degrees the fingers close along x, away from the neighbour: all of it is free.
     along_x = _top_down(centre, closing=(1.0, 0.0, 0.0))
-    plan = plan_grasp(ik, along_x, ik.home_q, CONFIG, checker)
+    plan = plan_grasp(ik, along_x, ik.home_q, CONFIG)
     assert plan is not None and len(plan.approach_q) == CONFIG.approach_steps + 1
+    assert checker.free(plan.approach_q)
     # The plan starts at the pre-grasp straight above the grasp and ends at the grasp itself.
     above = along_x[:3, 3] + [0.0, 0.0, CONFIG.pregrasp_offset]
     np.testing.assert_allclose(ik.forward(plan.pregrasp_q)[:3, 3], above, atol=2e-3)
     np.testing.assert_allclose(ik.forward(plan.approach_q[-1])[:3, 3], along_x[:3, 3], atol=2e-3)
+    # A pre-grasp inside the neighbour collides.
+    inside = plan_grasp(ik, _top_down(sim.object_pose("other")[0] - [0.0, 0.0, CONFIG.pregrasp_offset]),
+                        ik.home_q, CONFIG)
+    assert inside is not None and not checker.free(inside.pregrasp_q)
 
 
 @pytest.mark.parametrize("lifted, width, held, success", [

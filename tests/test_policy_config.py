@@ -22,11 +22,11 @@ def test_defaults_are_table_one_and_todays_detection():
 def test_overrides_reach_nested_fields_and_convert_by_type():
     c = PolicyConfig().with_overrides(["window=8", "view_thetas_deg=10,20,30", "detection.threshold=0.8",
                                        "detection.max_width=none", "detection.max_grasps=3",
-                                       "selection.map_unknown_blocks=true", "selection.grasp_on_target=tcp",
+                                       "selection.map_collision_depth=0.01", "selection.grasp_on_target=tcp",
                                        "controller.control_rate=60", "policy_rate=40"])
     assert c.window == 8 and c.view_thetas_deg == (10.0, 20.0, 30.0)
     assert (c.detection.threshold, c.detection.max_width, c.detection.max_grasps) == (0.8, None, 3)
-    assert c.selection.map_unknown_blocks is True and c.selection.grasp_on_target == "tcp"
+    assert c.selection.map_collision_depth == 0.01 and c.selection.grasp_on_target == "tcp"
     assert (c.controller.control_rate, c.policy_rate) == (60.0, 40.0)  # checked together, not one by one
     assert c.detection.nms_window == 5 and PolicyConfig().detection.threshold == 0.7  # the rest untouched
     assert PolicyConfig().with_overrides(["detection.max_grasps=none"]).detection.max_grasps is None

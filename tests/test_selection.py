@@ -1,5 +1,5 @@
 """Grasp selection: the best grasp on the target is one the arm can also approach and lift, with
-steeper variants of unreachable approaches and the hand and joint path checked against the map."""
+steeper variants of unreachable approaches and the joint path to the pre-grasp checked against the map."""
 
 import numpy as np
 import pytest
@@ -24,7 +24,10 @@ def _top_down_grasp(x: float, z: float, quality: float) -> Grasp:
     return Grasp(T, T, 0.04, quality, (0, 0, 0))
 
 
-def _selector(ik, config: SelectionConfig = SelectionConfig(), box=BOX) -> GraspSelector:
+NO_HAND_CHECK = SelectionConfig(map_collision_depth=0.0)  # the stand-in IKs have no forward kinematics
+
+
+def _selector(ik, config: SelectionConfig = NO_HAND_CHECK, box=BOX) -> GraspSelector:
     """Selection around the test box in the paper's 30 cm map."""
     scene_map = SceneMap(0.3, N, 0.05)
     scene_map.reset(*box)
@@ -80,27 +83,26 @@ def test_an_unreachable_approach_is_replaced_by_a_steeper_one(tilted_tcp_pose):
     assert chosen is not None and np.isclose(np.degrees(np.arccos(-chosen.grasp.T_base_tcp[2, 2])), 20.0)
     assert np.allclose(chosen.grasp.T_base_tcp[:3, 3], grasp.T_base_tcp[:3, 3])
     # Off, the grasp has no plan.
-    off = _selector(TiltLimitedIK(max_deg=25.0), SelectionConfig(steeper_approaches_deg=()))
+    off = _selector(TiltLimitedIK(max_deg=25.0), SelectionConfig(steeper_approaches_deg=(), map_collision_depth=0.0))
     assert off.select([grasp], np.zeros(7)) is None
 
 
-def test_selection_skips_a_grasp_whose_hand_enters_the_map(make_selector, grid_with_block):
-    selector = make_selector(SelectionConfig(map_collision_depth=0.015))
-    T_base_task = selector.map.T_base_task
-    # Observed solid block on the +x side of the box, tall enough for the palm to hit.
-    values, weights = grid_with_block((int(0.21 / VOXEL), 14, 0), (int(0.24 / VOXEL), 26, 20))
+def _load_grids(selector, values, weights):
     wp.copy(selector.map.tsdf.values_wp, wp.array(values, dtype=wp.float32, device="cpu"))
     wp.copy(selector.map.tsdf.weights_wp, wp.array(weights, dtype=wp.float32, device="cpu"))
 
-    def grasp(R, quality):
-        T_task = make_pose(R, [0.15, 0.15, 0.03 + 0.05])
-        return Grasp(T_task, T_base_task @ T_task, 0.04, quality, (20, 20, 10))
 
-    along_x = grasp(DOWN, 0.97)  # palm reaches across the block
-    along_y = grasp(np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]), 0.91)  # palm along y
-    chosen = selector.select([along_x, along_y], np.zeros(7))
-    assert chosen is not None and chosen.grasp.quality == 0.91
-    assert make_selector(SelectionConfig()).hand_blocked(along_x.T_task_tcp) is False
+def test_the_joint_path_to_the_pregrasp_is_checked_against_the_map(make_selector, grid_with_block):
+    # An observed wall beside the target, across x: a hand that comes in along x (a stand-in
+    # forward kinematics: joint 0 moves the hand along x, above the target) sweeps through it
+    # on its way to the pre-grasp; the same grasp reached from the other side does not.
+    selector = make_selector(SelectionConfig(map_collision_depth=0.015))
+    _load_grids(selector, *grid_with_block((10, 0, 25), (12, N, N)))  # x 7.5-9 cm, z > 19 cm
+    origin = selector.map.T_base_task[:3, 3]
+    selector.ik.forward = lambda q: make_pose(DOWN, origin + [q[0], 0.15, 0.25])
+    assert selector.path_blocked(np.array([0.02] * 7), np.array([0.25] * 7))
+    assert not selector.path_blocked(np.array([0.2] * 7), np.array([0.28] * 7))  # the palm spans +-10 cm
+    assert not make_selector(SelectionConfig(map_collision_depth=0.0)).path_blocked(np.zeros(7), np.ones(7))
 
 
 def test_a_collision_depth_the_tsdf_cannot_see_is_refused_up_front(make_selector):
@@ -108,16 +110,3 @@ def test_a_collision_depth_the_tsdf_cannot_see_is_refused_up_front(make_selector
         SelectionConfig(map_collision_depth=-0.01)
     with pytest.raises(ConfigError, match="truncation"):  # 4 voxels = 3 cm
         make_selector(SelectionConfig(map_collision_depth=0.05))
-
-
-def test_the_joint_path_to_the_pregrasp_is_checked_against_the_map(make_selector, grid_with_block):
-    # A stand-in forward kinematics moving the hand along x through an observed wall, far above
-    # the target: the approach itself is free, the way to its pre-grasp is not.
-    selector = make_selector(SelectionConfig(map_collision_depth=0.005))
-    values, weights = grid_with_block((10, 0, 25), (12, N, N))  # a wall across x at 7.5-9 cm, z > 19 cm
-    origin = selector.map.T_base_task[:3, 3]
-    selector.ik.forward = lambda q: make_pose(DOWN, origin + [q[0], 0.15, 0.25])
-    grids = (values, weights)
-    assert selector.path_blocked(np.array([0.02] * 7), np.array([0.25] * 7), grids)
-    assert not selector.path_blocked(np.array([0.2] * 7), np.array([0.28] * 7), grids)  # the palm spans +-10 cm
-    assert not make_selector(SelectionConfig()).path_blocked(np.zeros(7), np.ones(7))

@@ -17,7 +17,7 @@ from nbv_mj.robot.grasp_execution import (
 from nbv_mj.sim.robot import SimRobot
 from nbv_mj.sim.objects import ObjectModel
 from nbv_mj.sim.scenes.model import Scene
-from nbv_mj.sim.simulation import ApproachChecker, Simulation
+from nbv_mj.sim.simulation import ArmCollisionChecker, Simulation
 from nbv_mj.sim.targets import select_target
 from nbv_mj.workspace import WORKSPACE
 from nbv_mj.viz.observer import EpisodeObserver
@@ -63,10 +63,12 @@ def run_episode(scene: Scene, models: dict[str, ObjectModel], policy_name: str, 
 def _grasp(sim: Simulation, robot: SimRobot, decision: Decision, target: str,
            config: GraspExecutionConfig) -> tuple[str, str]:
     grasp = decision.grasp
-    # The policy chose a grasp with a kinematic plan; only the scene can block it now (the
-    # paper's planner excludes such trials; the policy does not see the true geometry).
-    if not ApproachChecker(sim, target)(grasp.plan.approach_q):
-        return "no_motion_plan", "grasp approach in collision"
+    # The policy chose a grasp with a kinematic plan. As in the authors' code, a trial has no
+    # motion plan when no path reaches the pre-grasp, here when the pre-grasp itself collides
+    # with the true scene; the straight approach after it is not checked but run, and the
+    # physics judges it (docs/protocol.md, "No motion plan").
+    if not ArmCollisionChecker(sim).free(grasp.plan.pregrasp_q):
+        return "no_motion_plan", "pre-grasp in collision"
     z_before = sim.object_pose(target)[0][2]
     try:
         width = execute_grasp(robot, grasp.plan, grasp.grasp.width, config)

@@ -41,16 +41,15 @@ class SelectionConfig:
     grasp_on_target: Literal["fingertips", "tcp"] = "fingertips"
     bbox_margin: float = 0.01  # m: fingertips may lie this far outside the target box
     # deg: where neither finger order of a candidate can be executed (no motion plan or, with
-    # the hand check on, a hand in the map), the same contacts are tried with the approach
+    # the hand check on, a hand in the map on the way), the same contacts are tried with the approach
     # turned this much towards straight down, about the closing axis
     # (docs/results/README.md, "When the best grasp on the target cannot be reached"; empty = off)
     steeper_approaches_deg: tuple[float, ...] = (15.0, 30.0)
     # m: > 0 refuses grasps whose open hand would enter an object observed in the TSDF deeper
-    # than this on the approach or on the joint path to the pre-grasp (the paper's grasp
-    # selection ignores collisions; 0 = off)
-    map_collision_depth: float = 0.0
-    # with the hand check on, space the TSDF has not observed blocks the hand as well
-    map_unknown_blocks: bool = False
+    # than this on the joint path to the pre-grasp, the pre-grasp included (the paper's grasp
+    # selection ignores collisions; the authors' planner avoided the map on that path). 0 = off.
+    # Checking the straight approach too lowered SR (docs/protocol.md, "The hand check").
+    map_collision_depth: float = 0.015
 
     def __post_init__(self) -> None:
         check_literals(self)
@@ -194,7 +193,7 @@ def _from_dict(cls: type, values: dict) -> Any:
 
 
 def _convert(name: str, raw: str, hint: Any, current: Any) -> Any:
-    """``raw`` as a value of type ``hint`` (bool, int, float, str, a Literal, a tuple of floats,
+    """``raw`` as a value of type ``hint`` (int, float, str, a Literal, a tuple of floats,
     or one of those or None)."""
     origin, args = typing.get_origin(hint), typing.get_args(hint)
     if origin is Literal:
@@ -206,10 +205,6 @@ def _convert(name: str, raw: str, hint: Any, current: Any) -> Any:
             return None
         hint = next(a for a in args if a is not type(None))
     try:
-        if hint is bool:
-            if raw.lower() not in ("true", "false", "1", "0"):
-                raise ValueError
-            return raw.lower() in ("true", "1")
         if hint is int:
             return int(raw)
         if hint is float:

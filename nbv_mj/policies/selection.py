@@ -3,7 +3,7 @@
 Each update's detections, best first, are filtered to those on the target, and the first whose
 whole motion has IK solutions is chosen, trying each as detected, with its fingers swapped and
 with steeper approaches. With the hand check on (``map_collision_depth`` > 0), the open hand
-must also stay out of the map (:mod:`nbv_mj.policies.hand_clearance`).
+must also stay out of the map on its way to the pre-grasp (:mod:`nbv_mj.policies.hand_clearance`).
 """
 
 from __future__ import annotations
@@ -17,9 +17,10 @@ from nbv_mj.errors import ConfigError
 from nbv_mj.geometry import approach_tilt, fingers_swapped, invert, steeper_approach
 from nbv_mj.grasping.grasp import Grasp
 from nbv_mj.policies.config import SelectionConfig
-from nbv_mj.policies.hand_clearance import hand_enters_map, site_path
+from nbv_mj.kernels.hand_clearance import HandClearance
+from nbv_mj.policies.hand_clearance import open_hand_points, site_path
 from nbv_mj.policies.scene_map import SceneMap
-from nbv_mj.robot.grasp_execution import MAX_WIDTH, GraspExecutionConfig, GraspPlan, approach_poses, plan_grasp
+from nbv_mj.robot.grasp_execution import MAX_WIDTH, GraspExecutionConfig, GraspPlan, plan_grasp
 from nbv_mj.robot.ik import PoseIK
 
 
@@ -50,6 +51,7 @@ class GraspSelector:
         self.map = scene_map
         self.ik = ik
         self.grasp_config = grasp_config
+        self.hand = HandClearance(open_hand_points(), scene_map.tsdf.device) if config.map_collision_depth > 0 else None
 
     def on_target(self, grasp: Grasp) -> bool:
         """Whether ``grasp`` grasps the target, by ``grasp_on_target``'s rule."""
@@ -74,54 +76,36 @@ class GraspSelector:
         lift must be reachable too (:func:`plan_grasp` without a collision check, which needs
         the scene), else the grasp could be chosen and then never executed. Each grasp is tried
         as detected, with its fingers swapped, then with steeper approaches (:meth:`_poses`).
-        With the hand check on, neither the approach nor the joint path from ``q_seed`` to the
-        pre-grasp may take the open hand into the map (:meth:`hand_blocked`, :meth:`path_blocked`).
+        With the hand check on, the joint path from ``q_seed`` to the pre-grasp may not take the
+        open hand into the map (:meth:`path_blocked`); the straight approach is not checked, as
+        in the authors' code (docs/protocol.md, "The hand check").
         """
-        # the hand check reads this update's grids once (a copy on GPU), not once per candidate
-        tsdf = self.map.tsdf
-        grids = (tsdf.values, tsdf.weights) if self.config.map_collision_depth > 0 else None
         for grasp in grasps:
             if not self.on_target(grasp):
                 continue
             for candidate in self._poses(grasp.T_base_tcp):
-                T_task_candidate = grasp.T_task_tcp @ invert(grasp.T_base_tcp) @ candidate
-                if self.hand_blocked(T_task_candidate, grids):
-                    continue
                 at_grasp = self.ik.solve(candidate, q_seed)
                 # Seeding the motion with the grasp's own solution keeps it in that IK branch.
                 plan = plan_grasp(self.ik, candidate, at_grasp.q, self.grasp_config) \
                     if at_grasp.reachable else None
-                if plan is not None and not self.path_blocked(q_seed, plan.pregrasp_q, grids):
+                if plan is not None and not self.path_blocked(q_seed, plan.pregrasp_q):
                     # without the width filter a grasp may be predicted wider than the hand opens
                     width = min(grasp.width, MAX_WIDTH)
+                    T_task_candidate = grasp.T_task_tcp @ invert(grasp.T_base_tcp) @ candidate
                     chosen = Grasp(T_task_candidate, candidate, width, grasp.quality, grasp.voxel)
                     return SelectedGrasp(chosen, plan)
         return None
 
-    def hand_blocked(self, T_task_tcp: np.ndarray, grids: tuple[np.ndarray, np.ndarray] | None = None) -> bool:
-        """With ``map_collision_depth`` > 0: does the open hand enter the observed map on the approach?
-
-        ``grids``: the TSDF's ``(values, weights)`` if already read; default read them now.
-        """
-        if self.config.map_collision_depth <= 0:
+    def path_blocked(self, q_start: np.ndarray, q_pregrasp: np.ndarray) -> bool:
+        """With ``map_collision_depth`` > 0: does the open hand enter an observed object of the
+        map on the straight joint path from ``q_start`` to the pre-grasp, both ends included
+        (the move :func:`execute_grasp` makes)?"""
+        if self.hand is None:
             return False
-        g = self.grasp_config
-        return self._enters_map(approach_poses(T_task_tcp, g.pregrasp_offset, g.approach_steps), grids)
-
-    def path_blocked(self, q_start: np.ndarray, q_pregrasp: np.ndarray,
-                     grids: tuple[np.ndarray, np.ndarray] | None = None) -> bool:
-        """With the hand check on: does the open hand enter the map on the straight joint path
-        from ``q_start`` to the pre-grasp (the move :func:`execute_grasp` makes)?"""
-        if self.config.map_collision_depth <= 0:
-            return False
-        T_base_tcps = site_path(self.ik.forward, q_start, q_pregrasp)
-        return self._enters_map(invert(self.map.T_base_task)[None] @ T_base_tcps, grids)
-
-    def _enters_map(self, T_task_tcps: np.ndarray, grids: tuple[np.ndarray, np.ndarray] | None) -> bool:
-        tsdf = self.map.tsdf
-        values, weights = grids if grids is not None else (tsdf.values, tsdf.weights)
-        return hand_enters_map(values, weights, tsdf.voxel_size, tsdf.truncation, T_task_tcps,
-                               self.config.map_collision_depth, unknown_blocks=self.config.map_unknown_blocks)
+        T_task_tcps = invert(self.map.T_base_task)[None] @ site_path(self.ik.forward, q_start, q_pregrasp)
+        tsdf = self.map.tsdf  # the live grids, read in place
+        return self.hand.blocked(tsdf.values_wp, tsdf.weights_wp, tsdf.voxel_size, tsdf.truncation, T_task_tcps,
+                                 self.config.map_collision_depth)
 
     def _poses(self, T_base_tcp: np.ndarray) -> Iterator[np.ndarray]:
         """The detected pose and its finger-swapped twin, then each turned steeper.

@@ -1,15 +1,13 @@
 """Grasp execution through the robot interface: pre-grasp, straight approach, close, lift.
 
-Planning is kinematic: IK for the pre-grasp, the grasp and the lifted pose, plus an optional
-collision check supplied by the caller (the simulator checks the arm against the scene). A
-grasp that cannot be reached or whose approach collides is reported as ``no_motion_plan``,
-never as a failed grasp, as in the paper; so is a motion step the robot refuses to run
-(:class:`GraspMotionError`).
+Planning is kinematic: IK for the pre-grasp, the approach, the grasp and the lifted pose. A
+grasp that cannot be reached is reported as ``no_motion_plan``, never as a failed grasp, as in
+the paper; so is a motion step the robot refuses to run (:class:`GraspMotionError`) and, in
+simulation, a pre-grasp that collides with the scene.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,9 +40,6 @@ class GraspPlan:
     lift_q: np.ndarray
 
 
-PathCheck = Callable[[np.ndarray], bool]
-
-
 class GraspMotionError(NbvError):
     """A step of a planned grasp motion could not be run; the message names the step and why."""
 
@@ -59,15 +54,10 @@ def approach_poses(T_grasp: np.ndarray, pregrasp_offset: float, steps: int) -> n
 
 
 def plan_grasp(ik: PoseIK, T_base_grasp: np.ndarray, seed_q: np.ndarray,
-               config: GraspExecutionConfig = GraspExecutionConfig(),
-               path_is_free: PathCheck | None = None) -> GraspPlan | None:
+               config: GraspExecutionConfig = GraspExecutionConfig()) -> GraspPlan | None:
     """IK for every pose of the grasp motion; ``None`` means there is no motion plan."""
     plan = _plan_or_failure(ik, T_base_grasp, seed_q, config)
-    if isinstance(plan, str):
-        return None
-    if path_is_free is not None and not path_is_free(plan.approach_q):
-        return None
-    return plan
+    return None if isinstance(plan, str) else plan
 
 
 def grasp_plan_failure(ik: PoseIK, T_base_grasp: np.ndarray, seed_q: np.ndarray,

@@ -28,7 +28,7 @@ __all__, __getattr__ = lazy_exports(__name__, {
     "Scene": "scenes",
     "SceneConfig": "scenes",
     "make_scene": "scenes",
-    "ApproachChecker": "simulation",
+    "ArmCollisionChecker": "simulation",
     "Simulation": "simulation",
     "TargetChoice": "targets",
     "select_target": "targets",

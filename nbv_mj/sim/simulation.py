@@ -150,16 +150,14 @@ class Simulation:
         return self._body_geoms[name]
 
 
-class ApproachChecker:
+class ArmCollisionChecker:
     """Kinematic collision check of arm configurations against a simulation's scene.
 
-    Called with the (k, 7) configurations of a grasp approach, from the pre-grasp to the grasp,
-    it poses the arm on scratch data (the simulation state is untouched) and returns False if
-    the arm or hand penetrates the table or another object by more than ``depth`` at any of
-    them, or the target before the last one (closing on the target is the point of a grasp).
+    It poses the arm, its hand fully open, on scratch data (the simulation state is untouched)
+    and reports whether the arm or hand penetrates the table or an object by more than ``depth``.
     """
 
-    def __init__(self, sim: Simulation, target: str, depth: float = 0.001) -> None:
+    def __init__(self, sim: Simulation, depth: float = 0.001) -> None:
         self.sim = sim
         self.depth = depth
         self.data = mujoco.MjData(sim.model)
@@ -167,18 +165,15 @@ class ApproachChecker:
         for joint in panda.FINGER_JOINTS:  # the hand approaches fully open
             self.data.qpos[sim.model.joint(joint).qposadr[0]] = panda.FINGER_MAX
         self._arm = panda.arm_qpos_ids(sim.model)
-        others = [sim.object_geoms(n) for n in sim.object_body_ids if n != target]
-        self.obstacles = np.concatenate([[sim.table_geom], *others]).astype(int)
-        self.with_target = np.concatenate([self.obstacles, sim.object_geoms(target)]).astype(int)
+        objects = [sim.object_geoms(n) for n in sim.object_body_ids]
+        self.obstacles = np.concatenate([[sim.table_geom], *objects]).astype(int)
 
-    def __call__(self, approach_q: np.ndarray) -> bool:
-        qs = np.atleast_2d(approach_q)
-        for k, q in enumerate(qs):
+    def free(self, qs: np.ndarray) -> bool:
+        """True if none of the (k, 7) configurations ``qs`` touches the scene deeper than ``depth``."""
+        for q in np.atleast_2d(qs):
             self.data.qpos[self._arm] = q
             mujoco.mj_forward(self.sim.model, self.data)
-            blocked = self.obstacles if k == len(qs) - 1 else self.with_target
-            hits = self.sim.contacts_between(self.sim.robot_geoms, blocked, self.depth, self.data)
-            if hits > 0:
+            if self.sim.contacts_between(self.sim.robot_geoms, self.obstacles, self.depth, self.data) > 0:
                 return False
         return True
 

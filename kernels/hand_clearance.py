@@ -1,0 +1,102 @@
+"""Does a hand, given as points and placed at a batch of poses, reach into a TSDF's objects?
+
+One thread per (pose, point): the point is moved into the grid's frame and looked up in the
+voxel that holds it (voxel (i, j, k) spans ``[i, i + 1) * voxel_size`` in x). A point *blocks*
+when that voxel is observed (weight > 0) and its value lies more than ``depth`` metres behind
+a surface (``value < -depth / truncation``); unobserved voxels and points outside the grid
+never block. The answer is whether any point blocks at any pose;
+``kernels.reference.hand_blocked`` spells the same rule out in numpy.
+
+Geometry is float64 without FMA contraction, like the other kernels, so the voxel a point
+falls in matches the reference's.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import warp as wp
+
+from nbv_mj.errors import InputError
+from nbv_mj.kernels import _checks
+
+wp.set_module_options({"enable_backward": False, "fuse_fp": False})
+
+
+@wp.kernel
+def _count_blocking_points(
+    points: wp.array(dtype=wp.vec3d),
+    rotations: wp.array(dtype=wp.mat33d),
+    translations: wp.array(dtype=wp.vec3d),
+    values: wp.array3d(dtype=wp.float32),
+    weights: wp.array3d(dtype=wp.float32),
+    voxel_size: wp.float64,
+    min_value: wp.float32,
+    hits: wp.array(dtype=wp.int32),
+):
+    pose, point = wp.tid()
+    x = rotations[pose] * points[point] + translations[pose]
+    i = int(wp.floor(x[0] / voxel_size))
+    j = int(wp.floor(x[1] / voxel_size))
+    k = int(wp.floor(x[2] / voxel_size))
+    if i < 0 or j < 0 or k < 0 or i >= values.shape[0] or j >= values.shape[1] or k >= values.shape[2]:
+        return
+    if weights[i, j, k] > 0.0 and values[i, j, k] < min_value:
+        wp.atomic_add(hits, 0, 1)
+
+
+class HandClearance:
+    """A hand's points on one Warp device, checked against TSDF grids on that device.
+
+    Args:
+        points: (P, 3) points filling the hand, in the frame the poses place (e.g. the TCP's).
+        device: Warp device of the grids the check will read.
+    """
+
+    def __init__(self, points: npt.ArrayLike, device: Any = "cpu") -> None:
+        pts = np.asarray(points, dtype=np.float64)
+        if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) == 0 or not np.isfinite(pts).all():
+            raise InputError(f"hand points must be a non-empty finite (P, 3) array, got shape {pts.shape}")
+        self.device = _checks.device_of(device, {})
+        self._points = wp.array(pts, dtype=wp.vec3d, device=self.device)
+        self._hits = wp.zeros(1, dtype=wp.int32, device=self.device)
+        self._capacity = 0
+
+    def _pose_buffers(self, K: int) -> tuple[wp.array, wp.array]:
+        # Kept across calls and grown on demand; on CPU written through numpy views, no copy call.
+        if K > self._capacity:
+            self._capacity = max(K, 2 * self._capacity, 16)
+            self._rotations = wp.empty(self._capacity, dtype=wp.mat33d, device=self.device)
+            self._translations = wp.empty(self._capacity, dtype=wp.vec3d, device=self.device)
+            self._hits_host = self._hits.numpy() if self.device.is_cpu else None
+        return self._rotations[:K], self._translations[:K]
+
+    def blocked(self, values: Any, weights: Any, voxel_size: float, truncation: float,
+                T_grid_hands: npt.ArrayLike, depth: float) -> bool:
+        """Whether the hand at any of ``T_grid_hands`` (K, 4, 4) blocks (module docstring).
+
+        ``values``, ``weights``: the (N, N, N) grids, float32 Warp arrays on this device (zero
+        copy) or numpy; values in [-1, 1] of ``truncation`` metres. ``depth`` in (0, truncation).
+        """
+        if not 0.0 < depth < truncation:
+            raise InputError(f"hand check depth must lie in (0, truncation = {truncation:.4f}) m, got {depth}")
+        values_wp = _checks.grid_array(values, "values", self.device)
+        weights_wp = _checks.grid_array(weights, "weights", self.device, values_wp.shape)
+        Ts = _checks.rigid_poses(T_grid_hands, "T_grid_hands")
+        rotations, translations = self._pose_buffers(len(Ts))
+        if self.device.is_cpu:
+            rotations.numpy()[:] = Ts[:, :3, :3]
+            translations.numpy()[:] = Ts[:, :3, 3]
+            self._hits_host[0] = 0
+        else:
+            rotations.assign(np.ascontiguousarray(Ts[:, :3, :3]))
+            translations.assign(np.ascontiguousarray(Ts[:, :3, 3]))
+            self._hits.zero_()
+        wp.launch(_count_blocking_points, dim=(len(Ts), self._points.shape[0]), device=self.device,
+                  inputs=[self._points, rotations, translations, values_wp, weights_wp, float(voxel_size),
+                          float(-depth / truncation)],
+                  outputs=[self._hits])
+        hits = self._hits_host if self.device.is_cpu else self._hits.numpy()
+        return bool(hits[0] > 0)
