@@ -101,6 +101,20 @@ def test_wrist_camera_default_intrinsics(arm_world):
         assert not np.isin(seg, list(robot)).any()
 
 
+def test_images_match_a_full_quality_renderer_and_the_model_keeps_its_settings(arm_world):
+    # DepthCamera makes its context without a shadow map or multisampling; a default
+    # mujoco.Renderer (both on, 10,000 scene geoms) gives the same depth and segmentation.
+    model, data = arm_world
+    quality = model.vis.quality.shadowsize, model.vis.quality.offsamples
+    with DepthCamera(model) as cam:
+        assert (model.vis.quality.shadowsize, model.vis.quality.offsamples) == quality != (0, 0)
+        depth, seg = cam.render_depth(data), cam.render_segmentation(data)
+        cam._renderer.close()
+        cam._renderer = mujoco.Renderer(model, cam.intrinsics.height, cam.intrinsics.width)
+        np.testing.assert_array_equal(cam.render_depth(data), depth)
+        np.testing.assert_array_equal(cam.render_segmentation(data), seg)
+
+
 @pytest.mark.parametrize("intrinsics", [
     Intrinsics(640, 480, 500.0, 560.0, 300.0, 260.0, 0.1, 1.5),  # fx != fy, off-centre
     Intrinsics(320, 240, 270.0, 270.0, 159.5, 119.5),  # the default, downsampled 2x

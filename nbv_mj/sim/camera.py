@@ -67,13 +67,23 @@ class DepthCamera:
         # The offscreen framebuffer is sized from the model when the GL context is created.
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, intrinsics.width)
         model.vis.global_.offheight = max(model.vis.global_.offheight, intrinsics.height)
+        # Depth and segmentation need no shadow map and no multisampling: without them the
+        # context is made in about a third of the time and renders faster, with identical images
+        # (tests/test_camera.py). The context keeps what it was made with, so the model's own
+        # settings are restored for other renderers of it (e.g. RGB pictures).
+        quality = model.vis.quality
+        saved = quality.shadowsize, quality.offsamples
+        quality.shadowsize, quality.offsamples = 0, 0
         try:
-            self._renderer = mujoco.Renderer(model, intrinsics.height, intrinsics.width)
+            # one scene slot per geom (no decorations are drawn), not the default 10,000
+            self._renderer = mujoco.Renderer(model, intrinsics.height, intrinsics.width, max_geom=model.ngeom + 1)
         except Exception as err:  # GL backends raise assorted types
             raise RuntimeError(
                 f"could not create an OpenGL context for rendering ({err}); "
                 "run headless with `export MUJOCO_GL=egl` set before importing mujoco"
             ) from err
+        finally:
+            quality.shadowsize, quality.offsamples = saved
         self._option = mujoco.MjvOption()
         self._option.geomgroup[:] = 0
         self._option.geomgroup[list(RENDERED_GEOM_GROUPS)] = 1
