@@ -1,4 +1,5 @@
-"""Simulator benchmark: physics steps/s (arm + objects) and depth/segmentation render times.
+"""Simulator benchmark: physics steps/s (arm + objects), depth/segmentation render times, and the
+time to make and free a camera's GL context (ours against mujoco.Renderer's defaults).
 
 Usage: ``MUJOCO_GL=egl python bench/bench_sim.py [--json] [--repeats N]``. Prints a table, or
 with ``--json`` one JSON object per line (``name``, ``median_ms`` or ``value``, ``unit``, context).
@@ -70,7 +71,21 @@ def run(repeats: int) -> list[dict]:
                 samples = time_ms(lambda fn=fn: fn(data), repeats * 5)
                 results.append({"name": f"render_{kind}_{res}", "median_ms": statistics.median(samples),
                                 "unit": "ms", "resolution": res, "samples": len(samples), **context})
-    return results
+    return results + camera_context(model, repeats, context)
+
+
+def camera_context(model: mujoco.MjModel, repeats: int, context: dict) -> list[dict]:
+    """Make and free one 320x240 camera: DepthCamera (no shadow map, no multisampling, one scene
+    slot per geom) against a mujoco.Renderer with its defaults, the baseline, in the same run.
+    Every trial makes several (the scene check, the target choice, the wrist)."""
+    intrinsics = Intrinsics().downsampled(2)
+    makers = {"camera_make_close_depthcamera": lambda: DepthCamera(model, intrinsics=intrinsics).close(),
+              "camera_make_close_renderer_defaults":
+                  lambda: mujoco.Renderer(model, intrinsics.height, intrinsics.width).close()}
+    medians = {name: statistics.median(time_ms(fn, repeats)) for name, fn in makers.items()}
+    results = [{"name": name, "median_ms": ms, "unit": "ms", **context} for name, ms in medians.items()]
+    ratio = medians["camera_make_close_renderer_defaults"] / medians["camera_make_close_depthcamera"]
+    return results + [{"name": "camera_make_close_ratio", "value": ratio, "unit": "x", **context}]
 
 
 def print_table(results: list[dict]) -> None:
