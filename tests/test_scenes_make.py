@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from nbv_mj.errors import InputError
+from nbv_mj.experiments.runner import trial_seed
 from nbv_mj.paths import asset_path
 from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.object_sets import shared_objects_root
@@ -87,7 +88,9 @@ def test_yaml_scenes_that_cannot_settle_name_the_objects(tmp_path, body, match):
     ("generated/a_favourable", (0.95, 1.0), None), ("generated/b_occluded", (0.0, 0.4), None),
     ("generated/c_occluded", (0.0, 0.7), None), ("generated/d_bowl_on_side", (0.95, 1.0), "bowl")])
 def test_hardware_scenes_settle_with_the_target_in_view(name, visible_fraction, on_side):
-    for seed in (0, 1):
+    # seeds 0 and 1, and the first two trials of a run with --seed 1000 (the Table II seed),
+    # whose randomized poses once pushed an object at the far edge out of the workspace
+    for seed in (0, 1, trial_seed(1000, 0), trial_seed(1000, 1)):
         scene, models = make_scene(str(asset_path("scenes", f"{name}.yaml")), seed)
         sim = Simulation(scene, models)
         for o in scene.objects:

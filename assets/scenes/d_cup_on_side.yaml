@@ -6,7 +6,8 @@
 # spans it; the free hand lifts it only with grasps tilted about 50-55 deg from straight down,
 # 1-2 of 120 datagen-style candidates per randomized trial (scripts/target_graspability.py
 # --scene assets/scenes/d_cup_on_side.yaml --trials 4 --candidates 120). rpy turns the mug's
-# axis (its z) to +y and its handle (its -y) to -x. Generated-object bowl version:
+# axis (its z) to +y and its handle (its -y) to -x. The sugar box stands 3 cm inside the
+# workspace's far edge (at 1 cm some randomized poses left it). Generated-object bowl version:
 # generated/d_bowl_on_side.yaml.
 object_set: vgn:packed/train
 target: mug
@@ -14,5 +15,5 @@ randomize: {position: 0.01, yaw: 0.1}
 objects:
   - {name: mug, model: mug, position: [0.52, -0.02, 0.046], rpy: [-1.5707963, -1.5707963, 0]}
   - {name: soup, model: tomato_soup_can, position: [0.42, 0.10, 0.052]}
-  - {name: sugar, model: sugar_box, position: [0.64, -0.12, 0.089]}
+  - {name: sugar, model: sugar_box, position: [0.62, -0.11, 0.089]}
   - {name: meat, model: potted_meat_can, position: [0.63, 0.12, 0.045], rpy: [0, 0, 0.5]}
