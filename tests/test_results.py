@@ -71,7 +71,7 @@ def test_format_1_files_with_the_config_in_every_record_still_load(tmp_path):
 
 def test_the_committed_table2_files_load_in_the_one_shape():
     committed = Path(__file__).resolve().parents[1] / "docs/results/table2_vgn_reference/nbv.jsonl"
-    header, records = read_results(committed)  # format 2 with the flat config it was run with
+    header, records = read_results(committed)  # format 2, the header holding the run's config
     assert header["nbv_mj_results"] == 2 and "window" in header["run"]["config"] and len(records) == 400
     assert all("config" not in r for r in records)
     assert all(r["policy"] == "nbv" and r["protocol"] == "reference" and r["scene"] == "packed" for r in records)
