@@ -62,6 +62,7 @@ class HandClearance:
         self.device = _checks.device_of(device, {})
         self._points = wp.array(pts, dtype=wp.vec3d, device=self.device)
         self._hits = wp.zeros(1, dtype=wp.int32, device=self.device)
+        self._hits_host = self._hits.numpy() if self.device.is_cpu else None  # a view on CPU
         self._capacity = 0
 
     def _pose_buffers(self, K: int) -> tuple[wp.array, wp.array]:
@@ -70,7 +71,6 @@ class HandClearance:
             self._capacity = max(K, 2 * self._capacity, 16)
             self._rotations = wp.empty(self._capacity, dtype=wp.mat33d, device=self.device)
             self._translations = wp.empty(self._capacity, dtype=wp.vec3d, device=self.device)
-            self._hits_host = self._hits.numpy() if self.device.is_cpu else None
         return self._rotations[:K], self._translations[:K]
 
     def blocked(self, values: Any, weights: Any, voxel_size: float, truncation: float,

@@ -48,7 +48,8 @@ class SelectionConfig:
     # m: > 0 refuses grasps whose open hand would enter an object observed in the TSDF deeper
     # than this on the joint path to the pre-grasp, the pre-grasp included (the paper's grasp
     # selection ignores collisions; the authors' planner avoided the map on that path). 0 = off.
-    # Checking the straight approach too lowered SR (docs/protocol.md, "The hand check").
+    # Checking the straight approach too lowered SR (docs/protocol.md, "No motion plan, and the
+    # hand check").
     map_collision_depth: float = 0.015
 
     def __post_init__(self) -> None:

@@ -78,7 +78,7 @@ class GraspSelector:
         as detected, with its fingers swapped, then with steeper approaches (:meth:`_poses`).
         With the hand check on, the joint path from ``q_seed`` to the pre-grasp may not take the
         open hand into the map (:meth:`path_blocked`); the straight approach is not checked, as
-        in the authors' code (docs/protocol.md, "The hand check").
+        in the authors' code (docs/protocol.md, "No motion plan, and the hand check").
         """
         for grasp in grasps:
             if not self.on_target(grasp):
