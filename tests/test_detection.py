@@ -119,8 +119,10 @@ def test_smoothing_and_box_max_match_scipy():
     vol = rng.random((G, G, G)).astype(np.float32)
     got = smooth_quality(torch.from_numpy(vol), 1.0).numpy()
     np.testing.assert_allclose(got, ndimage.gaussian_filter(vol, 1.0, mode="nearest"), atol=1e-5)
-    got = box_max(torch.from_numpy(vol), 2).numpy()
-    np.testing.assert_array_equal(got, ndimage.maximum_filter(vol, size=5, mode="constant", cval=-np.inf))
+    for radius in (1, 2):
+        got = box_max(torch.from_numpy(vol), radius).numpy()
+        np.testing.assert_array_equal(got, ndimage.maximum_filter(vol, size=2 * radius + 1, mode="constant",
+                                                                  cval=-np.inf))
 
 
 def test_fast_detect_equals_dense_detect():
@@ -141,6 +143,14 @@ def test_fast_detect_equals_dense_detect():
     for a, b in zip(fast, dense):
         np.testing.assert_allclose(a.T_base_tcp, b.T_base_tcp, atol=1e-5)
         assert a.width == pytest.approx(b.width, abs=1e-6)
+    # The grid the policy keeps: the smoothed dense quality, and the mask the grasps were found in.
+    with_grid, grid = vgn.detect_with_quality(values, weights, T_BASE_TASK, VS)
+    assert [g.voxel for g in with_grid] == [g.voxel for g in fast]
+    np.testing.assert_allclose(grid.smoothed, smooth_quality(torch.from_numpy(out.quality), 1.0).numpy(), atol=1e-5)
+    mask = surface_mask(torch.from_numpy(values), torch.from_numpy(weights), DetectionConfig()).numpy()
+    np.testing.assert_array_equal(grid.surface, mask)
+    assert 0 < mask.sum() < mask.size
+    np.testing.assert_array_equal(grid.masked(), np.where(mask, grid.smoothed, 0.0))
 
 
 def test_bad_inputs_are_rejected():

@@ -16,6 +16,7 @@ from nbv_mj.robot.grasp_execution import (
     grasp_plan_failure,
     judge_grasp,
     plan_grasp,
+    replan_grasp,
 )
 from nbv_mj.sim.robot import SimRobot
 from nbv_mj.sim.simulation import ArmCollisionChecker, Simulation
@@ -109,6 +110,25 @@ def test_an_approach_through_a_neighbour_collides(box, resting_box, hand_scene):
     inside = plan_grasp(ik, _top_down(sim.object_pose("other")[0] - [0.0, 0.0, CONFIG.pregrasp_offset]),
                         ik.home_q, CONFIG)
     assert inside is not None and not checker.free(inside.pregrasp_q)
+
+
+def test_a_replan_keeps_the_joints_that_still_fit_the_grasp():
+    ik = robot_only_ik()
+    T = _top_down([0.5, 0.0, 0.05])
+    plan = plan_grasp(ik, T, ik.home_q, CONFIG)
+    same = replan_grasp(ik, T, plan, CONFIG)
+    np.testing.assert_allclose(same.approach_q, plan.approach_q, atol=1e-12)
+    np.testing.assert_allclose(same.lift_q, plan.lift_q, atol=1e-12)
+    # Turned 3 degrees about the approach: every pose is solved again, near the old joints.
+    c, s = np.cos(np.radians(3.0)), np.sin(np.radians(3.0))
+    turned = T @ make_pose([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], [0.0, 0.0, 0.0])
+    moved = replan_grasp(ik, turned, plan, CONFIG)
+    assert moved is not None and 0.02 < np.abs(moved.approach_q - plan.approach_q).max() < 0.2
+    for q, pose in zip(moved.approach_q, approach_poses(turned, CONFIG.pregrasp_offset, CONFIG.approach_steps)):
+        np.testing.assert_allclose(ik.forward(q)[:3, 3], pose[:3, 3], atol=1e-3)
+        assert np.arccos(np.clip((np.trace(ik.forward(q)[:3, :3].T @ pose[:3, :3]) - 1) / 2, -1, 1)) < 1e-2
+    # Out of reach it is no plan, as from a seed.
+    assert replan_grasp(ik, _top_down([1.2, 0.0, 0.05]), plan, CONFIG) is None
 
 
 @pytest.mark.parametrize("lifted, width, held, success", [

@@ -9,6 +9,7 @@ from nbv_mj.errors import ConfigError
 from nbv_mj.geometry import make_pose
 from nbv_mj.grasping.grasp import Grasp
 from nbv_mj.policies.config import SelectionConfig
+from nbv_mj.policies.loop import robot_only_ik
 from nbv_mj.policies.scene_map import SceneMap
 from nbv_mj.policies.selection import GraspSelector
 from nbv_mj.robot.ik import IKResult
@@ -63,6 +64,38 @@ def test_rejects_grasps_with_a_fingertip_outside_the_box(height_limited_ik):
     on_target = _top_down_grasp(0.50, 0.03, 0.91)
     chosen = _selector(height_limited_ik(max_z=1.0)).select([off_target, on_target], np.zeros(7))
     assert chosen is not None and chosen.grasp.quality == 0.91
+
+
+class CountingIK:
+    """The real pose IK, counting the Gauss-Newton steps of its solves."""
+
+    def __init__(self) -> None:
+        self.ik = robot_only_ik()
+        self.home_q = self.ik.home_q
+        self.steps = 0
+
+    def solve(self, T: np.ndarray, seed: np.ndarray) -> IKResult:
+        result = self.ik.solve(T, seed)
+        self.steps += result.iterations
+        return result
+
+
+def test_the_next_update_replans_its_grasp_from_the_last_plan():
+    ik = CountingIK()
+    selector = _selector(ik)
+    grasp = _top_down_grasp(0.50, 0.03, 0.97)
+    first = selector.select([grasp], ik.home_q)
+    assert first is not None and ik.steps > 0
+    # The arm has moved on (another seed), the grasp is the same: its last plan still fits,
+    # so no IK step is taken and the joints are kept.
+    ik.steps = 0
+    moved = ik.home_q + 0.2
+    second = selector.select([grasp], moved)
+    assert ik.steps == 0
+    np.testing.assert_allclose(second.plan.approach_q, first.plan.approach_q, atol=1e-12)
+    # After a reset (a new episode) it is planned afresh from the seed.
+    selector.reset()
+    assert selector.select([grasp], moved) is not None and ik.steps > 0
 
 
 class TiltLimitedIK:

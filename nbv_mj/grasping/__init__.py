@@ -18,7 +18,7 @@ __all__, __getattr__ = lazy_exports(__name__, {
     "VGN": "detection",
     "DetectionConfig": "detection",
     "detect_grasps": "detection",
-    "masked_quality": "detection",
+    "QualityGrid": "detection",
     "smooth_quality": "detection",
     "Grasp": "grasp",
     "GRID_SIZE": "network",

@@ -129,15 +129,21 @@ def smooth_quality(quality: Tensor, sigma: float) -> Tensor:
 
 
 def box_max(volume: Tensor, radius: int) -> Tensor:
-    """Maximum over the ``(2r+1)^3`` cube around each voxel of a ``(D, H, W)`` float volume.
+    """Maximum over the ``(2r+1)^3`` cube around each voxel of a ``(D, H, W)`` volume (clipped
+    at the edges).
 
-    Separable (three 1-D passes); several times faster than ``max_pool3d`` on CPU.
+    Separable, each pass as ``2r`` element-wise maxima of shifted views: about twice as fast as
+    sliding windows (``unfold``) and many times faster than ``max_pool3d`` on CPU.
     """
-    if radius == 0:
-        return volume
-    v = F.pad(volume[None, None], (radius,) * 6, value=-math.inf)[0, 0]
+    v = volume
     for dim in range(3):
-        v = v.unfold(dim, 2 * radius + 1, 1).amax(-1)
+        out = v.clone()
+        n = v.shape[dim]
+        for shift in range(1, min(radius, n - 1) + 1):
+            upper, lower = out.narrow(dim, shift, n - shift), out.narrow(dim, 0, n - shift)
+            torch.maximum(upper, v.narrow(dim, 0, n - shift), out=upper)
+            torch.maximum(lower, v.narrow(dim, shift, n - shift), out=lower)
+        v = out
     return v
 
 
@@ -150,12 +156,18 @@ def surface_mask(values: Tensor, weights: Tensor, config: DetectionConfig) -> Te
     return keep | (interior & ~observed)
 
 
-def masked_quality(quality: np.ndarray, values: np.ndarray, weights: np.ndarray,
-                   config: DetectionConfig) -> np.ndarray:
-    """``quality`` with 0 outside the :func:`surface_mask` of the TSDF ``(values, weights)``
-    (numpy): the quality the authors' stable-grasp test averages."""
-    mask = surface_mask(torch.from_numpy(np.array(values)), torch.from_numpy(np.array(weights)), config)
-    return np.where(mask.numpy(), quality, 0.0)
+@dataclass(frozen=True)
+class QualityGrid:
+    """An update's Gaussian-smoothed dense quality and the :func:`surface_mask` it was detected
+    in, both ``(40, 40, 40)`` numpy."""
+
+    smoothed: np.ndarray
+    surface: np.ndarray
+
+    def masked(self) -> np.ndarray:
+        """The smoothed quality with 0 outside the surface mask: the quality the authors'
+        stable-grasp test averages."""
+        return np.where(self.surface, self.smoothed, 0.0)
 
 
 def select_voxels(quality: Tensor, values: Tensor, weights: Tensor, config: DetectionConfig,
@@ -165,14 +177,15 @@ def select_voxels(quality: Tensor, values: Tensor, weights: Tensor, config: Dete
     ``width_at(idx)`` returns predicted widths in metres at ``(M, 3)`` voxels; it is called only
     for the voxels that pass the threshold, so callers can evaluate the width head sparsely.
     """
-    return select_smoothed(smooth_quality(quality.float(), config.sigma), values, weights, config, width_at)
+    return select_smoothed(smooth_quality(quality.float(), config.sigma), surface_mask(values, weights, config),
+                           config, width_at)
 
 
-def select_smoothed(smoothed: Tensor, values: Tensor, weights: Tensor, config: DetectionConfig,
+def select_smoothed(smoothed: Tensor, surface: Tensor, config: DetectionConfig,
                     width_at: Callable[[Tensor], Tensor]) -> tuple[Tensor, Tensor]:
-    """Steps 2-4 of :func:`select_voxels` on a quality already smoothed by :func:`smooth_quality`
-    (left unchanged)."""
-    q = torch.where(surface_mask(values, weights, config) & (smoothed >= config.threshold), smoothed, 0.0)
+    """Steps 3-4 of :func:`select_voxels` on a quality already smoothed by :func:`smooth_quality`
+    (left unchanged) and the :func:`surface_mask` ``surface`` of its TSDF."""
+    q = torch.where(surface & (smoothed >= config.threshold), smoothed, 0.0)
     idx = torch.nonzero(q)
     if idx.shape[0]:
         w = width_at(idx)
@@ -309,14 +322,17 @@ class VGN:
     def detect(self, values, weights, T_base_task, voxel_size: float,
                config: DetectionConfig | None = None) -> list[Grasp]:
         """Grasps for one TSDF, best first; same result as ``detect_grasps(predict(...), ...)``."""
-        return self.detect_with_quality(values, weights, T_base_task, voxel_size, config, smoothed=False)[0]
+        return self._detect(values, weights, T_base_task, voxel_size, config)[0]
 
     def detect_with_quality(self, values, weights, T_base_task, voxel_size: float,
-                            config: DetectionConfig | None = None,
-                            smoothed: bool = True) -> tuple[list[Grasp], np.ndarray | None]:
-        """:meth:`detect` plus the Gaussian-smoothed dense quality ``(40, 40, 40)`` as numpy, the
-        per-update quality tensor the policy's stability criterion averages (None if not
-        ``smoothed``)."""
+                            config: DetectionConfig | None = None) -> tuple[list[Grasp], QualityGrid]:
+        """:meth:`detect` plus the smoothed dense quality and the surface mask it was detected in,
+        the per-update grid the policy's stability criterion averages."""
+        grasps, smoothed, surface = self._detect(values, weights, T_base_task, voxel_size, config)
+        return grasps, QualityGrid(smoothed.cpu().numpy(), surface.cpu().numpy())
+
+    def _detect(self, values, weights, T_base_task, voxel_size: float,
+                config: DetectionConfig | None) -> tuple[list[Grasp], Tensor, Tensor]:
         config = config or DetectionConfig()
         T_base_task = check_rigid(T_base_task, "T_base_task")
         voxel_size = _check_voxel_size(voxel_size)
@@ -324,8 +340,8 @@ class VGN:
             x, v, w = self._input(values, weights)
             coarse, quality = self.quality_volume(x)
             q = smooth_quality(quality.float(), config.sigma)  # once: the grasps and the grid share it
-            grasps = self._grasps(coarse, q, v, w, T_base_task, voxel_size, config)
-            return grasps, (q.cpu().numpy() if smoothed else None)
+            surface = surface_mask(v, w, config)
+            return self._grasps(coarse, q, surface, T_base_task, voxel_size, config), q, surface
 
     def quality_volume(self, x: Tensor) -> tuple[Tensor, Tensor]:
         """Folded trunk features ``(1, 16, 20, 20, 20)`` and the dense ``(40, 40, 40)`` quality for a
@@ -337,12 +353,12 @@ class VGN:
                     T_base_task: np.ndarray, voxel_size: float, config: DetectionConfig) -> list[Grasp]:
         """Detection steps 1-5 on :meth:`quality_volume`'s outputs, with the width and orientation
         heads evaluated only at the voxels that need them (checked inputs, inference mode)."""
-        return self._grasps(coarse, smooth_quality(quality.float(), config.sigma), values, weights,
-                            T_base_task, voxel_size, config)
+        return self._grasps(coarse, smooth_quality(quality.float(), config.sigma),
+                            surface_mask(values, weights, config), T_base_task, voxel_size, config)
 
-    def _grasps(self, coarse: Tensor, smoothed: Tensor, values: Tensor, weights: Tensor,
-                T_base_task: np.ndarray, voxel_size: float, config: DetectionConfig) -> list[Grasp]:
-        """Steps 2-5 of :meth:`postprocess` on the smoothed quality."""
+    def _grasps(self, coarse: Tensor, smoothed: Tensor, surface: Tensor, T_base_task: np.ndarray,
+                voxel_size: float, config: DetectionConfig) -> list[Grasp]:
+        """Steps 3-5 of :meth:`postprocess` on the smoothed quality and the surface mask."""
 
         def heads_at(i: Tensor, names: tuple[str, ...]) -> Tensor:
             return self.folded.heads_at(coarse, F.pad(i, (1, 0)), names)  # batch column 0
@@ -350,7 +366,7 @@ class VGN:
         def width_at(i: Tensor) -> Tensor:
             return heads_at(i, ("width",))[:, 0] * voxel_size
 
-        idx, score = select_smoothed(smoothed, values, weights, config, width_at)
+        idx, score = select_smoothed(smoothed, surface, config, width_at)
         raw = heads_at(idx, ("rotation", "width"))
         quat = F.normalize(raw[:, :4], dim=1)
         return grasps_from_voxels(idx, score, quat, raw[:, 4] * voxel_size, T_base_task, voxel_size)

@@ -205,12 +205,24 @@ def split_heads(raw: Tensor, dim: int) -> VGNOutput:
 # A kernel-5 conv after a nearest 2x upsample reads, for each output parity (even/odd index),
 # only 3 distinct coarse voxels per axis. Summing the fine taps that hit the same coarse voxel
 # turns it into a kernel-3 conv on the coarse grid with 8x the output channels, followed by a
-# 3D pixel shuffle. For VGN this removes ~80% of the multiply-adds (decoder conv 3 and heads).
+# 3D pixel shuffle. A kernel-3 conv after the upsample reads 2 coarse voxels per parity, at
+# offsets -1, 0 (even) and 0, +1 (odd): a kernel-2 conv on the coarse grid, whose outputs each
+# parity reads from its own offset. For VGN this removes ~80% of the multiply-adds (decoder
+# convs 2 and 3 and the heads).
 
-# _FOLD[p][t, u] = 1 when fine tap t (offset t-2) of an output with parity p reads coarse tap u
+# _FOLD5[p][t, u] = 1 when fine tap t (offset t-2) of an output with parity p reads coarse tap u
 # (offset u-1): floor((2c + p + t - 2) / 2) - c + 1 = u.
-_FOLD = torch.tensor([[[1 if (p + t - 2) // 2 + 1 == u else 0 for u in range(3)] for t in range(5)]
-                      for p in range(2)], dtype=torch.float32)
+_FOLD5 = torch.tensor([[[1 if (p + t - 2) // 2 + 1 == u else 0 for u in range(3)] for t in range(5)]
+                       for p in range(2)], dtype=torch.float32)
+# _FOLD3[p][t, u] = 1 when fine tap t (offset t-1) of parity p reads coarse tap u (offset p-1+u).
+_FOLD3 = torch.tensor([[[1 if (p + t - 1) // 2 == p - 1 + u else 0 for u in range(2)] for t in range(3)]
+                       for p in range(2)], dtype=torch.float32)
+
+
+def _fold(weight: Tensor, bias: Tensor, fold: Tensor) -> tuple[Tensor, Tensor]:
+    A = fold.to(weight)
+    folded = torch.einsum("oiabc,pax,qby,rcz->pqroixyz", weight, A, A, A)
+    return folded.reshape(8 * weight.shape[0], *folded.shape[4:]), bias.repeat(8)
 
 
 def fold_upsampled_conv(weight: Tensor, bias: Tensor) -> tuple[Tensor, Tensor]:
@@ -221,9 +233,30 @@ def fold_upsampled_conv(weight: Tensor, bias: Tensor) -> tuple[Tensor, Tensor]:
     """
     if tuple(weight.shape[2:]) != (5, 5, 5):
         raise InputError(f"fold_upsampled_conv needs a kernel-5 conv, got kernel {tuple(weight.shape[2:])}")
-    A = _FOLD.to(weight)
-    folded = torch.einsum("oiabc,pax,qby,rcz->pqroixyz", weight, A, A, A)
-    return folded.reshape(8 * weight.shape[0], *folded.shape[4:]), bias.repeat(8)
+    return _fold(weight, bias, _FOLD5)
+
+
+def fold_upsampled_conv3(weight: Tensor, bias: Tensor) -> tuple[Tensor, Tensor]:
+    """Kernel-2 weights ``(8*O, I, 2, 2, 2)`` equivalent to ``conv_k3(upsample2x(x))`` when run
+    with padding 1 and read with :func:`parity_windows` (channels parity-major, as
+    :func:`fold_upsampled_conv`)."""
+    if tuple(weight.shape[2:]) != (3, 3, 3):
+        raise InputError(f"fold_upsampled_conv3 needs a kernel-3 conv, got kernel {tuple(weight.shape[2:])}")
+    return _fold(weight, bias, _FOLD3)
+
+
+def parity_windows(y: Tensor) -> Tensor:
+    """``(B, 8*C, n+1, m+1, l+1)`` outputs of a :func:`fold_upsampled_conv3` conv to the
+    ``(B, 8*C, n, m, l)`` that :func:`pixel_shuffle3d` takes: parity ``(pi, pj, pk)`` starts at
+    offset ``(pi, pj, pk)``."""
+    C = y.shape[1] // 8
+    n, m, l = (size - 1 for size in y.shape[2:])
+
+    def window(p: int) -> Tensor:
+        i, j, k = p >> 2, p >> 1 & 1, p & 1
+        return y[:, p * C:(p + 1) * C, i:i + n, j:j + m, k:k + l]
+
+    return torch.cat([window(p) for p in range(8)], dim=1)
 
 
 def fast_conv3d(x: Tensor, weight: Tensor, bias: Tensor | None, stride: int = 1, padding: int = 1) -> Tensor:
@@ -255,7 +288,8 @@ class FoldedVGN:
 
     def __init__(self, net: VGNNet) -> None:
         self.encoder = net.encoder
-        self.dec1, self.dec2 = net.decoder[0], net.decoder[1]
+        self.dec1 = net.decoder[0]
+        self.w2, self.b2 = fold_upsampled_conv3(net.decoder[1].weight, net.decoder[1].bias)
         self.w3, self.b3 = fold_upsampled_conv(net.decoder[2].weight, net.decoder[2].bias)
         self._heads = {n: fold_upsampled_conv(net.heads[n].weight, net.heads[n].bias) for n in _HEAD_NAMES}
         self._cache: dict[tuple[str, ...], tuple[Tensor, Tensor, int]] = {}
@@ -265,8 +299,8 @@ class FoldedVGN:
         for conv in self.encoder:
             x = F.relu(fast_conv3d(x, conv.weight, conv.bias, stride=2, padding=conv.padding[0]))
         x = F.relu(fast_conv3d(x, self.dec1.weight, self.dec1.bias))
-        x = F.interpolate(x, scale_factor=2, mode="nearest")
-        x = F.relu(fast_conv3d(x, self.dec2.weight, self.dec2.bias))  # its upsample is folded into w3
+        # decoder convs 2 and 3 with the upsamples before them folded in
+        x = F.relu(pixel_shuffle3d(parity_windows(fast_conv3d(x, self.w2, self.b2))))
         return F.relu(pixel_shuffle3d(fast_conv3d(x, self.w3, self.b3)))
 
     def _head_params(self, names: tuple[str, ...]) -> tuple[Tensor, Tensor, int]:

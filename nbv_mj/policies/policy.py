@@ -15,7 +15,7 @@ import numpy as np
 
 from nbv_mj.errors import ConfigError
 from nbv_mj.geometry import invert
-from nbv_mj.grasping.detection import VGN, masked_quality
+from nbv_mj.grasping.detection import VGN, QualityGrid
 from nbv_mj.grasping.grasp import Grasp
 from nbv_mj.kernels.information_gain import rear_side_gain
 from nbv_mj.planning.views import ViewSphere
@@ -98,6 +98,7 @@ class Policy:
                  q: np.ndarray) -> None:
         """Start an episode for the target box (base frame); ``T_tcp_cam`` is the camera mount."""
         self.map.reset(bbox_min, bbox_max)
+        self.selector.reset()
         self.sphere = ViewSphere.around(bbox_min, bbox_max, self.config.min_view_distance)
         self.T_tcp_cam = np.asarray(T_tcp_cam, dtype=np.float64)
         self.views = self.updates = 0
@@ -117,12 +118,12 @@ class Policy:
         """The camera stalled on its way to ``goal`` (a move decision's): never head there again."""
         raise NotImplementedError
 
-    def _detect_best(self, q: np.ndarray, timer: StageTimer) -> tuple[SelectedGrasp | None, np.ndarray]:
+    def _detect_best(self, q: np.ndarray, timer: StageTimer) -> tuple[SelectedGrasp | None, QualityGrid]:
         tsdf = self.map.tsdf
         grasps, quality = self.vgn.detect_with_quality(tsdf.values, tsdf.weights, self.map.T_base_task,
                                                        self.config.voxel_size, self.detection)
         timer.lap("vgn")
-        self.trace = UpdateTrace(grasps, quality)
+        self.trace = UpdateTrace(grasps, quality.smoothed)
         best = self.selector.select(grasps, q)
         timer.lap("select")
         return best, quality
@@ -166,7 +167,7 @@ class NextBestViewPolicy(Policy):
         self.integrate(frame)
         timer.lap("tsdf")
         best, quality = self._detect_best(q, timer)
-        self.history.push(quality)
+        self.history.push(quality.smoothed)
         self.updates += 1
         views = self.candidates
         if grasp_is_stable(self.history, best.grasp.voxel if best else None, cfg.quality_threshold):
@@ -196,8 +197,7 @@ class NextBestViewPolicy(Policy):
         self.integrate(frame)
         timer.lap("tsdf")
         self.best, quality = self._detect_best(q, timer)
-        tsdf = self.map.tsdf
-        self.history.push(masked_quality(quality, tsdf.values, tsdf.weights, self.detection))
+        self.history.push(quality.masked())
         views = self.candidates
         if len(views) == 0:
             return self.conclude(self.best, "no reachable view candidate", timer.finish())

@@ -20,7 +20,7 @@ from nbv_mj.policies.config import SelectionConfig
 from nbv_mj.kernels.hand_clearance import HandClearance
 from nbv_mj.policies.hand_clearance import open_hand_points, site_path
 from nbv_mj.policies.scene_map import SceneMap
-from nbv_mj.robot.grasp_execution import MAX_WIDTH, GraspExecutionConfig, GraspPlan, plan_grasp
+from nbv_mj.robot.grasp_execution import MAX_WIDTH, GraspExecutionConfig, GraspPlan, plan_grasp, replan_grasp
 from nbv_mj.robot.ik import PoseIK
 
 
@@ -52,6 +52,11 @@ class GraspSelector:
         self.ik = ik
         self.grasp_config = grasp_config
         self.hand = HandClearance(open_hand_points(), scene_map.tsdf.device) if config.map_collision_depth > 0 else None
+        self._previous_plans: dict[tuple, GraspPlan] = {}  # (voxel, pose variant) -> plan, last select's
+
+    def reset(self) -> None:
+        """Forget the last update's plans (a new episode)."""
+        self._previous_plans = {}
 
     def on_target(self, grasp: Grasp) -> bool:
         """Whether ``grasp`` grasps the target, by ``grasp_on_target``'s rule."""
@@ -78,23 +83,44 @@ class GraspSelector:
         as detected, with its fingers swapped, then with steeper approaches (:meth:`_poses`).
         With the hand check on, the joint path from ``q_seed`` to the pre-grasp may not take the
         open hand into the map (:meth:`path_blocked`); the straight approach is not checked, as
-        in the authors' code (docs/protocol.md, "No motion plan, and the hand check").
+        in the authors' code (docs/protocol.md, "No motion plan, and the hand check"). The plans
+        of the last call warm-start this one's IK (:meth:`_plan`).
         """
+        plans: dict[tuple, GraspPlan] = {}  # this update's, the next one's warm starts
+        chosen = None
         for grasp in grasps:
-            if not self.on_target(grasp):
+            chosen = self._executable(grasp, q_seed, plans) if self.on_target(grasp) else None
+            if chosen is not None:
+                break
+        self._previous_plans = plans
+        return chosen
+
+    def _executable(self, grasp: Grasp, q_seed: np.ndarray, plans: dict[tuple, GraspPlan]) -> SelectedGrasp | None:
+        """The first pose of ``grasp`` (:meth:`_poses`) with a motion plan that passes the hand
+        check; the plans found go into ``plans``."""
+        for variant, candidate in enumerate(self._poses(grasp.T_base_tcp)):
+            plan = self._plan(candidate, q_seed, self._previous_plans.get((grasp.voxel, variant)))
+            if plan is None:
                 continue
-            for candidate in self._poses(grasp.T_base_tcp):
-                at_grasp = self.ik.solve(candidate, q_seed)
-                # Seeding the motion with the grasp's own solution keeps it in that IK branch.
-                plan = plan_grasp(self.ik, candidate, at_grasp.q, self.grasp_config) \
-                    if at_grasp.reachable else None
-                if plan is not None and not self.path_blocked(q_seed, plan.pregrasp_q):
-                    # without the width filter a grasp may be predicted wider than the hand opens
-                    width = min(grasp.width, MAX_WIDTH)
-                    T_task_candidate = grasp.T_task_tcp @ invert(grasp.T_base_tcp) @ candidate
-                    chosen = Grasp(T_task_candidate, candidate, width, grasp.quality, grasp.voxel)
-                    return SelectedGrasp(chosen, plan)
+            plans[grasp.voxel, variant] = plan
+            if not self.path_blocked(q_seed, plan.pregrasp_q):
+                # without the width filter a grasp may be predicted wider than the hand opens
+                width = min(grasp.width, MAX_WIDTH)
+                T_task_candidate = grasp.T_task_tcp @ invert(grasp.T_base_tcp) @ candidate
+                return SelectedGrasp(Grasp(T_task_candidate, candidate, width, grasp.quality, grasp.voxel), plan)
         return None
+
+    def _plan(self, candidate: np.ndarray, q_seed: np.ndarray, previous: GraspPlan | None) -> GraspPlan | None:
+        """The motion plan of ``candidate``: re-solved from ``previous``, the plan of the same
+        voxel and pose variant in the last update, where there is one (the map changes little
+        between updates, so the best grasp and its joints mostly stay, and solving them afresh
+        from ``q_seed`` costs a dozen IK steps); else, or if that fails, from ``q_seed``."""
+        plan = replan_grasp(self.ik, candidate, previous, self.grasp_config) if previous is not None else None
+        if plan is not None:
+            return plan
+        at_grasp = self.ik.solve(candidate, q_seed)
+        # Seeding the motion with the grasp's own solution keeps it in that IK branch.
+        return plan_grasp(self.ik, candidate, at_grasp.q, self.grasp_config) if at_grasp.reachable else None
 
     def path_blocked(self, q_start: np.ndarray, q_pregrasp: np.ndarray) -> bool:
         """With ``map_collision_depth`` > 0: does the open hand enter an observed object of the

@@ -55,8 +55,18 @@ def approach_poses(T_grasp: np.ndarray, pregrasp_offset: float, steps: int) -> n
 
 def plan_grasp(ik: PoseIK, T_base_grasp: np.ndarray, seed_q: np.ndarray,
                config: GraspExecutionConfig = GraspExecutionConfig()) -> GraspPlan | None:
-    """IK for every pose of the grasp motion; ``None`` means there is no motion plan."""
+    """IK for every pose of the grasp motion, each from the previous pose's solution and the
+    first from ``seed_q``; ``None`` means there is no motion plan."""
     plan = _plan_or_failure(ik, T_base_grasp, seed_q, config)
+    return None if isinstance(plan, str) else plan
+
+
+def replan_grasp(ik: PoseIK, T_base_grasp: np.ndarray, previous: GraspPlan,
+                 config: GraspExecutionConfig = GraspExecutionConfig()) -> GraspPlan | None:
+    """:func:`plan_grasp` with each pose solved from ``previous``'s solution for the same pose:
+    for nearly the grasp ``previous`` was planned for, this costs no Gauss-Newton steps where
+    those joints still meet the IK tolerance, and keeps the plan in their IK branch."""
+    plan = _plan_or_failure(ik, T_base_grasp, previous.approach_q[0], config, previous)
     return None if isinstance(plan, str) else plan
 
 
@@ -70,13 +80,13 @@ def grasp_plan_failure(ik: PoseIK, T_base_grasp: np.ndarray, seed_q: np.ndarray,
 
 
 def _plan_or_failure(ik: PoseIK, T_base_grasp: np.ndarray, seed_q: np.ndarray,
-                     config: GraspExecutionConfig) -> GraspPlan | str:
+                     config: GraspExecutionConfig, warm_start: GraspPlan | None = None) -> GraspPlan | str:
     T = check_rigid(T_base_grasp, "grasp pose")
     poses = approach_poses(T, config.pregrasp_offset, config.approach_steps)
     qs = []
     seed = np.asarray(seed_q, dtype=np.float64)
     for i, pose in enumerate(poses):
-        result = ik.solve(pose, seed)
+        result = ik.solve(pose, seed if warm_start is None else warm_start.approach_q[i])
         if not result.reachable:
             return "pre-grasp" if i == 0 else "approach"
         qs.append(result.q)
@@ -85,7 +95,8 @@ def _plan_or_failure(ik: PoseIK, T_base_grasp: np.ndarray, seed_q: np.ndarray,
     # A straight Cartesian approach needs neighbouring IK solutions in the same branch.
     if np.max(np.abs(np.diff(approach_q, axis=0))) > 0.35:
         return "branch"
-    lift = ik.solve(make_pose(T[:3, :3], T[:3, 3] + [0.0, 0.0, config.lift_height]), approach_q[-1])
+    lift_seed = approach_q[-1] if warm_start is None else warm_start.lift_q
+    lift = ik.solve(make_pose(T[:3, :3], T[:3, 3] + [0.0, 0.0, config.lift_height]), lift_seed)
     if not lift.reachable:
         return "lift"
     return GraspPlan(approach_q[0], approach_q, lift.q)
