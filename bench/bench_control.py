@@ -12,6 +12,13 @@ with ``--json`` one JSON object per line (``name``, ``median_ms`` or ``value``, 
   budget, from the seed only since it is home);
 - ``diff_ik_tick``: mink's velocity QP with joint, velocity and collision limits for one
   control tick in a packed scene, and ``twist_tick`` that plus the tick's physics steps;
+- ``grasp_plan_fresh``: the whole grasp motion's IK (pre-grasp, approach, grasp, lift;
+  :func:`~nbv_mj.robot.grasp_execution.plan_grasp`) for top-down grasps around a box, each after
+  the grasp pose's own solve from a seed elsewhere, as grasp selection plans a new grasp;
+  ``grasp_replan`` the same grasps turned 2 degrees about the approach (what the next update's
+  prediction typically moves) re-solved from their first plan
+  (:func:`~nbv_mj.robot.grasp_execution.replan_grasp`), as selection does for a grasp it
+  planned in the last update; ``grasp_replan_speedup`` is fresh over replan;
 - ``ruckig_*``: timing a rest-to-rest joint motion (home to a pre-grasp) sampled at 2 ms.
 """
 
@@ -31,6 +38,7 @@ from _common import emit, machine, time_ms, timing, value  # noqa: E402
 from nbv_mj.geometry import invert, make_pose  # noqa: E402
 from nbv_mj.planning.views import ViewSphere  # noqa: E402
 from nbv_mj.policies.loop import robot_only_ik  # noqa: E402
+from nbv_mj.robot.grasp_execution import plan_grasp, replan_grasp  # noqa: E402
 from nbv_mj.robot.ik import PoseIK  # noqa: E402
 from nbv_mj.sim.robot import SimRobot  # noqa: E402
 from nbv_mj.robot.trajectory import time_joint_path  # noqa: E402
@@ -78,6 +86,42 @@ def bench_pose_ik(n: int, context: dict) -> list[dict]:
     return results
 
 
+def grasp_targets(n: int, seed: int = 0) -> list[np.ndarray]:
+    """Top-down TCP poses over a box at (0.5, 0, 0.03), closing axes at random yaws."""
+    rng = np.random.default_rng(seed)
+    poses = []
+    for _ in range(n):
+        yaw = rng.uniform(-np.pi / 2, np.pi / 2)
+        x = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+        z = np.array([0.0, 0.0, -1.0])
+        poses.append(make_pose(np.column_stack([x, np.cross(z, x), z]),
+                               [0.5, 0.0, 0.03] + rng.uniform(-0.04, 0.04, 3) * [1, 1, 0.5]))
+    return poses
+
+
+def bench_grasp_plans(n: int, context: dict) -> list[dict]:
+    ik = robot_only_ik()
+    seed = panda.HOME + np.array([0.3, 0.2, -0.2, 0.2, 0.1, -0.2, 0.3])  # the arm at some view
+    targets = grasp_targets(n)
+    turn = make_pose([[np.cos(0.035), -np.sin(0.035), 0], [np.sin(0.035), np.cos(0.035), 0], [0, 0, 1]], [0, 0, 0])
+
+    def fresh(T: np.ndarray):
+        at_grasp = ik.solve(T, seed)
+        return plan_grasp(ik, T, at_grasp.q) if at_grasp.reachable else None
+
+    plans = [fresh(T) for T in targets]
+    pairs = [(T @ turn, plan) for T, plan in zip(targets, plans) if plan is not None]
+    it = iter(targets)
+    fresh_ms = time_ms(lambda: fresh(next(it)), len(targets), warmup=0)
+    it2 = iter(pairs)
+    replan_ms = time_ms(lambda: replan_grasp(ik, *next(it2)), len(pairs), warmup=0)
+    replanned = sum(replan_grasp(ik, T, plan) is not None for T, plan in pairs)
+    fresh_row = timing("grasp_plan_fresh", fresh_ms, targets=len(targets), planned=len(pairs), **context)
+    replan_row = timing("grasp_replan", replan_ms, targets=len(pairs), planned=replanned, **context)
+    return [fresh_row, replan_row,
+            value("grasp_replan_speedup", fresh_row["median_ms"] / replan_row["median_ms"], "x", **context)]
+
+
 def bench_diff_ik(ticks: int, context: dict) -> list[dict]:
     models = load_object_set("test")
     scene = generate_packed(models, 0, "test")
@@ -123,9 +167,10 @@ def main() -> None:
     context = {**machine(), "mujoco": mujoco.__version__}
     # machine()'s "cpu" (the model name) would bind to timing()'s cpu-samples argument.
     context["cpu_model"] = context.pop("cpu")
-    results = bench_pose_ik(args.targets, context) + bench_diff_ik(args.ticks, context)
+    results = bench_pose_ik(args.targets, context) + bench_grasp_plans(args.targets // 4, context)
+    results += bench_diff_ik(args.ticks, context)
     results += bench_ruckig(30, context)
-    emit(results, args.json, note_keys=("targets", "reachable", "median_iterations",
+    emit(results, args.json, note_keys=("targets", "reachable", "planned", "median_iterations",
                                         "collision_pairs", "physics_steps", "segments"))
 
 
