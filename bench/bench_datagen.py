@@ -1,7 +1,8 @@
 """Grasp-data generation benchmark: labelled grasps per second per core, positive rate, phases.
 
 Usage: ``MUJOCO_GL=egl python bench/bench_datagen.py [--scenes N] [--kinds packed pile]
-[--objects SET] [--pile-objects SET] [--vgn] [--workers W] [--tsdf warp|numpy] [--json]``.
+[--objects SET] [--pile-objects SET] [--vgn] [--workers W] [--pool-scenes N] [--tsdf warp|numpy]
+[--json]``.
 
 With ``--vgn`` each kind also runs on VGN's meshes (``vgn:packed/train`` and
 ``vgn:pile/train``, rows named ``datagen_<kind>_vgn_...``) next to the baseline on
@@ -17,8 +18,8 @@ in this process (one core) and reports, per kind:
 - ``datagen_<kind>_<phase>_cpu_ms_per_scene``: scene generation, free-hand world build,
   rendering + TSDF fusion, and the trials;
 - with ``--workers W``: ``datagen_<kind>_pool_grasps_per_s``, a real ``run_datagen`` with W
-  worker processes (4 scenes per worker, wall clock, startup included) into a temporary
-  directory.
+  worker processes (``--pool-scenes`` scenes per worker, default 4; wall clock, startup
+  included) into a temporary directory.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ NOTES = ("scenes", "grasps", "objects", "workers", "tsdf")
 
 
 def bench_kind(kind: str, objects: str, scenes: int, workers: int, tsdf: str,
-               label: str | None = None) -> list[dict]:
+               label: str | None = None, pool_scenes: int = 4) -> list[dict]:
     from nbv_mj.training.datagen import DatagenConfig, generate_scene, run_datagen
     from nbv_mj.training.grasp_trial import Outcome
     from nbv_mj.sim.object_sets import load_object_set
@@ -73,7 +74,7 @@ def bench_kind(kind: str, objects: str, scenes: int, workers: int, tsdf: str,
         results.append(value(f"datagen_{kind_name}_{phase.removesuffix('_s')}_cpu_ms_per_scene",
                              1e3 * seconds / scenes, "ms", **ctx))
     if workers > 1:
-        n = 4 * workers * config.grasps_per_scene  # 4 scenes per worker: startup is a small share
+        n = pool_scenes * workers * config.grasps_per_scene
         with tempfile.TemporaryDirectory() as out:
             pool = DatagenConfig(scene=kind, objects=objects, grasps=n, workers=workers, out=out,
                                  progress=False, tsdf_backend=tsdf)
@@ -97,6 +98,8 @@ def main() -> None:
                         help="also run each kind on VGN's train meshes and print the ratio")
     parser.add_argument("--workers", type=int, default=0,
                         help="also time run_datagen with W workers")
+    parser.add_argument("--pool-scenes", type=int, default=4,
+                        help="scenes per worker of the --workers run (default 4; more spread its startup thinner)")
     parser.add_argument("--tsdf", default="warp", choices=["warp", "numpy"],
                         help="TSDF backend (numpy where Warp is not installed)")
     parser.add_argument("--json", action="store_true", help="one JSON object per line")
@@ -110,10 +113,11 @@ def main() -> None:
     results = []
     for kind in args.kinds:
         objects = args.objects if kind == "packed" else (args.pile_objects or args.objects)
-        base = bench_kind(kind, objects, args.scenes, args.workers, args.tsdf)
+        base = bench_kind(kind, objects, args.scenes, args.workers, args.tsdf, pool_scenes=args.pool_scenes)
         results += base
         if args.vgn:
-            vgn = bench_kind(kind, f"vgn:{kind}/train", args.scenes, args.workers, args.tsdf, f"{kind}_vgn")
+            vgn = bench_kind(kind, f"vgn:{kind}/train", args.scenes, args.workers, args.tsdf, f"{kind}_vgn",
+                             args.pool_scenes)
             results += vgn
             rate = {r["name"]: r["value"] for r in base + vgn}
             key = "grasps_per_cpu_s"

@@ -184,6 +184,11 @@ class GraspWorld:
         self._finger_dof = np.array([m.joint(j).dofadr[0] for j in panda.FINGER_JOINTS])
         self._mocap = m.body(HAND_TARGET_BODY).mocapid[0]
         self._gripper = m.actuator(panda.GRIPPER_ACTUATOR).id
+        self._quat = np.empty(4)
+        lift_steps = max(1, int(np.ceil(config.lift_time / config.timestep)))
+        # The mocap target's rise at each physics step of the lift: a minimum-jerk profile.
+        self._lift_profile = [config.lift_height * u**3 * (10 - 15 * u + 6 * u**2)
+                              for u in (k / lift_steps for k in range(1, lift_steps + 1))]
         self._park()
         self._settle()
         self._snapshot = np.empty(mujoco.mj_stateSize(m, _STATE))
@@ -216,17 +221,21 @@ class GraspWorld:
     def _place_hand(self, T_world_tcp: np.ndarray, width: float) -> None:
         """Put hand, mocap target and fingers at a pose, at rest (no forward computation)."""
         d = self.data
-        T_world_hand = T_world_tcp @ _T_TCP_HAND
-        quat = np.empty(4)
-        mujoco.mju_mat2Quat(quat, T_world_hand[:3, :3].ravel())
+        self._set_hand_pose(T_world_tcp)
         a = self._free_qpos
-        d.qpos[a:a + 3] = T_world_hand[:3, 3]
-        d.qpos[a + 3:a + 7] = quat
         d.qvel[self._free_dof:self._free_dof + 6] = 0.0
-        d.mocap_pos[self._mocap] = T_world_hand[:3, 3]
-        d.mocap_quat[self._mocap] = quat
+        d.mocap_pos[self._mocap] = d.qpos[a:a + 3]
+        d.mocap_quat[self._mocap] = d.qpos[a + 3:a + 7]
         d.qpos[self._finger_qpos] = width / 2.0
         d.qvel[self._finger_dof] = 0.0
+
+    def _set_hand_pose(self, T_world_tcp: np.ndarray) -> None:
+        """The hand's free joint at a TCP pose (what the kinematic checks need of a placement)."""
+        T_world_hand = T_world_tcp @ _T_TCP_HAND
+        a = self._free_qpos
+        self.data.qpos[a:a + 3] = T_world_hand[:3, 3]
+        mujoco.mju_mat2Quat(self._quat, T_world_hand[:3, :3].ravel())
+        self.data.qpos[a + 3:a + 7] = self._quat
 
     # ---------------------------------------------------------------- kinematic checks
 
@@ -250,9 +259,13 @@ class GraspWorld:
         n = self.data.ncon
         return self.data.contact.geom[:n], self.data.contact.dist[:n]
 
-    def _hand_collides(self) -> bool:
-        geoms, _ = self._contacts()
-        return bool(self._is_hand[geoms].any())
+    def _open_hand_collides_at(self, T_world_tcp: np.ndarray) -> bool:
+        """With the kinematic filter on and the fingers open: does the hand touch anything at
+        this pose? The filter keeps only hand-vs-rest pairs, so any contact is the hand's."""
+        self._set_hand_pose(T_world_tcp)
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_collision(self.model, self.data)
+        return self.data.ncon > 0
 
     def free_yaws(self, T_world_tcp: npt.ArrayLike, yaws: npt.ArrayLike) -> np.ndarray:
         """Which rotations of a grasp about its approach axis leave the open hand contact-free
@@ -269,17 +282,16 @@ class GraspWorld:
         mujoco.mj_setState(self.model, self.data, self._snapshot, _STATE)
         free = np.zeros(len(yaws), dtype=bool)
         self._kinematic_filter(True)
+        self.data.qpos[self._finger_qpos] = panda.MAX_WIDTH / 2.0
         try:
             for k, yaw in enumerate(np.asarray(yaws, dtype=np.float64)):
                 c, s = np.cos(yaw), np.sin(yaw)
                 T = T0.copy()
                 T[:3, :2] = T0[:3, :2] @ np.array([[c, -s], [s, c]])
-                self._place_hand(T, panda.MAX_WIDTH)
-                if self._hand_collides():
+                if self._open_hand_collides_at(T):
                     continue
                 T[:3, 3] -= self.config.pregrasp_offset * T[:3, 2]
-                self._place_hand(T, panda.MAX_WIDTH)
-                free[k] = not self._hand_collides()
+                free[k] = not self._open_hand_collides_at(T)
         finally:
             self._kinematic_filter(False)
         return free
@@ -288,10 +300,10 @@ class GraspWorld:
         approach = T_world_tcp[:3, 2]
         n = int(np.ceil(self.config.pregrasp_offset / self.config.approach_step)) + 1
         T = T_world_tcp.copy()
+        self.data.qpos[self._finger_qpos] = panda.MAX_WIDTH / 2.0
         for back in np.linspace(self.config.pregrasp_offset, 0.0, n):
             T[:3, 3] = T_world_tcp[:3, 3] - back * approach
-            self._place_hand(T, panda.MAX_WIDTH)
-            if self._hand_collides():
+            if self._open_hand_collides_at(T):
                 return True
         return False
 
@@ -350,12 +362,9 @@ class GraspWorld:
         if held < 0:
             return TrialResult(Outcome.SLIPPED, panda.gripper_width(m, d))
 
-        start = d.mocap_pos[self._mocap].copy()
-        lift_steps = max(1, int(np.ceil(cfg.lift_time / dt)))
-        for k in range(1, lift_steps + 1):
-            u = k / lift_steps
-            rise = cfg.lift_height * u**3 * (10 - 15 * u + 6 * u**2)  # minimum jerk
-            d.mocap_pos[self._mocap] = start + [0.0, 0.0, rise]
+        z0 = float(d.mocap_pos[self._mocap, 2])
+        for rise in self._lift_profile:
+            d.mocap_pos[self._mocap, 2] = z0 + rise
             mujoco.mj_step(m, d)
         mujoco.mj_step(m, d, nstep=max(0, int(round(cfg.hold_time / dt))))
         mujoco.mj_forward(m, d)  # contacts of the final state
