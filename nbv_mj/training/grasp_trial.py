@@ -231,7 +231,9 @@ class GraspWorld:
 
     def _set_hand_pose(self, T_world_tcp: np.ndarray) -> None:
         """The hand's free joint at a TCP pose (what the kinematic checks need of a placement)."""
-        T_world_hand = T_world_tcp @ _T_TCP_HAND
+        self._set_hand(T_world_tcp @ _T_TCP_HAND)
+
+    def _set_hand(self, T_world_hand: np.ndarray) -> None:
         a = self._free_qpos
         self.data.qpos[a:a + 3] = T_world_hand[:3, 3]
         mujoco.mju_mat2Quat(self._quat, T_world_hand[:3, :3].ravel())
@@ -259,10 +261,11 @@ class GraspWorld:
         n = self.data.ncon
         return self.data.contact.geom[:n], self.data.contact.dist[:n]
 
-    def _open_hand_collides_at(self, T_world_tcp: np.ndarray) -> bool:
-        """With the kinematic filter on and the fingers open: does the hand touch anything at
-        this pose? The filter keeps only hand-vs-rest pairs, so any contact is the hand's."""
-        self._set_hand_pose(T_world_tcp)
+    def _open_hand_collides_at(self, T_world_hand: np.ndarray) -> bool:
+        """With the kinematic filter on and the fingers open: does the hand (its body frame at
+        ``T_world_hand``) touch anything? The filter keeps only hand-vs-rest pairs, so any
+        contact is the hand's."""
+        self._set_hand(T_world_hand)
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_collision(self.model, self.data)
         return self.data.ncon > 0
@@ -279,19 +282,20 @@ class GraspWorld:
             (K,) bool.
         """
         T0 = np.asarray(T_world_tcp, dtype=np.float64)
+        yaws = np.asarray(yaws, dtype=np.float64)
+        c, s = np.cos(yaws), np.sin(yaws)
+        grasps = np.repeat(T0[None], len(yaws), axis=0)
+        grasps[:, :3, :2] = T0[:3, :2] @ np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+        pregrasps = grasps.copy()
+        pregrasps[:, :3, 3] -= self.config.pregrasp_offset * grasps[:, :3, 2]
+        hands, pre_hands = grasps @ _T_TCP_HAND, pregrasps @ _T_TCP_HAND
         mujoco.mj_setState(self.model, self.data, self._snapshot, _STATE)
         free = np.zeros(len(yaws), dtype=bool)
         self._kinematic_filter(True)
         self.data.qpos[self._finger_qpos] = panda.MAX_WIDTH / 2.0
         try:
-            for k, yaw in enumerate(np.asarray(yaws, dtype=np.float64)):
-                c, s = np.cos(yaw), np.sin(yaw)
-                T = T0.copy()
-                T[:3, :2] = T0[:3, :2] @ np.array([[c, -s], [s, c]])
-                if self._open_hand_collides_at(T):
-                    continue
-                T[:3, 3] -= self.config.pregrasp_offset * T[:3, 2]
-                free[k] = not self._open_hand_collides_at(T)
+            for k in range(len(yaws)):
+                free[k] = not (self._open_hand_collides_at(hands[k]) or self._open_hand_collides_at(pre_hands[k]))
         finally:
             self._kinematic_filter(False)
         return free
@@ -303,7 +307,7 @@ class GraspWorld:
         self.data.qpos[self._finger_qpos] = panda.MAX_WIDTH / 2.0
         for back in np.linspace(self.config.pregrasp_offset, 0.0, n):
             T[:3, 3] = T_world_tcp[:3, 3] - back * approach
-            if self._open_hand_collides_at(T):
+            if self._open_hand_collides_at(T @ _T_TCP_HAND):
                 return True
         return False
 
