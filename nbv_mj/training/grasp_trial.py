@@ -221,7 +221,7 @@ class GraspWorld:
     def _place_hand(self, T_world_tcp: np.ndarray, width: float) -> None:
         """Put hand, mocap target and fingers at a pose, at rest (no forward computation)."""
         d = self.data
-        self._set_hand_pose(T_world_tcp)
+        self._set_hand(T_world_tcp @ _T_TCP_HAND)
         a = self._free_qpos
         d.qvel[self._free_dof:self._free_dof + 6] = 0.0
         d.mocap_pos[self._mocap] = d.qpos[a:a + 3]
@@ -229,11 +229,8 @@ class GraspWorld:
         d.qpos[self._finger_qpos] = width / 2.0
         d.qvel[self._finger_dof] = 0.0
 
-    def _set_hand_pose(self, T_world_tcp: np.ndarray) -> None:
-        """The hand's free joint at a TCP pose (what the kinematic checks need of a placement)."""
-        self._set_hand(T_world_tcp @ _T_TCP_HAND)
-
     def _set_hand(self, T_world_hand: np.ndarray) -> None:
+        """The hand's free joint at a pose of its body frame (all the kinematic checks need)."""
         a = self._free_qpos
         self.data.qpos[a:a + 3] = T_world_hand[:3, 3]
         mujoco.mju_mat2Quat(self._quat, T_world_hand[:3, :3].ravel())
