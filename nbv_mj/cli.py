@@ -266,7 +266,10 @@ def datagen(scene: str = typer.Option("packed", help="packed or pile"),
             grasps_per_scene: int = typer.Option(120, min=1),
             tsdf: str = typer.Option("warp", help="TSDF backend: warp or numpy"),
             ray: str = typer.Option(None, help=RAY_HELP)) -> None:
-    """Self-supervised VGN grasp data in MuJoCo: scenes, fused TSDFs, labelled grasp trials."""
+    """Self-supervised VGN grasp data in MuJoCo: scenes, fused TSDFs, labelled grasp trials.
+
+    Stopped with Ctrl-C or SIGTERM it writes the finished scenes; the same command resumes.
+    """
     from nbv_mj.cluster import prepare
     from nbv_mj.training.datagen import DatagenConfig, run_datagen
 

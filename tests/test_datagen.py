@@ -4,6 +4,7 @@ resume, the manifest, bad input."""
 from __future__ import annotations
 
 import os
+import signal
 from dataclasses import replace
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -58,6 +59,28 @@ def test_tiny_run_writes_loadable_shards_and_resumes(datagen_config, tmp_path):
     assert sorted(ids.tolist()) == [0, 1, 2]
     with pytest.raises(InputError, match="different parameters"):
         run_datagen(replace(config, seed=4))
+
+
+def test_sigterm_keeps_the_finished_scenes(datagen_config, tmp_path, monkeypatch):
+    # One shard holds up to 100 scenes here, so without the handler the two finished scenes
+    # would still be queued in memory when the process is told to stop.
+    import nbv_mj.training.datagen as datagen
+
+    real_results = datagen._results
+
+    def stopped_after_two(*args):
+        for i, result in enumerate(real_results(*args)):
+            yield result
+            if i == 1:
+                os.kill(os.getpid(), signal.SIGTERM)
+
+    monkeypatch.setattr(datagen, "_results", stopped_after_two)
+    out = tmp_path / "data"
+    before = signal.getsignal(signal.SIGTERM)
+    summary = run_datagen(datagen_config(out, grasps=30, scenes_per_shard=100))
+    assert summary["interrupted"] and summary["scenes"] == 2
+    assert sorted(read_shard(shard_paths(out)[0])["scene_id"].tolist()) == [0, 1]
+    assert signal.getsignal(signal.SIGTERM) is before  # the run's handler is gone again
 
 
 def test_scene_is_a_function_of_seed_and_id(box_set, datagen_config, tmp_path):

@@ -24,11 +24,13 @@ the scenes already stored and a changed parameter set is refused by the writer.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
 import multiprocessing as mp
 import os
 import signal
+import threading
 import time
 from collections import Counter
 from collections.abc import Sequence
@@ -404,6 +406,8 @@ def _work(scene_id: int) -> SceneResult:
 def run_datagen(config: DatagenConfig) -> dict:
     """Generate (or resume) a grasp dataset in ``config.out``; returns a summary.
 
+    Ctrl-C or SIGTERM stops it with the finished scenes written (``interrupted`` in the summary).
+
     Raises:
         InputError: an empty or unknown object set, or ``out`` holding a dataset made with
             different parameters.
@@ -429,7 +433,7 @@ def run_datagen(config: DatagenConfig) -> dict:
         bar = tqdm(total=len(todo) * config.grasps_per_scene, unit="grasp",
                    disable=not config.progress, desc=f"datagen {config.scene}", smoothing=0.05)
         interrupted = False
-        with bar:
+        with bar, _sigterm_as_interrupt():
             try:
                 for result in _results(todo, config, models, workers):
                     writer.add_scene(result.scene_id, result.values, result.weights,
@@ -461,6 +465,24 @@ def run_datagen(config: DatagenConfig) -> dict:
         "grasps_per_s": grasps / wall if wall > 0 else 0.0,
         "cpu_s": dict(timing),
     }
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """SIGTERM (``kill``, ``timeout``, a scheduler's stop) ends the run like Ctrl-C: the finished
+    scenes are written, not lost with the writer's queue. A process started in the background
+    by a non-interactive shell ignores SIGINT, so this is how such a run is stopped cleanly."""
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    if threading.current_thread() is not threading.main_thread():
+        yield  # signal handlers can only be set from the main thread
+        return
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _results(todo: list[int], config: DatagenConfig, models: list[ObjectModel], workers: int):
