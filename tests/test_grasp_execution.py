@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from nbv_mj.errors import InputError
-from nbv_mj.geometry import make_pose
+from nbv_mj.geometry import make_pose, rotation_angle
 from nbv_mj.policies.loop import robot_only_ik
 from nbv_mj.robot.grasp_execution import (
     GraspExecutionConfig,
@@ -126,7 +126,7 @@ def test_a_replan_keeps_the_joints_that_still_fit_the_grasp():
     assert moved is not None and 0.02 < np.abs(moved.approach_q - plan.approach_q).max() < 0.2
     for q, pose in zip(moved.approach_q, approach_poses(turned, CONFIG.pregrasp_offset, CONFIG.approach_steps)):
         np.testing.assert_allclose(ik.forward(q)[:3, 3], pose[:3, 3], atol=1e-3)
-        assert np.arccos(np.clip((np.trace(ik.forward(q)[:3, :3].T @ pose[:3, :3]) - 1) / 2, -1, 1)) < 1e-2
+        assert rotation_angle(ik.forward(q)[:3, :3], pose[:3, :3]) < 1e-2
     # Out of reach it is no plan, as from a seed.
     assert replan_grasp(ik, _top_down([1.2, 0.0, 0.05]), plan, CONFIG) is None
 
