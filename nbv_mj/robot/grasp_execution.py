@@ -66,7 +66,7 @@ def replan_grasp(ik: PoseIK, T_base_grasp: np.ndarray, previous: GraspPlan,
     """:func:`plan_grasp` with each pose solved from ``previous``'s solution for the same pose:
     for nearly the grasp ``previous`` was planned for, this costs no Gauss-Newton steps where
     those joints still meet the IK tolerance, and keeps the plan in their IK branch."""
-    plan = _plan_or_failure(ik, T_base_grasp, previous.approach_q[0], config, previous)
+    plan = _plan_or_failure(ik, T_base_grasp, previous, config)
     return None if isinstance(plan, str) else plan
 
 
@@ -79,12 +79,15 @@ def grasp_plan_failure(ik: PoseIK, T_base_grasp: np.ndarray, seed_q: np.ndarray,
     return plan if isinstance(plan, str) else None
 
 
-def _plan_or_failure(ik: PoseIK, T_base_grasp: np.ndarray, seed_q: np.ndarray,
-                     config: GraspExecutionConfig, warm_start: GraspPlan | None = None) -> GraspPlan | str:
+def _plan_or_failure(ik: PoseIK, T_base_grasp: np.ndarray, start: np.ndarray | GraspPlan,
+                     config: GraspExecutionConfig) -> GraspPlan | str:
+    """The plan, or why there is none; ``start`` is the first pose's IK seed (each later pose
+    starts from the one before), or a plan to warm-start every pose from."""
     T = check_rigid(T_base_grasp, "grasp pose")
     poses = approach_poses(T, config.pregrasp_offset, config.approach_steps)
+    warm_start = start if isinstance(start, GraspPlan) else None
     qs = []
-    seed = np.asarray(seed_q, dtype=np.float64)
+    seed = None if warm_start else np.asarray(start, dtype=np.float64)
     for i, pose in enumerate(poses):
         result = ik.solve(pose, seed if warm_start is None else warm_start.approach_q[i])
         if not result.reachable:
