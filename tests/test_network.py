@@ -13,7 +13,6 @@ from nbv_mj.grasping.network import (
     FoldedVGN,
     check_tsdf,
     fold_upsampled_conv,
-    fold_upsampled_conv3,
     parity_windows,
     pixel_shuffle3d,
     resolve_device,
@@ -88,14 +87,14 @@ def test_fold_of_upsampled_kernel3_conv_is_exact():
     torch.manual_seed(2)
     conv = torch.nn.Conv3d(3, 2, 3, padding=1)
     x = torch.rand(1, 3, 5, 6, 7)
-    w, b = fold_upsampled_conv3(conv.weight.detach(), conv.bias.detach())
+    w, b = fold_upsampled_conv(conv.weight.detach(), conv.bias.detach())
     assert w.shape == (16, 3, 2, 2, 2)
     with torch.no_grad():
         ref = conv(torch.nn.functional.interpolate(x, scale_factor=2, mode="nearest"))
         got = pixel_shuffle3d(parity_windows(torch.nn.functional.conv3d(x, w, b, padding=1)))
     torch.testing.assert_close(got, ref, atol=1e-5, rtol=1e-5)
-    with pytest.raises(InputError, match="kernel-3"):
-        fold_upsampled_conv3(torch.zeros(2, 3, 5, 5, 5), torch.zeros(2))
+    with pytest.raises(InputError, match="kernel-5 or kernel-3"):
+        fold_upsampled_conv(torch.zeros(2, 3, 4, 4, 4), torch.zeros(2))
 
 
 def test_input_mapping():

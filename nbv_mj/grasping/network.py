@@ -219,34 +219,27 @@ _FOLD3 = torch.tensor([[[1 if (p + t - 1) // 2 == p - 1 + u else 0 for u in rang
                        for p in range(2)], dtype=torch.float32)
 
 
-def _fold(weight: Tensor, bias: Tensor, fold: Tensor) -> tuple[Tensor, Tensor]:
-    A = fold.to(weight)
+_FOLDS = {5: _FOLD5, 3: _FOLD3}
+
+
+def fold_upsampled_conv(weight: Tensor, bias: Tensor) -> tuple[Tensor, Tensor]:
+    """Coarse-grid weights equivalent to ``conv(upsample2x(x))`` for a kernel-5 or kernel-3 conv.
+
+    Kernel 5 folds to kernel-3 weights ``(8*O, I, 3, 3, 3)``; kernel 3 folds to kernel-2
+    weights ``(8*O, I, 2, 2, 2)``, whose padding-1 outputs are read with
+    :func:`parity_windows`. Output channel ``p * O + o`` holds parity ``p = 4*pi + 2*pj + pk``;
+    undo with :func:`pixel_shuffle3d`.
+    """
+    k = tuple(weight.shape[2:])
+    if k not in ((5, 5, 5), (3, 3, 3)):
+        raise InputError(f"fold_upsampled_conv needs a kernel-5 or kernel-3 conv, got kernel {k}")
+    A = _FOLDS[k[0]].to(weight)
     folded = torch.einsum("oiabc,pax,qby,rcz->pqroixyz", weight, A, A, A)
     return folded.reshape(8 * weight.shape[0], *folded.shape[4:]), bias.repeat(8)
 
 
-def fold_upsampled_conv(weight: Tensor, bias: Tensor) -> tuple[Tensor, Tensor]:
-    """Kernel-3 weights ``(8*O, I, 3, 3, 3)`` equivalent to ``conv_k5(upsample2x(x))``.
-
-    Output channel ``p * O + o`` holds parity ``p = 4*pi + 2*pj + pk``; undo with
-    :func:`pixel_shuffle3d`.
-    """
-    if tuple(weight.shape[2:]) != (5, 5, 5):
-        raise InputError(f"fold_upsampled_conv needs a kernel-5 conv, got kernel {tuple(weight.shape[2:])}")
-    return _fold(weight, bias, _FOLD5)
-
-
-def fold_upsampled_conv3(weight: Tensor, bias: Tensor) -> tuple[Tensor, Tensor]:
-    """Kernel-2 weights ``(8*O, I, 2, 2, 2)`` equivalent to ``conv_k3(upsample2x(x))`` when run
-    with padding 1 and read with :func:`parity_windows` (channels parity-major, as
-    :func:`fold_upsampled_conv`)."""
-    if tuple(weight.shape[2:]) != (3, 3, 3):
-        raise InputError(f"fold_upsampled_conv3 needs a kernel-3 conv, got kernel {tuple(weight.shape[2:])}")
-    return _fold(weight, bias, _FOLD3)
-
-
 def parity_windows(y: Tensor) -> Tensor:
-    """``(B, 8*C, n+1, m+1, l+1)`` outputs of a :func:`fold_upsampled_conv3` conv to the
+    """``(B, 8*C, n+1, m+1, l+1)`` outputs of a kernel-2 :func:`fold_upsampled_conv` conv to the
     ``(B, 8*C, n, m, l)`` that :func:`pixel_shuffle3d` takes: parity ``(pi, pj, pk)`` starts at
     offset ``(pi, pj, pk)``."""
     C = y.shape[1] // 8
@@ -289,7 +282,7 @@ class FoldedVGN:
     def __init__(self, net: VGNNet) -> None:
         self.encoder = net.encoder
         self.dec1 = net.decoder[0]
-        self.w2, self.b2 = fold_upsampled_conv3(net.decoder[1].weight, net.decoder[1].bias)
+        self.w2, self.b2 = fold_upsampled_conv(net.decoder[1].weight, net.decoder[1].bias)
         self.w3, self.b3 = fold_upsampled_conv(net.decoder[2].weight, net.decoder[2].bias)
         self._heads = {n: fold_upsampled_conv(net.heads[n].weight, net.heads[n].bias) for n in _HEAD_NAMES}
         self._cache: dict[tuple[str, ...], tuple[Tensor, Tensor, int]] = {}
