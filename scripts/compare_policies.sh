@@ -25,7 +25,7 @@ for policy in initial-view top-view top-trajectory nbv; do
   start=$(date +%s)
   "$NBV" run --protocol "$PROTOCOL" "${RUN_ARGS[@]}" --policy "$policy" --scene "$SCENE" --trials "$TRIALS" \
     --seed "${SEED:-0}" --workers "$WORKERS" --out "$OUT_DIR/$policy.jsonl"
-  echo "$policy $TRIALS trials, $WORKERS workers, protocol $PROTOCOL: $(( $(date +%s) - start )) s on $(nproc) cores" \
+  echo "$policy $TRIALS trials, $WORKERS workers, protocol $PROTOCOL: $(( $(date +%s) - start )) s on $(getconf _NPROCESSORS_ONLN) cores" \
     | tee -a "$OUT_DIR/timing.txt"
 done
 "$NBV" report "$OUT_DIR"/{initial-view,top-view,top-trajectory,nbv}.jsonl --out "$OUT_DIR"
