@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Choose the policies' VGN detection threshold on scenes of the *training* objects (the test
-# objects of Table II stay unseen): top-view, N packed scenes, seed 1000, one run per threshold,
+# objects of Table II stay unseen; OBJECTS, default `train`, the generated training split, names
+# the set the weights were trained on): top-view, N packed scenes, seed 1000, one run per threshold,
 # then SR / FR / AR per threshold. The default (PolicyConfig.detection.threshold) is the lowest
 # threshold whose failure rate, in whole per cent as the paper gives it, is within the paper's
 # Table II (<= 4 %). Resumable.
@@ -13,7 +14,7 @@ shift $(( $# < 3 ? $# : 3 ))
 NBV=${NBV:-.venv/bin/nbv-mj}
 export MUJOCO_GL=${MUJOCO_GL:-egl}
 for q in 0.5 0.6 0.7 0.8 0.9; do
-  "$NBV" run --protocol unfiltered --policy top-view --scene packed --objects train --trials "$TRIALS" --seed 1000 \
+  "$NBV" run --protocol unfiltered --policy top-view --scene packed --objects "${OBJECTS:-train}" --trials "$TRIALS" --seed 1000 \
     --workers "$WORKERS" --set detection.threshold=$q "$@" --out "$OUT_DIR/q$q/top-view.jsonl"
   "$NBV" report "$OUT_DIR/q$q/top-view.jsonl" --out "$OUT_DIR/q$q" > /dev/null
 done
