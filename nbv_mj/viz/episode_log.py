@@ -102,9 +102,10 @@ def best_target_grasp(policy) -> Grasp | None:
     """The detector's best grasp with both fingertips in the target box, whatever its quality.
 
     One extra VGN pass with the threshold at 0: what the search had, to show against the
-    threshold when it stopped without a grasp.
+    threshold when it stopped without a grasp. Without NMS, since a better grasp beside the
+    box would suppress every grasp in it.
     """
     m, d = policy.map, policy.detection
-    config = DetectionConfig(threshold=0.0, sigma=d.sigma, nms_window=d.nms_window)
+    config = DetectionConfig(threshold=0.0, sigma=d.sigma, nms_window=1)
     grasps = policy.vgn.detect(m.tsdf.values, m.tsdf.weights, m.T_base_task, policy.config.voxel_size, config)
     return next((g for g in grasps if policy.selector.fingertips_in_box(g)), None)
