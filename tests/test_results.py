@@ -125,9 +125,21 @@ def test_the_header_records_software_versions_and_a_resume_under_others_warns(tm
 def test_resume_with_another_config_is_refused(tmp_path):
     out = tmp_path / "r.jsonl"
     ResultsWriter(out, {"policy": "nbv", "config": {"window": 12}}).write(_record(0, "succeeded", 1))
-    with pytest.raises(InputError, match="different run config"):
+    with pytest.raises(InputError, match=r"different run config \(it differs in config\.window\)"):
         ResultsWriter(out, {"policy": "nbv", "config": {"window": 8}})
     ResultsWriter(out, {"policy": "nbv", "config": {"window": 8}}, force=True)
+
+
+def test_a_copy_of_the_same_weights_elsewhere_resumes_the_run(tmp_path):
+    weights, copy = tmp_path / "w.pt", tmp_path / "elsewhere.pt"
+    weights.write_bytes(b"one")
+    copy.write_bytes(b"one")
+    out = tmp_path / "r.jsonl"
+    ResultsWriter(out, asdict(RunSpec("nbv", "packed", None, 0, str(weights), {}))).write(_record(0, "succeeded", 1))
+    ResultsWriter(out, asdict(RunSpec("nbv", "packed", None, 0, str(copy), {})))  # same hash: a resume
+    copy.write_bytes(b"two")
+    with pytest.raises(InputError, match="differs in checkpoint, checkpoint_sha256"):
+        ResultsWriter(out, asdict(RunSpec("nbv", "packed", None, 0, str(copy), {})))
 
 
 def test_an_edited_scene_file_or_new_weights_are_another_run(tmp_path):

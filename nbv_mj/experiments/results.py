@@ -35,6 +35,7 @@ HEADER_KEY = "nbv_mj_results"
 ERROR = "error"  # the outcome of a trial that raised
 FORMAT_VERSION = 2  # 1: every trial record repeated the run's config, policy, scene and protocol
 _NUMBER, _NONE = (int, float), type(None)
+_ABSENT = object()  # a key one config has and the other lacks
 # The one trial record schema: field -> accepted types. A trial that raised has no episode
 # fields (views ... update_ms) but ``error``; ``draws`` only where the validity check drew scenes.
 TRIAL_FIELDS: dict[str, tuple[type, ...]] = {
@@ -126,9 +127,11 @@ class ResultsWriter:
         run_config = json.loads(json.dumps(run_config))  # compare as stored (tuples become lists)
         software = software_versions()
         wanted = {HEADER_KEY: FORMAT_VERSION, "run": run_config, "software": software}
-        if header is not None and header.get("run") != run_config and not force:
-            raise InputError(f"{self.path} holds results of a different run config; "
-                             "use another --out file, or --force to append anyway")
+        differences = config_differences(header.get("run", {}), run_config) if header is not None else []
+        if differences and not force:
+            raise InputError(f"{self.path} holds results of a different run config (it differs in "
+                             f"{', '.join(differences[:6])}); use another --out file, or --force to "
+                             "append anyway")
         recorded = header.get("software") if header is not None else None  # None: written before versions were kept
         if recorded is not None and recorded != software:
             changed = ", ".join(f"{k} {recorded.get(k, '?')} -> {v}" for k, v in software.items()
@@ -204,6 +207,25 @@ class ResultsWriter:
         self.done -= set(dropped)
         self.errors.clear()
         return dropped
+
+
+def config_differences(recorded: dict, wanted: dict, prefix: str = "") -> list[str]:
+    """Dotted names of the entries where two run configs differ, in sorted order.
+
+    Weights are identified by their hash: where both configs hold the same non-empty
+    ``checkpoint_sha256``, their ``checkpoint`` paths may differ (the shipped file, or a copy
+    of it elsewhere, resumes a run started with the other).
+    """
+    same_weights = bool(recorded.get("checkpoint_sha256")) and \
+        recorded.get("checkpoint_sha256") == wanted.get("checkpoint_sha256")
+    names = []
+    for key in sorted(set(recorded) | set(wanted)):
+        old, new = recorded.get(key, _ABSENT), wanted.get(key, _ABSENT)
+        if isinstance(old, dict) and isinstance(new, dict):
+            names += config_differences(old, new, f"{prefix}{key}.")
+        elif old != new and not (key == "checkpoint" and same_weights):
+            names.append(f"{prefix}{key}")
+    return names
 
 
 def _kept(line: str) -> bool:
