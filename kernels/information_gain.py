@@ -15,7 +15,10 @@ measured to change nothing: docs/results/README.md). The exact rule, shared with
 - **Traversal.** ``t`` is the distance along the ray from the optical centre. The segment
   ``t in [near, far]`` is clipped to the grid ``[0, N * voxel_size]^3`` and its voxels are
   visited exactly, in order (Amanatides-Woo 3D-DDA; ties step x before y before z).
-- **Stopping and counting.** "Observed" means ``weight > 0``. Walking the voxels in order:
+- **Stopping and counting.** "Observed" means ``weight > 0`` and ``-band <= value < band``:
+  with ``band = inf`` (ours) every fused voxel, with VGN's ``band = 0.98`` (the authors' code,
+  which casts its rays through VGN's grid, where only the truncation band holds values) observed
+  free space beyond the band reads as empty, like unknown space. Walking the voxels in order:
   if the voxel is observed negative and the previous voxel was observed with a value >= 0,
   the ray has hit a surface facing the view and stops there, without counting it; otherwise an
   observed-negative voxel inside the box is counted (marked). Unobserved voxels break the
@@ -89,6 +92,7 @@ def _classify(
     # In:
     values_in: wp.array[wp.float32],
     weights_in: wp.array[wp.float32],
+    band: wp.float32,
     # Out:
     state_out: wp.array[wp.uint8],
 ):
@@ -96,9 +100,10 @@ def _classify(
     # arrays: a 1-D launch is cheaper on the CPU backend than a 3-D one.
     i = wp.tid()
     state = _UNOBSERVED
-    if weights_in[i] > 0.0:
+    value = values_in[i]
+    if weights_in[i] > 0.0 and value >= -band and value < band:
         state = _FRONT
-        if values_in[i] < 0.0:
+        if value < 0.0:
             state = _BEHIND
     state_out[i] = state
 
@@ -110,6 +115,7 @@ def _state_at(
     state_in: wp.array3d[wp.uint8],
     values_in: wp.array3d[wp.float32],
     weights_in: wp.array3d[wp.float32],
+    band: wp.float32,
     i: int,
     j: int,
     k: int,
@@ -117,9 +123,10 @@ def _state_at(
     if use_state != 0:
         return state_in[i, j, k]
     state = _UNOBSERVED
-    if weights_in[i, j, k] > 0.0:
+    value = values_in[i, j, k]
+    if weights_in[i, j, k] > 0.0 and value >= -band and value < band:
         state = _FRONT
-        if values_in[i, j, k] < 0.0:
+        if value < 0.0:
             state = _BEHIND
     return state
 
@@ -131,6 +138,7 @@ def _rear_side_gain(
     state_in: wp.array3d[wp.uint8],
     values_in: wp.array3d[wp.float32],
     weights_in: wp.array3d[wp.float32],
+    band: wp.float32,
     views_in: wp.array2d[wp.float64],  # (K, 12): rows of R_task_cam, then the optical centre
     rects_in: wp.array2d[wp.int32],  # (K, 4): u0, v0, width, height of the cast pixels
     rays_per_view: int,
@@ -226,7 +234,7 @@ def _rear_side_gain(
     view_base = view * (box_hi[0] - box_lo[0] + 1) * bny * bnz
     previous_front = bool(False)  # dynamic: it changes inside the loop
     while True:
-        state = _state_at(use_state, state_in, values_in, weights_in, ix, iy, iz)
+        state = _state_at(use_state, state_in, values_in, weights_in, band, ix, iy, iz)
         if state == _BEHIND:
             if previous_front:
                 break  # observed front -> observed negative: the ray hits a surface
@@ -373,7 +381,7 @@ class RearSideGain:
     def __call__(self, values: Any, weights: Any, voxel_size: float, T_task_cams: npt.ArrayLike,
                  intrinsics: Intrinsics, downsample: float, bbox_min: npt.ArrayLike, bbox_max: npt.ArrayLike,
                  ray_range: tuple[float, float] | None = None, return_masks: bool = False,
-                 clip_to_box: bool = True) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+                 clip_to_box: bool = True, band: float = np.inf) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """See :func:`rear_side_gain`."""
         device = _checks.device_of(self.device, {"values": values, "weights": weights})
         values_wp = _checks.grid_array(values, "values", device)
@@ -385,6 +393,8 @@ class RearSideGain:
             raise InputError(f"intrinsics must be nbv_mj.geometry.Intrinsics, got {type(intrinsics).__name__}")
         camera = intrinsics.downsampled(downsample)
         near, far = check_ray_range(intrinsics, ray_range)
+        if not band > 0:
+            raise InputError(f"band must be > 0 (inf: every observed voxel), got {band}")
         shape = tuple(values_wp.shape)
         lo, hi, cell_lo, cell_hi, box_args = self._box(bbox_min, bbox_max, voxel_size, shape)
         rects = box_pixel_rects(Ts, camera, cell_lo, cell_hi, clip_to_box)
@@ -408,9 +418,11 @@ class RearSideGain:
             use_state = int(areas.sum()) * max(shape) >= self.state_threshold * self._state.size
             if use_state:
                 wp.launch(_classify, dim=self._state.size, device=device,
-                          inputs=[values_wp.flatten(), weights_wp.flatten()], outputs=[self._state_flat])
+                          inputs=[values_wp.flatten(), weights_wp.flatten(), float(band)],
+                          outputs=[self._state_flat])
             wp.launch(_rear_side_gain, dim=K * rays_per_view, device=device,
-                      inputs=[int(use_state), self._state, values_wp, weights_wp, self._views, self._rects,
+                      inputs=[int(use_state), self._state, values_wp, weights_wp, float(band), self._views,
+                              self._rects,
                               rays_per_view, camera.fx, camera.fy, camera.cx, camera.cy, near, far,
                               float(voxel_size), *box_args],
                       outputs=[marks, gains])
@@ -441,7 +453,8 @@ _workspaces: dict[str, RearSideGain] = {}
 def rear_side_gain(values: Any, weights: Any, voxel_size: float, T_task_cams: npt.ArrayLike,
                    intrinsics: Intrinsics, downsample: float, bbox_min: npt.ArrayLike, bbox_max: npt.ArrayLike,
                    ray_range: tuple[float, float] | None = None, return_masks: bool = False,
-                   clip_to_box: bool = True, device: Any = None) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+                   clip_to_box: bool = True, device: Any = None,
+                   band: float = np.inf) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Rear-side information gain of K candidate views in one launch (rule: module docstring).
 
     Args:
@@ -458,6 +471,9 @@ def rear_side_gain(values: Any, weights: Any, voxel_size: float, T_task_cams: np
         clip_to_box: Cast only pixels that can see the box (never changes the result).
         device: Launch device; default the Warp arrays' device, else CPU. Buffers are cached
             per device and reused between calls.
+        band: Voxels with ``|value| >= band`` (``value < -band`` or ``value >= band``) read as
+            unobserved; ``inf`` (default) keeps every fused voxel, 0.98 reads the grid as the
+            authors' code does (module docstring).
 
     Returns:
         (K,) int64 gains, or ``(gains, masks)`` with ``return_masks``.
@@ -467,4 +483,4 @@ def rear_side_gain(values: Any, weights: Any, voxel_size: float, T_task_cams: np
     if workspace is None:
         workspace = _workspaces[str(dev)] = RearSideGain(dev)
     return workspace(values, weights, voxel_size, T_task_cams, intrinsics, downsample, bbox_min, bbox_max,
-                     ray_range, return_masks, clip_to_box)
+                     ray_range, return_masks, clip_to_box, band)

@@ -17,9 +17,12 @@ from nbv_mj.geometry import Intrinsics
 
 def rear_side_gain(values: np.ndarray, weights: np.ndarray, voxel_size: float, T_task_cams: np.ndarray,
                    intrinsics: Intrinsics, downsample: float, bbox_min: np.ndarray, bbox_max: np.ndarray,
-                   ray_range: tuple[float, float], clip_to_box: bool = True) -> tuple[np.ndarray, np.ndarray]:
+                   ray_range: tuple[float, float], clip_to_box: bool = True,
+                   band: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
     """Rear-side gain per view, ray by ray and voxel by voxel; returns ``(gains, masks)``: a
-    view's gain is the number of voxels it marks."""
+    view's gain is the number of voxels it marks. Voxels with ``|value| >= band`` read as
+    unobserved."""
+    weights = np.where((values >= -band) & (values < band), weights, 0)
     shape = np.array(values.shape)
     cam = intrinsics.downsampled(downsample)
     lo, hi = box_voxel_range(bbox_min, bbox_max, voxel_size, values.shape)

@@ -21,23 +21,23 @@ RANGE = (0.05, 2.0)
 
 
 def _check(values, weights, voxel_size, views, downsample, bbox_min, bbox_max, ray_range=RANGE,
-           intrinsics=CAMERA) -> np.ndarray:
+           intrinsics=CAMERA, band=np.inf) -> np.ndarray:
     """Warp gains and masks equal the reference's, with and without pixel clipping; returns the gains."""
     gains, masks = rear_side_gain(values, weights, voxel_size, views, intrinsics, downsample, bbox_min, bbox_max,
-                                  ray_range, return_masks=True)
+                                  ray_range, return_masks=True, band=band)
     ref_gains, ref_masks = ref.rear_side_gain(values, weights, voxel_size, views, intrinsics, downsample,
-                                              bbox_min, bbox_max, ray_range)
+                                              bbox_min, bbox_max, ray_range, band=band)
     np.testing.assert_array_equal(gains, ref_gains)
     np.testing.assert_array_equal(masks, ref_masks)
     np.testing.assert_array_equal(gains, masks.sum(axis=(1, 2, 3)))
     unclipped = rear_side_gain(values, weights, voxel_size, views, intrinsics, downsample, bbox_min, bbox_max,
-                               ray_range, clip_to_box=False)
+                               ray_range, clip_to_box=False, band=band)
     np.testing.assert_array_equal(unclipped, gains)  # clipping only saves work
     for threshold in (0.0, np.inf):  # with and without the precomputed one-byte state grid
         ig = RearSideGain("cpu")
         ig.state_threshold = threshold
         np.testing.assert_array_equal(ig(values, weights, voxel_size, views, intrinsics, downsample, bbox_min,
-                                         bbox_max, ray_range), gains)
+                                         bbox_max, ray_range, band=band), gains)
     assert gains.dtype == np.int64
     return gains
 
@@ -87,32 +87,39 @@ def test_random_grids_match_reference(seed: int) -> None:
     views = _ring(extent / 2, 0.45, rng.uniform(0.1, 0.4), 6)
     gains = _check(values, weights, voxel, views, 16, bbox_min, bbox_max)
     assert gains.sum() > 0
+    _check(values, weights, voxel, views, 16, bbox_min, bbox_max, band=0.98)  # VGN's band reading
 
 
 @pytest.mark.parametrize(
-    ("cells", "expected"),
+    ("cells", "expected", "band"),
     [
-        ("++--", 0),  # the ray hits the observed surface at the first negative: nothing counted
-        (".--+-", 2),  # entered from unobserved space: both negatives count, then + -> - is a hit
-        ("--.+.-", 3),  # an unobserved voxel breaks the + -> - chain: the last negative counts
-        ("+0-", 0),  # an observed exact 0 is front side: 0 -> - is a hit
-        ("-+--", 1),
-        ("..", 0),
+        ("++--", 0, np.inf),  # the ray hits the observed surface at the first negative: nothing counted
+        (".--+-", 2, np.inf),  # entered from unobserved space: both negatives count, then + -> - is a hit
+        ("--.+.-", 3, np.inf),  # an unobserved voxel breaks the + -> - chain: the last negative counts
+        ("+0-", 0, np.inf),  # an observed exact 0 is front side: 0 -> - is a hit
+        ("-+--", 1, np.inf),
+        ("..", 0, np.inf),
+        ("F--", 0, np.inf),  # observed free space beyond the band is front side too
+        ("F--", 2, 0.98),  # ...but reads as empty in VGN's band (the authors' grid): both count
+        ("F+--", 0, 0.98),  # a front band voxel still makes the surface
+        ("-D-", 2, 0.98),  # a voxel at -1 (beyond the band) is empty there: not counted, both others are
+        ("F+D-", 1, 0.98),  # nor does +1 -> -1 make a surface in the band: the last negative counts
     ],
 )
-def test_single_ray_rule(cells: str, expected: int) -> None:
+def test_single_ray_rule(cells: str, expected: int, band: float) -> None:
     """One ray along task +x through the middle row of an (n, 3, 3) grid; the box is the whole grid."""
     n, voxel = len(cells), 0.01
     values = np.zeros((n, 3, 3), np.float32)
     weights = np.zeros((n, 3, 3), np.float32)
     for i, c in enumerate(cells):
         if c != ".":
-            values[i, 1, 1] = {"+": 0.5, "-": -0.5, "0": 0.0}[c]
+            values[i, 1, 1] = {"+": 0.5, "-": -0.5, "0": 0.0, "F": 1.0, "D": -1.0}[c]
             weights[i, 1, 1] = 1.0
     one_pixel = Intrinsics(1, 1, 1.0, 1.0, 0.0, 0.0, 0.01, 2.0)
     # Optical z along task +x, from 0.1 m before the grid, through the centre line y = z = 1.5 voxels.
     T = make_pose(np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]), [-0.1, 0.015, 0.015])
-    gains = _check(values, weights, voxel, T[None], 1, [0, 0, 0], [n * voxel, 0.03, 0.03], intrinsics=one_pixel)
+    gains = _check(values, weights, voxel, T[None], 1, [0, 0, 0], [n * voxel, 0.03, 0.03], intrinsics=one_pixel,
+                   band=band)
     assert gains.tolist() == [expected]
 
 
@@ -247,6 +254,8 @@ _VIEWS = _ring(np.full(3, 0.2), 0.5, 0.3, 2)
         ({"voxel_size": 0.0}, "voxel_size"),
         ({"intrinsics": (640, 480)}, "Intrinsics"),
         ({"device": "cuda:7"}, "not available|mismatched"),
+        ({"band": 0.0}, "band"),
+        ({"band": np.nan}, "band"),
     ],
 )
 def test_bad_input(change: dict, message: str) -> None:

@@ -109,6 +109,7 @@ def test_protocol_names_and_settings():
     assert (d.threshold, d.nms_window, d.min_width, d.max_width, ref.stopping, ref.window) == \
         (0.9, 3, 0.0, None, "reference", 8)
     assert ref.selection.grasp_on_target == "tcp" and d == ValidityCheck().detection
+    assert ref.ig_band == 0.98 and policy_config("unfiltered").ig_band is None  # the IG's grid reading
     assert policy_config("unfiltered") == policy_config("unfiltered", [])
     intr = REFERENCE_CAMERA.intrinsics
     assert (intr.width, intr.height, intr.near, intr.far) == (320, 240, 0.01, 1.0)

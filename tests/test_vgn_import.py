@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import shutil
+
 import numpy as np
 import pytest
 import trimesh
@@ -61,6 +63,28 @@ def test_importer_decomposes_concave_part_once(tmp_path, monkeypatch, drop_objec
     assert load_object_set(str(tmp_path)) == [cube, ell]
     _, data, start = drop_objects([cube, ell], scale=1.0)
     assert_settled(data, start)
+
+
+def test_a_cache_entry_removed_by_another_process_is_built_again(tmp_path, monkeypatch, write_vgn_object):
+    # Datagen runs started together build the same entries; one may see its fresh entry swapped
+    # out by another before it reads it back. That is a rebuild, not an error.
+    write_vgn_object(tmp_path, "cube", trimesh.creation.box((0.04, 0.04, 0.04)), mass=0.05)
+    build, calls = vgn_import._build, []
+
+    def build_then_lose_it(info, folder):
+        build(info, folder)
+        calls.append(folder)
+        if len(calls) == 1:
+            shutil.rmtree(folder)
+
+    monkeypatch.setattr(vgn_import, "_build", build_then_lose_it)
+    (cube,) = load_object_set(str(tmp_path))
+    assert len(calls) == 2 and all(p.is_file() for p in cube.collision_meshes)
+
+    monkeypatch.setattr(vgn_import, "_build", lambda info, folder: None)  # never lands
+    monkeypatch.setenv(vgn_import.CACHE_ENV, str(tmp_path / "other-cache"))
+    with pytest.raises(InputError, match="could not be written"):
+        load_object_set(str(tmp_path))
 
 
 @pytest.mark.parametrize("urdf, message", [

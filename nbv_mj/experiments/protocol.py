@@ -21,6 +21,7 @@ import numpy as np
 from nbv_mj.errors import ConfigError, InputError, NbvError
 from nbv_mj.geometry import Intrinsics, look_at, make_pose, on_sphere
 from nbv_mj.grasping.detection import VGN, DetectionConfig
+from nbv_mj.grasping.network import NARROW_BAND
 from nbv_mj.kernels.tsdf import TSDFVolume
 from nbv_mj.policies.config import PolicyConfig, SelectionConfig
 from nbv_mj.robot.interface import DepthFrame
@@ -39,9 +40,10 @@ MAX_DRAWS = 100  # scenes drawn for one trial before a reference run gives up
 
 # The authors' detection: VGN's post-processing with a 3-voxel max filter, their 0.9, every width.
 REFERENCE_DETECTION = DetectionConfig(threshold=0.9, nms_window=3, min_width=0.0, max_width=None)
-# The policy parameters the authors' code runs with; everything else is Table I either way.
+# The policy parameters the authors' code runs with; everything else is Table I either way. Its
+# IG rays walk VGN's grid, in which only the truncation band holds values (ig_band).
 REFERENCE_POLICY = PolicyConfig(detection=REFERENCE_DETECTION, selection=SelectionConfig(grasp_on_target="tcp"),
-                                stopping="reference")
+                                stopping="reference", ig_band=NARROW_BAND)
 REFERENCE_OBJECTS = "vgn:packed/test"  # the paper's Table II set
 UNFILTERED_OBJECTS = "test"  # the project's generated test split
 

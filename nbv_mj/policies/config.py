@@ -91,6 +91,10 @@ class PolicyConfig:
     min_view_distance: float = 0.3  # sphere radius = 0.5 * box height + this
     ig_downsample: float = 10.0  # rays on a grid 1/10 of the camera resolution (paper's code)
     ig_max_range: float = 1.0  # metres along each ray
+    # The IG rays read voxels with |value| >= ig_band as empty, like unknown space: None (ours)
+    # keeps every fused voxel; 0.98 is the authors' reading (their rays walk VGN's grid, where
+    # only the truncation band holds values), so rays from observed free space count the rear side
+    ig_band: float | None = None
     # the stop tests: "paper" (Sec. III-C as written: after each integration, the smoothed
     # quality's moving average, the gain test once T updates have run) or "reference" (the
     # authors' code: before each integration, the masked quality non-zero in all T updates with
@@ -116,6 +120,8 @@ class PolicyConfig:
             raise ConfigError(f"window and max_updates must be >= 1, got {self.window}, {self.max_updates}")
         if not 0.0 < self.quality_threshold < 1.0:
             raise ConfigError(f"quality_threshold must lie in (0, 1), got {self.quality_threshold}")
+        if self.ig_band is not None and not self.ig_band > 0:
+            raise ConfigError(f"ig_band must be > 0 (or None: every fused voxel), got {self.ig_band}")
         if self.tsdf_resolution < 8 or self.tsdf_size <= 0:
             raise ConfigError(f"invalid TSDF size {self.tsdf_size} m / resolution {self.tsdf_resolution}")
 

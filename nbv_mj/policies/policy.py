@@ -225,7 +225,8 @@ class NextBestViewPolicy(Policy):
         lo, hi = m.bbox_task
         intr = self.frame_intrinsics
         return rear_side_gain(m.tsdf.values_wp, m.tsdf.weights_wp, self.config.voxel_size, T_task_cams, intr,
-                              self.config.ig_downsample, lo, hi, (intr.near, self.config.ig_max_range))
+                              self.config.ig_downsample, lo, hi, (intr.near, self.config.ig_max_range),
+                              band=np.inf if self.config.ig_band is None else self.config.ig_band)
 
     def integrate(self, frame: DepthFrame) -> None:
         self.frame_intrinsics = frame.intrinsics

@@ -29,6 +29,7 @@ from nbv_mj.sim.objects import ObjectModel
 
 CACHE_ENV = "NBV_MJ_CACHE_DIR"
 PROCESS_VERSION = 1  # bump when the part processing changes, to invalidate caches
+BUILD_ATTEMPTS = 3  # builds of one cache entry before giving up (see _processed)
 MIN_PART_VOLUME = 1e-9  # m^3 (1 mm^3): smaller components are slivers MuJoCo cannot hull
 
 
@@ -152,12 +153,16 @@ def _processed(info: UrdfObject, cache: Path) -> dict:
     key = hashlib.sha256(f"v{PROCESS_VERSION}|{info.scale}|".encode() + data).hexdigest()[:24]
     folder = cache / key
     meta = _read_meta(folder)
-    if meta is None:
+    # Several processes may build the same entry at once (datagen runs started together): one
+    # that finds the entry gone again, swapped out by another, builds once more.
+    for _ in range(BUILD_ATTEMPTS):
+        if meta is not None:
+            break
         _build(info, folder)
         meta = _read_meta(folder)
-        if meta is None:
-            raise InputError(f"object cache {folder} could not be written; check permissions "
-                             f"or set {CACHE_ENV}")
+    if meta is None:
+        raise InputError(f"object cache {folder} could not be written; check permissions "
+                         f"or set {CACHE_ENV}")
     meta["paths"] = [folder / p for p in meta["parts"]]
     return meta
 
@@ -205,8 +210,10 @@ def _build(info: UrdfObject, folder: Path) -> None:
             "aabb_min": summary["aabb_min"], "aabb_max": summary["aabb_max"],
             "radius_xy": summary["radius_xy"]}
     (tmp / "meta.json").write_text(json.dumps(meta, indent=1))
-    if _read_meta(folder) is None:
-        shutil.rmtree(folder, ignore_errors=True)  # a stale or broken entry
+    if folder.exists() and _read_meta(folder) is None:
+        # A stale or broken entry. Only one that exists now is removed: an entry that another
+        # process renames into place after this check is left to the rename below, not deleted.
+        shutil.rmtree(folder, ignore_errors=True)
     try:
         os.rename(tmp, folder)  # atomic: a concurrent loader sees all files or none
     except OSError:
