@@ -46,8 +46,8 @@ def test_tsdf_cuda_matches_cpu_and_reference() -> None:
     assert gpu.values_torch().is_cuda and gpu.values_torch().data_ptr() == gpu.values_wp.ptr
 
 
-@pytest.mark.parametrize("downsample", [10, 1])
-def test_gain_cuda_matches_cpu(downsample: float) -> None:
+@pytest.mark.parametrize("downsample, band", [(10, np.inf), (1, np.inf), (10, 0.98), (1, 0.98)])
+def test_gain_cuda_matches_cpu(downsample: float, band: float) -> None:
     from nbv_mj.testing.box_scene import fuse_box_scene
 
     cpu = fuse_box_scene(resolution=40, n_views=2, device="cpu")
@@ -58,15 +58,16 @@ def test_gain_cuda_matches_cpu(downsample: float) -> None:
     # Same grid on both devices, so any difference comes from the kernel alone.
     values = wp.array(cpu.volume.values, dtype=wp.float32, device="cuda")
     weights = wp.array(cpu.volume.weights, dtype=wp.float32, device="cuda")
-    g_gpu, m_gpu = rear_side_gain(values, weights, *args, return_masks=True)
-    g_cpu, m_cpu = rear_side_gain(cpu.volume.values, cpu.volume.weights, *args, return_masks=True)
+    g_gpu, m_gpu = rear_side_gain(values, weights, *args, return_masks=True, band=band)
+    g_cpu, m_cpu = rear_side_gain(cpu.volume.values, cpu.volume.weights, *args, return_masks=True, band=band)
     np.testing.assert_array_equal(g_gpu, g_cpu)
     np.testing.assert_array_equal(m_gpu, m_cpu)
     assert g_gpu.max() > 0
     if downsample == 10:
-        g_ref, _ = ref.rear_side_gain(cpu.volume.values, cpu.volume.weights, *args, (CAMERA.near, CAMERA.far))
+        g_ref, _ = ref.rear_side_gain(cpu.volume.values, cpu.volume.weights, *args, (CAMERA.near, CAMERA.far),
+                                      band=band)
         np.testing.assert_array_equal(g_gpu, g_ref)
-    unclipped = rear_side_gain(values, weights, *args, clip_to_box=False)
+    unclipped = rear_side_gain(values, weights, *args, clip_to_box=False, band=band)
     np.testing.assert_array_equal(unclipped, g_gpu)
 
 
