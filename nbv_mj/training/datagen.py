@@ -47,6 +47,7 @@ from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.object_sets import load_object_set
 from nbv_mj.sim.objects import ObjectModel
 from nbv_mj.sim.scenes.generate import SceneConfig, generate_packed, generate_pile
+from nbv_mj.sim.scenes.model import Scene
 from nbv_mj.training.grasp_trial import GraspWorld, Outcome, TrialConfig
 from nbv_mj.training.rig import (
     CAMERA,
@@ -348,22 +349,27 @@ def label_candidates(world: GraspWorld, points: np.ndarray, normals: np.ndarray,
             np.array(outcomes, dtype=np.uint8), np.array(widths, dtype=np.float32))
 
 
-def generate_scene(scene_id: int, config: DatagenConfig,
-                   models: Sequence[ObjectModel]) -> SceneResult:
-    """Everything for one scene: generate, fuse views, sample and run the grasp trials."""
-    t0 = time.process_time()
+def draw_scene(scene_id: int, config: DatagenConfig,
+               models: Sequence[ObjectModel]) -> tuple[Scene, np.random.Generator]:
+    """Scene ``scene_id`` of ``config``'s dataset and the RNG its views and candidates use."""
     generate = generate_packed if config.scene == "packed" else generate_pile
     error: Exception | None = None
     for attempt in range(SCENE_ATTEMPTS):
         gen_seed, rng = scene_seeds(config.seed, scene_id, attempt)
         try:
-            scene = generate(models, gen_seed, str(config.objects), config.scene_config)
-            break
+            return generate(models, gen_seed, str(config.objects), config.scene_config), rng
         except NbvError as exc:  # the generator gave up on this seed: draw another
             error = exc
-    else:
-        raise NbvError(f"scene {scene_id}: no valid {config.scene} scene in {SCENE_ATTEMPTS} "
-                       f"seeds ({error})")
+    raise NbvError(f"scene {scene_id}: no valid {config.scene} scene in {SCENE_ATTEMPTS} "
+                   f"seeds ({error})")
+
+
+def generate_scene(scene_id: int, config: DatagenConfig, models: Sequence[ObjectModel],
+                   keep_world: bool = False) -> SceneResult | tuple[SceneResult, GraspWorld]:
+    """Everything for one scene: generate, fuse views, sample and run the grasp trials; with
+    ``keep_world`` also the scene's :class:`GraspWorld`, to try more grasps in it."""
+    t0 = time.process_time()
+    scene, rng = draw_scene(scene_id, config, models)
     t1 = time.process_time()
     by_name = {m.name: m for m in models}
     world = GraspWorld(scene, by_name, config.trial, config.intrinsics,
@@ -381,8 +387,9 @@ def generate_scene(scene_id: int, config: DatagenConfig,
     quats = Rotation.from_matrix(rotations).as_quat() if len(rotations) else np.zeros((0, 4))
     timing = {"scene_s": t1 - t0, "world_s": t2 - t1, "views_s": t3 - t2, "trials_s": t4 - t3}
     widths = np.where(labels == 1, widths, 0.0).astype(np.float32)
-    return SceneResult(scene_id, values, weights, positions.astype(np.float32),
-                       quats.astype(np.float32), widths, labels, outcomes, timing)
+    result = SceneResult(scene_id, values, weights, positions.astype(np.float32),
+                         quats.astype(np.float32), widths, labels, outcomes, timing)
+    return (result, world) if keep_world else result
 
 
 # --------------------------------------------------------------------------------- the run

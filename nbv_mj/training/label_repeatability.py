@@ -18,10 +18,8 @@ from scipy.spatial.transform import Rotation
 from nbv_mj.errors import ConfigError
 from nbv_mj.geometry import make_pose
 from nbv_mj.sim.object_sets import load_object_set
-from nbv_mj.sim.scenes.generate import generate_packed, generate_pile
-from nbv_mj.training.datagen import DatagenConfig, generate_scene, scene_seeds
-from nbv_mj.training.grasp_trial import GraspWorld, Outcome
-from nbv_mj.training.rig import camera_hook
+from nbv_mj.training.datagen import DatagenConfig, generate_scene
+from nbv_mj.training.grasp_trial import Outcome
 from nbv_mj.workspace import WORKSPACE
 
 
@@ -47,12 +45,7 @@ def retry_scene(scene_id: int, config: DatagenConfig, models: list, perturbation
                 rng: np.random.Generator) -> np.ndarray:
     """Rows (original success, exact repeat success, perturbed successes...) of one datagen
     scene's grasps that ran in physics (collisions are labelled without it)."""
-    result = generate_scene(scene_id, config, models)
-    generate = generate_packed if config.scene == "packed" else generate_pile
-    gen_seed, _ = scene_seeds(config.seed, scene_id, 0)  # the seed generate_scene tries first
-    scene = generate(models, gen_seed, str(config.objects), config.scene_config)
-    world = GraspWorld(scene, {m.name: m for m in models}, config.trial, config.intrinsics,
-                       extra_hooks=(camera_hook(config.intrinsics),))  # as datagen builds it
+    result, world = generate_scene(scene_id, config, models, keep_world=True)
     T_world_task = make_pose(np.eye(3), WORKSPACE.lower)
     rotations = Rotation.from_quat(result.quaternions).as_matrix()
     rows = []
