@@ -42,3 +42,28 @@ def test_free_yaws_on_top_and_next_to_the_table(box_world):
     # Approaching the box's side 1.5 cm above the table: the palm or a finger hits the table.
     side = np.column_stack([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
     assert not box_world.free_yaws(make_pose(side, [0.49, 0.0, 0.015]), yaws).any()
+
+
+def test_resting_objects_sleep_during_the_trial_and_wake_for_the_next(box_set):
+    """MuJoCo's sleeping skips a resting object's physics during the squeeze and lift; every
+    trial starts with all awake, and the world's option is left as compiled."""
+    import mujoco
+
+    from nbv_mj.sim.object_sets import load_object_set
+    from nbv_mj.sim.scenes.model import PlacedObject, Scene
+    from nbv_mj.training.grasp_trial import GraspWorld
+
+    models = {m.name: m for m in load_object_set(box_set)}
+    boxes = (PlacedObject("object_0", "box_a", (0.5, 0.0, 0.0), (1, 0, 0, 0)),
+             PlacedObject("object_1", "box_a", (0.3, 0.2, 0.0), (1, 0, 0, 0)))
+    world = GraspWorld(Scene("packed", 0, str(box_set), boxes, (0.0,) * 7), models)
+    flags = world.model.opt.enableflags
+    pose = make_pose(TOP_DOWN, [0.5, 0.0, 0.06])
+    assert world.trial(pose).success
+    far_tree = world.model.body_treeid[world.object_bodies[1]]
+    held_tree = world.model.body_treeid[world.object_bodies[0]]
+    assert world.data.tree_asleep[far_tree] >= 0  # the distant box slept through the lift
+    assert world.data.tree_asleep[held_tree] < 0  # the lifted one did not
+    assert world.model.opt.enableflags == flags
+    assert not flags & int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    assert world.trial(pose) == world.trial(pose)

@@ -16,7 +16,12 @@ A :class:`GraspWorld` is one scene compiled once in the free-hand world
    force under physics until the fingers stop. A width at or below ``min_width`` is ``empty``.
 3. **Lift**: the hand's mocap target rises the physics' ``lift_height`` on its lift profile
    (:meth:`~nbv_mj.physics.PhysicsConfig.lift_steps`, as the arm lifts, straight up) and holds
-   for its ``hold_time``; the hand follows through its weld.
+   for its ``hold_time``; the hand follows through its weld. Fingers that close on nothing
+   during the lift end the trial there (``slipped``): under the squeeze they stay closed.
+
+The squeeze and the lift run with MuJoCo's island sleeping on: objects at rest away from the
+hand skip their physics until an awake body touches them. Every trial wakes all first, so no
+trial depends on another, and the world's options are left as compiled.
 
 Success: after the lift one object touches both fingers, rose with the hand, and the opening
 is above ``min_width``. The label's width is that final opening.
@@ -51,6 +56,11 @@ from nbv_mj.sim.world import (
 PARK_POSITION = (0.0, 0.0, 5.0)
 
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+# MuJoCo's island sleeping: resting objects far from the hand skip the physics of the squeeze
+# and lift (their trees wake on contact with an awake one). The free hand carries an actuator,
+# so it never sleeps. Measured label-identical (docs/results/labels/README.md).
+_SLEEP = int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+_AWAKE = -(1 + mujoco.mjMINAWAKE)  # a tree's sleep countdown, fully awake
 _T_TCP_HAND = np.linalg.inv(panda.T_HAND_TCP)
 
 
@@ -337,6 +347,16 @@ class GraspWorld:
             self._kinematic_filter(False)
         if width <= cfg.min_width:
             return TrialResult(Outcome.EMPTY, 0.0)
+        m.opt.enableflags |= _SLEEP
+        try:
+            return self._squeeze_and_lift(T, width)
+        finally:
+            m.opt.enableflags &= ~_SLEEP
+
+    def _squeeze_and_lift(self, T: np.ndarray, width: float) -> TrialResult:
+        """The trial's physics, from the pre-closed hand at the grasp pose, with sleep on."""
+        cfg, m, d = self.config, self.model, self.data
+        d.tree_asleep[:] = _AWAKE  # every trial starts with all awake: no trial sees another
         self._place_hand(T, width)
         d.ctrl[self._gripper] = panda.GRASP_CTRL
         mujoco.mj_forward(m, d)
@@ -354,9 +374,12 @@ class GraspWorld:
             return TrialResult(Outcome.SQUEEZED, panda.gripper_width(m, d))
 
         z0 = float(d.mocap_pos[self._mocap, 2])
-        for rise in self._lift_profile:
+        for k, rise in enumerate(self._lift_profile):
             d.mocap_pos[self._mocap, 2] = z0 + rise
             mujoco.mj_step(m, d)
+            # Fingers closed on nothing stay closed under the squeeze, so the trial has failed.
+            if k % chunk == 0 and panda.gripper_width(m, d) <= cfg.min_width:
+                return TrialResult(Outcome.SLIPPED, panda.gripper_width(m, d))
         mujoco.mj_step(m, d, nstep=max(0, int(round(self.physics.hold_time / dt))))
         mujoco.mj_forward(m, d)  # contacts of the final state
         width = panda.gripper_width(m, d)
