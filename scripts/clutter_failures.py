@@ -23,6 +23,7 @@ import numpy as np
 
 from nbv_mj.geometry import invert
 from nbv_mj.grasping.detection import VGN
+from nbv_mj.physics import PhysicsConfig
 from nbv_mj.sim.object_sets import load_object_set
 from nbv_mj.sim.world import TABLE_BODY
 from nbv_mj.training import clutter, grasp_trial
@@ -102,14 +103,17 @@ def main() -> None:
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     rows = [json.loads(line) for line in args.rounds_file.read_text().splitlines() if line.strip()]
-    config = ClutterConfig(**rows[0]["config"])
+    stored = dict(rows[0]["config"])
+    physics = PhysicsConfig(**stored.pop("physics"))
+    config = ClutterConfig(**stored, physics=physics)
     models = load_object_set(config.objects)
     vgn = VGN(config.checkpoint if args.checkpoint is None else args.checkpoint)
+    worker = clutter.ClutterWorker(config, models, vgn)
     clutter.GraspWorld = DiagnosedWorld  # the rounds build their worlds through this name
     per_round = []
     for row in sorted(rows, key=lambda r: r["round"]):
         DiagnosedWorld.records = []
-        replay = clutter.clutter_round(row["round"], models, vgn, config)
+        _, replay = clutter.clutter_round(worker, row["round"])
         outcomes = [r["outcome"] for r in DiagnosedWorld.records]
         if replay is None or outcomes != row["outcomes"]:
             raise SystemExit(f"round {row['round']} replays as {outcomes}, not {row['outcomes']}: "
