@@ -58,7 +58,7 @@ PARK_POSITION = (0.0, 0.0, 5.0)
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 # MuJoCo's island sleeping: resting objects far from the hand skip the physics of the squeeze
 # and lift (their trees wake on contact with an awake one). The free hand carries an actuator,
-# so it never sleeps. Measured label-identical (docs/results/labels/README.md).
+# so it never sleeps. Datagen's labels measured identical (docs/results/labels/README.md).
 _SLEEP = int(mujoco.mjtEnableBit.mjENBL_SLEEP)
 _AWAKE = -(1 + mujoco.mjMINAWAKE)  # a tree's sleep countdown, fully awake
 _T_TCP_HAND = np.linalg.inv(panda.T_HAND_TCP)
