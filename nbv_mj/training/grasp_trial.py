@@ -378,8 +378,8 @@ class GraspWorld:
             d.mocap_pos[self._mocap, 2] = z0 + rise
             mujoco.mj_step(m, d)
             # Fingers closed on nothing stay closed under the squeeze, so the trial has failed.
-            if k % chunk == 0 and panda.gripper_width(m, d) <= cfg.min_width:
-                return TrialResult(Outcome.SLIPPED, panda.gripper_width(m, d))
+            if k % chunk == 0 and (width := panda.gripper_width(m, d)) <= cfg.min_width:
+                return TrialResult(Outcome.SLIPPED, width)
         mujoco.mj_step(m, d, nstep=max(0, int(round(self.physics.hold_time / dt))))
         mujoco.mj_forward(m, d)  # contacts of the final state
         width = panda.gripper_width(m, d)
