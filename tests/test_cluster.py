@@ -11,6 +11,8 @@ import socket
 import sys
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -55,42 +57,52 @@ def _scenes(out: Path) -> dict[int, dict[str, np.ndarray]]:
     return scenes
 
 
-def _busy_worker(timeout: float = 60.0) -> int | None:
+def _busy_worker(timeout: float = 60.0, stop: threading.Event | None = None) -> int | None:
     """The pid of the first Ray worker seen running a task (its title ``ray::_Worker.run``)."""
     end = time.monotonic() + timeout
-    while time.monotonic() < end:
+    while time.monotonic() < end and not (stop and stop.is_set()):
         for pid in os.listdir("/proc"):
             try:
                 if Path(f"/proc/{pid}/cmdline").read_bytes().startswith(b"ray::_Worker.run"):
                     return int(pid)
             except (OSError, ValueError):
                 continue
-        time.sleep(0.05)
+        time.sleep(0.02)
     return None
 
 
-def _kill_a_busy_worker(after: float = 0.0) -> threading.Thread:
-    """A thread that SIGKILLs a Ray worker ``after`` seconds into a task."""
-    def kill() -> None:
-        pid = _busy_worker()
-        if pid is not None:
-            time.sleep(after)
-            os.kill(pid, signal.SIGKILL)
-            killed.append(pid)
+@contextmanager
+def _killing_a_busy_worker() -> Iterator[list[int]]:
+    """While the block runs, SIGKILL the first Ray worker seen running a task; yields the killed pids.
 
+    The kill follows the sighting at once: these tasks last a fraction of a second, and the run
+    kills a worker itself once the queue is empty. A worker that exits before the kill is passed
+    over. The watcher stops with the block, so it cannot kill a later test's worker."""
     killed: list[int] = []
+    stop = threading.Event()
+
+    def kill() -> None:
+        while not killed and (pid := _busy_worker(stop=stop)) is not None:
+            try:
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+            except ProcessLookupError:
+                continue
+
     thread = threading.Thread(target=kill, daemon=True)
-    thread.killed = killed  # type: ignore[attr-defined]
     thread.start()
-    return thread
+    try:
+        yield killed
+    finally:
+        stop.set()
+        thread.join(timeout=5)
 
 
 def test_datagen_on_the_cluster_matches_local_despite_a_killed_worker(cluster, datagen_config, tmp_path):
     local = run_datagen(datagen_config(tmp_path / "local", grasps=24))
-    killer = _kill_a_busy_worker(after=0.3)
-    remote = run_datagen(datagen_config(tmp_path / "ray", grasps=24, ray=cluster))
-    killer.join(timeout=5)
-    assert killer.killed, "no worker was killed"
+    with _killing_a_busy_worker() as killed:
+        remote = run_datagen(datagen_config(tmp_path / "ray", grasps=24, ray=cluster))
+    assert killed, "no worker was killed"
     assert remote["scenes"] == local["scenes"] == 4 and remote["grasps"] == local["grasps"]
     a, b = _scenes(tmp_path / "local"), _scenes(tmp_path / "ray")
     assert sorted(b) == sorted(a) == [0, 1, 2, 3]  # every scene once
@@ -239,10 +251,9 @@ def test_trials_on_the_cluster_match_local_and_survive_a_killed_worker(cluster, 
     spec = RunSpec("initial-view", "packed", "test", 7, None, policy_config("unfiltered", fast).to_dict(),
                    "unfiltered")
     run_trials(spec, 4, tmp_path / "local.jsonl", workers=1)
-    killer = _kill_a_busy_worker(after=0.5)
-    tally = run_trials(spec, 4, tmp_path / "ray.jsonl", ray=cluster)
-    killer.join(timeout=5)
-    assert killer.killed, "no worker was killed"
+    with _killing_a_busy_worker() as killed:
+        tally = run_trials(spec, 4, tmp_path / "ray.jsonl", ray=cluster)
+    assert killed, "no worker was killed"
     assert tally.ran == 4
 
     def records(name: str) -> dict[int, dict]:
