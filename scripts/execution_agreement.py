@@ -29,6 +29,8 @@ def main() -> int:
     ap.add_argument("--perturb", action="store_true",
                     help="the arm executes each grasp at a fresh 2 mm / 2 deg perturbation of its pose")
     ap.add_argument("--physics", default="", help="changes to the default physics (name=value items, as --set takes them)")
+    ap.add_argument("--robust-hold-share", type=float, default=0.25,
+                    help="share of datagen's perturbed re-trials that must succeed for a positive")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -44,7 +46,8 @@ def main() -> int:
         for kind in args.kinds.split(","):
             config = DatagenConfig(scene=kind, objects=f"vgn:{kind}/train", seed=args.seed,
                                    grasps_per_scene=args.grasps_per_scene, progress=False,
-                                   physics=with_overrides(PhysicsConfig(), args.physics.split()))
+                                   physics=with_overrides(PhysicsConfig(), args.physics.split()),
+                                   robust=Perturbation(hold_share=args.robust_hold_share))
             suffix = "_perturbed" if args.perturb else ""
             part = run_agreement(config, args.scenes, args.grasps,
                                  args.out.parent / f"execution_agreement_{kind}{suffix}.jsonl",

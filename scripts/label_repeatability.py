@@ -28,6 +28,8 @@ def main() -> int:
                     "'cone=elliptic impratio=10 lift_time=1' (name=value items, as --set takes them)")
     ap.add_argument("--robust-repeats", type=int, default=4,
                     help="datagen's perturbed re-trials of a success (0: one trial per candidate)")
+    ap.add_argument("--robust-hold-share", type=float, default=0.25,
+                    help="share of those re-trials that must succeed for a positive")
     ap.add_argument("--tsdf", choices=("warp", "numpy"), default="warp", help="TSDF backend (numpy: no Warp)")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
@@ -41,7 +43,8 @@ def main() -> int:
         config = DatagenConfig(scene=args.scene, objects=args.objects, seed=args.seed,
                                out=str(args.out.parent), progress=False, tsdf_backend=args.tsdf,
                                physics=with_overrides(PhysicsConfig(), args.physics.split()),
-                               robust=Perturbation(repeats=args.robust_repeats) if args.robust_repeats else None)
+                               robust=(Perturbation(repeats=args.robust_repeats, hold_share=args.robust_hold_share)
+                                       if args.robust_repeats else None))
         summary = label_repeatability(config, args.scenes,
                                       Perturbation(args.shift_mm / 1000, args.turn_deg, args.repeats))
     except NbvError as exc:

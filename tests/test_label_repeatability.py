@@ -39,7 +39,8 @@ def test_a_perturbation_moves_and_turns_the_pose():
     assert np.allclose(moved[:3, :3] @ moved[:3, :3].T, np.eye(3)) and not np.allclose(moved[:3, :3], np.eye(3))
 
 
-@pytest.mark.parametrize("bad", [dict(shift_m=-1.0), dict(turn_deg=-1.0), dict(repeats=0)])
+@pytest.mark.parametrize("bad", [dict(shift_m=-1.0), dict(turn_deg=-1.0), dict(repeats=0), dict(hold_share=0.0),
+                                 dict(hold_share=1.5)])
 def test_bad_perturbations_are_refused(bad):
     with pytest.raises(ConfigError):
         Perturbation(**bad)

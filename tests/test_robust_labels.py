@@ -30,9 +30,9 @@ def test_a_grasp_with_room_stays_positive_and_a_tight_one_is_fragile(two_box_wor
     assert two_box_world.trial(roomy).success and two_box_world.trial(tight).success  # both hold exactly
     perturbation = Perturbation(0.002, 2.0, repeats=4)
     kept, ran = robust_trial(two_box_world, roomy, perturbation, np.random.default_rng(0))
-    assert kept.outcome == Outcome.SUCCESS and 4 <= ran <= 5  # stops once 3 of 4 held
+    assert kept.outcome == Outcome.SUCCESS and ran == 2  # stops once 1 of 4 held (the default share)
     dropped, ran = robust_trial(two_box_world, tight, perturbation, np.random.default_rng(0))
-    assert dropped.outcome == Outcome.FRAGILE and not dropped.success and 3 <= ran <= 5
+    assert dropped.outcome == Outcome.FRAGILE and not dropped.success and ran == 5  # none of 4 held
     # Without perturbation both are positives.
     still = Perturbation(0.0, 0.0, repeats=4)
     assert robust_trial(two_box_world, tight, still, np.random.default_rng(0))[0].success
@@ -42,3 +42,25 @@ def test_a_failure_is_not_retried(two_box_world):
     result, ran = robust_trial(two_box_world, make_pose(TOP_DOWN, [0.5, 0.0, 0.05]), Perturbation(),
                                np.random.default_rng(0))
     assert result.outcome == Outcome.EMPTY and ran == 1
+
+
+class _ScriptedWorld:
+    """A stand-in for GraspWorld whose trials succeed or fail in a given order."""
+
+    def __init__(self, successes: list[bool]):
+        self.successes = list(successes)
+
+    def trial(self, T):
+        from nbv_mj.training.grasp_trial import TrialResult
+
+        return TrialResult(Outcome.SUCCESS if self.successes.pop(0) else Outcome.SLIPPED, 0.05)
+
+
+@pytest.mark.parametrize("hold_share, outcome, ran", [(0.75, Outcome.FRAGILE, 4), (0.5, Outcome.SUCCESS, 5),
+                                                      (0.25, Outcome.SUCCESS, 2), (1.0, Outcome.FRAGILE, 3)])
+def test_the_hold_share_sets_how_many_perturbed_trials_must_succeed(hold_share, outcome, ran):
+    # The exact trial holds, then the perturbed ones go hold, fail, fail, hold.
+    world = _ScriptedWorld([True, True, False, False, True])
+    result, trials = robust_trial(world, np.eye(4), Perturbation(repeats=4, hold_share=hold_share),
+                                  np.random.default_rng(0))
+    assert (result.outcome, trials) == (outcome, ran)  # it stops once the share is reached or out of reach

@@ -15,8 +15,8 @@ Per scene (one task for a worker process):
    surface; candidates approaching from below (normal pointing down) are never drawn.
 4. **Labels**: each candidate is one trial from the scene's rest state
    (:meth:`GraspWorld.trial`): collision-free approach, close with force, lift. A success is
-   re-tried at ``robust.repeats`` perturbed poses and stays a positive only if most of them
-   hold (:func:`~nbv_mj.training.robust_labels.robust_trial`).
+   re-tried at ``robust.repeats`` perturbed poses and stays a positive only if a share
+   ``robust.hold_share`` of them hold (:func:`~nbv_mj.training.robust_labels.robust_trial`).
 
 Scenes go to incremental shards through :class:`~nbv_mj.training.dataset.ShardWriter` (task
 frame positions in metres, ``R_task_tcp`` as an xyzw quaternion, final width, label). Scene
@@ -113,8 +113,8 @@ class DatagenConfig:
             candidates approaching from further below are skipped.
         intrinsics: Depth camera intrinsics.
         trial: Grasp trial parameters.
-        robust: The perturbed re-trials a success must mostly survive to be a positive; None:
-            one trial per candidate.
+        robust: The perturbed re-trials of a success, and the share of them that must hold
+            for a positive; None: one trial per candidate.
         physics: The free-hand world's physics, grasp force and lift (the manifest records
             it and its hash; the experiments' arm world runs the default).
         scene_config: Scene generator parameters.
