@@ -1,0 +1,113 @@
+"""Two detectors on the validity check's reconstruction of the same scenes: would each accept
+the scene, and how good is its best grasp on the target? Isolates the detector's share of a
+change in `reference` acceptance, since each detector otherwise draws its own accepted scenes.
+
+Every trial seed's first draw of `--protocol reference` is taken whether or not it would be
+accepted (draws whose target breaks an invariant are skipped), fused from the check's four 45°
+views into the check's workspace cube, and scored by both checkpoints. Resumable, one JSON row
+per scene.
+
+  MUJOCO_GL=egl OMP_NUM_THREADS=1 .venv/bin/python scripts/check_quality_pair.py \
+      --checkpoints shipped runs/train_v5/ft_xy12.pt --seeds 240 --shard 0/2 --out ROWS.jsonl
+  .venv/bin/python scripts/check_quality_pair.py --report ROWS.jsonl...
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+
+def _fail(message: str) -> None:
+    print(f"check_quality_pair: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def score(args: argparse.Namespace) -> None:
+    import torch
+
+    from nbv_mj.experiments.abort_anatomy import fused, target_qualities
+    from nbv_mj.experiments.protocol import (check_frames, check_task_frame, draw_seed, policy_config,
+                                             reference_world)
+    from nbv_mj.grasping.detection import VGN
+    from nbv_mj.policies.selection import grasps_box
+    from nbv_mj.sim.camera import DepthCamera
+    from nbv_mj.sim.object_sets import load_object_set
+    from nbv_mj.sim.scenes.generate import generate_reference
+    from nbv_mj.sim.targets import SceneInvariantError, select_target, target_box
+
+    try:
+        k, n = (int(x) for x in args.shard.split("/"))
+        assert 0 <= k < n
+    except (ValueError, AssertionError):
+        _fail(f"--shard {args.shard!r}: use K/N with 0 <= K < N")
+    torch.set_num_threads(1)
+    nets = {c: VGN(None if c == "shipped" else c, device="cpu") for c in args.checkpoints}
+    models = load_object_set(args.objects)
+    by_name = {m.name: m for m in models}
+    config = policy_config("reference")
+    done = {json.loads(line)["seed"] for line in args.out.read_text().splitlines()} if args.out.exists() else set()
+    for seed in range(k, args.seeds, n):
+        if seed in done:
+            continue
+        scene = generate_reference(models, draw_seed(seed, 0), args.objects)
+        if not scene.objects:
+            continue
+        sim = reference_world(scene, by_name)
+        try:
+            with DepthCamera(sim.model, intrinsics=sim.intrinsics) as wrist:
+                target = select_target(sim, wrist, min_pixels=1).name
+            target_box(sim, target)
+        except SceneInvariantError:
+            continue
+        lo, hi = sim.object_bbox(target)
+        on_target = partial(grasps_box, bbox_min=lo, bbox_max=hi, rule=config.selection.grasp_on_target,
+                            margin=config.selection.bbox_margin)
+        T_ws = check_task_frame()
+        tsdf = fused(check_frames(sim), T_ws, config)
+        row = {"seed": seed, "target": target,
+               **{c: target_qualities(vgn, tsdf, T_ws, config, on_target) for c, vgn in nets.items()}}
+        with args.out.open("a") as f:
+            f.write(json.dumps(row) + "\n")
+
+
+def report(paths: list[Path]) -> None:
+    rows = [json.loads(line) for p in paths for line in p.read_text().splitlines() if line.strip()]
+    if not rows:
+        _fail("no rows in the given files")
+    a, b = [k for k in rows[0] if k not in ("seed", "target")]
+    accepted = {c: np.array([r[c]["detected"] is not None for r in rows]) for c in (a, b)}
+    best = {c: np.array([r[c]["on_target"] or 0.0 for r in rows]) for c in (a, b)}
+    print(f"{len(rows)} scenes; accepted: {a} {accepted[a].sum()}, {b} {accepted[b].sum()} "
+          f"(both {np.sum(accepted[a] & accepted[b])}, only {a} {np.sum(accepted[a] & ~accepted[b])}, "
+          f"only {b} {np.sum(~accepted[a] & accepted[b])})")
+    print(f"median best target quality: {a} {np.median(best[a]):.3f}, {b} {np.median(best[b]):.3f}; "
+          f"{b} lower in {np.sum(best[b] < best[a])} scenes, higher in {np.sum(best[b] > best[a])}")
+    for t in (0.5, 0.7, 0.8, 0.9):
+        print(f"best target quality >= {t}: {a} {100 * np.mean(best[a] >= t):.1f} %, {b} {100 * np.mean(best[b] >= t):.1f} %")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--checkpoints", nargs=2, metavar=("A", "B"), help="two checkpoints ('shipped' allowed)")
+    parser.add_argument("--objects", default="vgn:packed/test")
+    parser.add_argument("--seeds", type=int, default=240, help="trial seeds 0..N-1")
+    parser.add_argument("--shard", default="0/1", help="K/N: this process takes seeds K, K+N, ...")
+    parser.add_argument("--out", type=Path)
+    parser.add_argument("--report", type=Path, nargs="+", help="summarise row files instead")
+    args = parser.parse_args()
+    if args.report:
+        report(args.report)
+    elif args.checkpoints and args.out:
+        score(args)
+    else:
+        _fail("give --checkpoints A B --out ROWS.jsonl, or --report ROWS.jsonl...")
+
+
+if __name__ == "__main__":
+    main()
