@@ -28,27 +28,39 @@ def _fail(message: str) -> None:
     raise SystemExit(2)
 
 
+def _target_or_none(sim) -> str | None:
+    from nbv_mj.experiments.protocol import reference_target
+    from nbv_mj.sim.targets import SceneInvariantError
+
+    try:
+        return reference_target(sim)
+    except SceneInvariantError:
+        return None
+
+
 def score(args: argparse.Namespace) -> None:
-    import torch
-
-    from nbv_mj.experiments.abort_anatomy import fused, target_qualities
-    from nbv_mj.experiments.protocol import (check_frames, check_task_frame, draw_seed, policy_config,
-                                             reference_world)
-    from nbv_mj.grasping.detection import VGN
-    from nbv_mj.policies.selection import grasps_box
-    from nbv_mj.sim.camera import DepthCamera
-    from nbv_mj.sim.object_sets import load_object_set
-    from nbv_mj.sim.scenes.generate import generate_reference
-    from nbv_mj.sim.targets import SceneInvariantError, select_target, target_box
-
     try:
         k, n = (int(x) for x in args.shard.split("/"))
         assert 0 <= k < n
     except (ValueError, AssertionError):
         _fail(f"--shard {args.shard!r}: use K/N with 0 <= K < N")
+    import torch
+
+    from nbv_mj.errors import NbvError
+    from nbv_mj.experiments.abort_anatomy import fused, target_qualities
+    from nbv_mj.experiments.protocol import (check_frames, check_task_frame, draw_seed, policy_config,
+                                             reference_world)
+    from nbv_mj.grasping.detection import VGN
+    from nbv_mj.policies.selection import grasps_box
+    from nbv_mj.sim.object_sets import load_object_set
+    from nbv_mj.sim.scenes.generate import generate_reference
+
     torch.set_num_threads(1)
-    nets = {c: VGN(None if c == "shipped" else c, device="cpu") for c in args.checkpoints}
-    models = load_object_set(args.objects)
+    try:
+        nets = {c: VGN(None if c == "shipped" else c, device="cpu") for c in args.checkpoints}
+        models = load_object_set(args.objects)
+    except NbvError as err:
+        _fail(str(err))
     by_name = {m.name: m for m in models}
     config = policy_config("reference")
     done = {json.loads(line)["seed"] for line in args.out.read_text().splitlines()} if args.out.exists() else set()
@@ -56,14 +68,9 @@ def score(args: argparse.Namespace) -> None:
         if seed in done:
             continue
         scene = generate_reference(models, draw_seed(seed, 0), args.objects)
-        if not scene.objects:
-            continue
-        sim = reference_world(scene, by_name)
-        try:
-            with DepthCamera(sim.model, intrinsics=sim.intrinsics) as wrist:
-                target = select_target(sim, wrist, min_pixels=1).name
-            target_box(sim, target)
-        except SceneInvariantError:
+        sim = reference_world(scene, by_name) if scene.objects else None
+        target = _target_or_none(sim) if sim is not None else None
+        if target is None:  # an empty draw, or its target breaks an invariant: reference draws again
             continue
         lo, hi = sim.object_bbox(target)
         on_target = partial(grasps_box, bbox_min=lo, bbox_max=hi, rule=config.selection.grasp_on_target,

@@ -198,6 +198,19 @@ class DrawnScene(NamedTuple):
     redraws: int
 
 
+def reference_target(sim: Simulation) -> str:
+    """A reference scene's target: the least visible object in the initial wrist view, one pixel
+    enough.
+
+    Raises:
+        SceneInvariantError: nothing in view, or the target's box leaves the workspace.
+    """
+    with DepthCamera(sim.model, intrinsics=sim.intrinsics) as wrist:
+        target = select_target(sim, wrist, min_pixels=1).name
+    target_box(sim, target)
+    return target
+
+
 def draw_reference_scene(trial_seed: int, objects: str, vgn: VGN, counter: AcceptanceCounter,
                          max_draws: int = MAX_DRAWS) -> DrawnScene:
     """The first valid scene of a trial's draws.
@@ -221,9 +234,7 @@ def draw_reference_scene(trial_seed: int, objects: str, vgn: VGN, counter: Accep
             continue
         sim = reference_world(scene, by_name)
         try:
-            with DepthCamera(sim.model, intrinsics=sim.intrinsics) as wrist:
-                target = select_target(sim, wrist, min_pixels=1).name
-            target_box(sim, target)
+            target = reference_target(sim)
         except SceneInvariantError:
             redraws += 1
             continue
