@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import socket
 import sys
@@ -35,14 +36,28 @@ def test_ray_option_without_ray_names_the_install_command(monkeypatch, tmp_path)
     assert not (tmp_path / "d").exists()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def cluster():
-    """A Ray head on 127.0.0.1 with two CPUs (two worker processes); its address."""
+    """A Ray head on 127.0.0.1 with two CPUs (two worker processes), joined once by this
+    process for the whole session (xdist may interleave other modules' tests, which would end a
+    module-scoped one); its address.
+
+    Ray cannot safely shut its driver down and start it again in one process: its worker.io
+    thread may touch the freed core worker and segfault in ``_raylet.so`` (ray-project/ray#31145),
+    which killed this module's xdist worker twice. So the tests share one driver session, the
+    ``run_tasks`` calls find it joined and leave it be, and a test that needs a driver of its
+    own runs it in a subprocess."""
     pytest.importorskip("ray")
-    from nbv_mj.cluster import local_cluster
+    import ray
+
+    from nbv_mj.cluster import connect, local_cluster
 
     with local_cluster(cpus=2) as address:
-        yield address
+        connect(address)
+        try:
+            yield address
+        finally:
+            ray.shutdown()
 
 
 def _scenes(out: Path) -> dict[int, dict[str, np.ndarray]]:
@@ -190,38 +205,59 @@ def test_a_task_that_kills_its_worker_every_time_fails_after_bounded_tries(clust
     assert failure.item == 2 and failure.reason.startswith(f"WorkerDied: its worker died {MAX_TRIES} times")
 
 
-def _egl_setup(context: WorkerContext) -> None:
+# A driver whose workers cannot render: its own Ray session, so its own process (see `cluster`).
+_NO_EGL_DRIVER = """
+import sys, time
+import ray
+from nbv_mj.cluster import ClusterError
+from nbv_mj.executor import Job, run_tasks
+
+def setup(context):
     pass
 
+def double(state, x):
+    return 2 * x
 
-def test_a_worker_without_egl_is_a_clear_error_naming_it(cluster, by_value):
-    import ray
+ray.init(address=sys.argv[1], runtime_env={"env_vars": {"MUJOCO_GL": "no-such-backend"}}, logging_level="ERROR")
+start = time.monotonic()
+try:
+    list(run_tasks(Job(setup, (), double), range(4), ray=sys.argv[1]))
+except ClusterError as err:
+    print(f"{time.monotonic() - start:.1f} {err}")
+"""
 
-    from nbv_mj.cluster import ClusterError
 
-    ray.init(address=cluster, runtime_env={"env_vars": {"MUJOCO_GL": "no-such-backend"}}, logging_level="ERROR")
-    try:
-        start = time.monotonic()
-        with pytest.raises(ClusterError, match=r"worker \S+ \(pid \d+\) cannot render with MuJoCo.*install EGL"):
-            list(run_tasks(Job(_egl_setup, (), _double), range(4), ray=cluster))
-        assert time.monotonic() - start < 60
-    finally:
-        ray.shutdown()
+def test_a_worker_without_egl_is_a_clear_error_naming_it(cluster):
+    import subprocess
+
+    done = subprocess.run([sys.executable, "-c", _NO_EGL_DRIVER, cluster], capture_output=True, text=True,
+                          timeout=120)
+    seconds, _, message = done.stdout.strip().partition(" ")
+    assert re.search(r"worker \S+ \(pid \d+\) cannot render with MuJoCo.*install EGL", message), done
+    assert float(seconds) < 60
 
 
 def test_an_unreachable_address_is_one_line_within_30_s(tmp_path):
+    import subprocess
+
     pytest.importorskip("ray")
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]  # closed once the socket is
+
+    def datagen(address: str) -> subprocess.CompletedProcess:
+        # Its own process: this one may hold the module's cluster session, which --ray would reuse.
+        return subprocess.run([str(Path(sys.executable).with_name("nbv-mj")), "datagen", "--ray", address,
+                               "--grasps", "1", "--out", str(tmp_path / "d")], stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True, timeout=60)
+
     start = time.monotonic()
-    res = CliRunner().invoke(app, ["datagen", "--ray", f"127.0.0.1:{port}", "--grasps", "1",
-                                   "--out", str(tmp_path / "d")])
+    res = datagen(f"127.0.0.1:{port}")
     assert time.monotonic() - start < 30
-    assert res.exit_code == 2 and "cannot reach the Ray head" in res.output
-    assert res.output.strip().count("\n") == 0
-    res = CliRunner().invoke(app, ["datagen", "--ray", "nonsense", "--grasps", "1", "--out", str(tmp_path / "d")])
-    assert res.exit_code == 2 and "HOST:PORT" in res.output
+    assert res.returncode == 2 and "cannot reach the Ray head" in res.stdout
+    assert res.stdout.strip().count("\n") == 0, res.stdout
+    res = datagen("nonsense")
+    assert res.returncode == 2 and "HOST:PORT" in res.stdout
 
 
 def test_clutter_rounds_on_the_cluster_match_local(cluster, tmp_path):
@@ -329,12 +365,10 @@ def test_sweep_through_the_cli_on_the_cluster(cluster, tmp_path):
     import ray
 
     out = tmp_path / "sweep"
-    try:
-        res = CliRunner().invoke(app, ["sweep", "--param", "window", "--values", "2", "--policy", "initial-view",
-                                       "--protocol", "unfiltered", "--objects", "test", "--trials", "2",
-                                       "--set", "max_updates=2", "--out", str(out), "--ray", cluster])
-    finally:
-        ray.shutdown()  # the CLI joined the cluster in this process
+    res = CliRunner().invoke(app, ["sweep", "--param", "window", "--values", "2", "--policy", "initial-view",
+                                   "--protocol", "unfiltered", "--objects", "test", "--trials", "2",
+                                   "--set", "max_updates=2", "--out", str(out), "--ray", cluster])
+    assert ray.is_initialized()  # the CLI found the module's session joined and left it be
     assert res.exit_code == 0, res.output
     lines = [json.loads(x) for x in (out / "window=2.jsonl").read_text().splitlines()]
     assert sorted(r["trial"] for r in lines if "trial" in r) == [0, 1]
