@@ -29,10 +29,12 @@ def main() -> int:
     ap.add_argument("--perturb", action="store_true",
                     help="the arm executes each grasp at a fresh 2 mm / 2 deg perturbation of its pose")
     ap.add_argument("--physics", default="", help="changes to the default physics (name=value items, as --set takes them)")
-    ap.add_argument("--robust-hold-share", type=float, default=0.25,
-                    help="share of datagen's perturbed re-trials that must succeed for a positive")
+    ap.add_argument("--robust-hold-share", type=float, default=None,
+                    help="share of datagen's perturbed re-trials that must succeed for a positive "
+                         "(default: datagen's)")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
+    hold = {} if args.robust_hold_share is None else {"hold_share": args.robust_hold_share}  # else datagen's
     os.environ.setdefault("MUJOCO_GL", "egl")
     from nbv_mj.configs import with_overrides
     from nbv_mj.physics import PhysicsConfig
@@ -47,7 +49,7 @@ def main() -> int:
             config = DatagenConfig(scene=kind, objects=f"vgn:{kind}/train", seed=args.seed,
                                    grasps_per_scene=args.grasps_per_scene, progress=False,
                                    physics=with_overrides(PhysicsConfig(), args.physics.split()),
-                                   robust=Perturbation(hold_share=args.robust_hold_share))
+                                   robust=Perturbation(**hold))
             suffix = "_perturbed" if args.perturb else ""
             part = run_agreement(config, args.scenes, args.grasps,
                                  args.out.parent / f"execution_agreement_{kind}{suffix}.jsonl",

@@ -28,11 +28,12 @@ def main() -> int:
                     "'cone=elliptic impratio=10 lift_time=1' (name=value items, as --set takes them)")
     ap.add_argument("--robust-repeats", type=int, default=4,
                     help="datagen's perturbed re-trials of a success (0: one trial per candidate)")
-    ap.add_argument("--robust-hold-share", type=float, default=0.25,
-                    help="share of those re-trials that must succeed for a positive")
+    ap.add_argument("--robust-hold-share", type=float, default=None,
+                    help="share of those re-trials that must succeed for a positive (default: datagen's)")
     ap.add_argument("--tsdf", choices=("warp", "numpy"), default="warp", help="TSDF backend (numpy: no Warp)")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
+    hold = {} if args.robust_hold_share is None else {"hold_share": args.robust_hold_share}  # else datagen's
     os.environ.setdefault("MUJOCO_GL", "egl")
     from nbv_mj.configs import with_overrides
     from nbv_mj.physics import PhysicsConfig
@@ -43,7 +44,7 @@ def main() -> int:
         config = DatagenConfig(scene=args.scene, objects=args.objects, seed=args.seed,
                                out=str(args.out.parent), progress=False, tsdf_backend=args.tsdf,
                                physics=with_overrides(PhysicsConfig(), args.physics.split()),
-                               robust=(Perturbation(repeats=args.robust_repeats, hold_share=args.robust_hold_share)
+                               robust=(Perturbation(repeats=args.robust_repeats, **hold)
                                        if args.robust_repeats else None))
         summary = label_repeatability(config, args.scenes,
                                       Perturbation(args.shift_mm / 1000, args.turn_deg, args.repeats))
