@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -47,17 +46,17 @@ def score(args: argparse.Namespace) -> None:
     import torch
 
     from nbv_mj.errors import NbvError
-    from nbv_mj.experiments.abort_anatomy import fused, target_qualities
+    from nbv_mj.experiments.abort_anatomy import fused, on_target_test, target_qualities
     from nbv_mj.experiments.protocol import (check_frames, check_task_frame, draw_seed, policy_config,
                                              reference_world)
+    from nbv_mj.grasping.checkpoint import checkpoint_option
     from nbv_mj.grasping.detection import VGN
-    from nbv_mj.policies.selection import grasps_box
     from nbv_mj.sim.object_sets import load_object_set
     from nbv_mj.sim.scenes.generate import generate_reference
 
     torch.set_num_threads(1)
     try:
-        nets = {c: VGN(None if c == "shipped" else c, device="cpu") for c in args.checkpoints}
+        nets = {c: VGN(checkpoint_option(c), device="cpu") for c in args.checkpoints}
         models = load_object_set(args.objects)
     except NbvError as err:
         _fail(str(err))
@@ -73,8 +72,7 @@ def score(args: argparse.Namespace) -> None:
         if target is None:  # an empty draw, or its target breaks an invariant: reference draws again
             continue
         lo, hi = sim.object_bbox(target)
-        on_target = partial(grasps_box, bbox_min=lo, bbox_max=hi, rule=config.selection.grasp_on_target,
-                            margin=config.selection.bbox_margin)
+        on_target = on_target_test(lo, hi, config)
         T_ws = check_task_frame()
         tsdf = fused(check_frames(sim), T_ws, config)
         row = {"seed": seed, "target": target,
@@ -84,7 +82,10 @@ def score(args: argparse.Namespace) -> None:
 
 
 def report(paths: list[Path]) -> None:
-    rows = [json.loads(line) for p in paths for line in p.read_text().splitlines() if line.strip()]
+    try:
+        rows = [json.loads(line) for p in paths for line in p.read_text().splitlines() if line.strip()]
+    except (OSError, json.JSONDecodeError) as err:
+        _fail(f"cannot read the rows ({err}); give files this script wrote with --out")
     if not rows:
         _fail("no rows in the given files")
     a, b = [k for k in rows[0] if k not in ("seed", "target")]

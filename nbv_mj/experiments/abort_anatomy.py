@@ -135,6 +135,13 @@ def shifted_qualities(vgn: VGN, frames: list[DepthFrame], T_base_task: np.ndarra
             "on_target": [round(float(f(best)), 4) for f in (np.min, np.median, np.max)]}
 
 
+def on_target_test(bbox_min: np.ndarray, bbox_max: np.ndarray, config: PolicyConfig):
+    """The policy's on-target test of a grasp, for a target box (``grasps_box`` with the
+    selection's rule and margin)."""
+    return partial(grasps_box, bbox_min=bbox_min, bbox_max=bbox_max, rule=config.selection.grasp_on_target,
+                   margin=config.selection.bbox_margin)
+
+
 def scene_check(seed: int, config: PolicyConfig, vgn: VGN, objects: str,
                 check: ValidityCheck = ValidityCheck()) -> dict:
     """The validity check's reconstruction of the scene a reference trial of ``seed`` poses, in
@@ -142,8 +149,7 @@ def scene_check(seed: int, config: PolicyConfig, vgn: VGN, objects: str,
     drawn = draw_reference_scene(seed, objects, vgn, AcceptanceCounter())
     sim = reference_world(drawn.scene, drawn.models)
     lo, hi = sim.object_bbox(drawn.scene.target)
-    on_target = partial(grasps_box, bbox_min=lo, bbox_max=hi, rule=config.selection.grasp_on_target,
-                        margin=config.selection.bbox_margin)
+    on_target = on_target_test(lo, hi, config)
     frames, T_ws = check_frames(sim, check), check_task_frame(check)
     T_target = task_frame(lo, hi, config.tsdf_size, config.task_floor_offset)
     return {"seed": seed, "target": drawn.scene.target,
