@@ -1,5 +1,6 @@
-"""Grasp trials in the free-hand world (``GraspWorld``): success, empty space and collision on a
-lone box, independent trials, and the yaws the hand is free at."""
+"""Grasp trials in the free-hand world (``GraspWorld``): success, empty space, a colliding
+pre-grasp and an approach that pushes on a lone box, independent trials, and the yaws the hand
+is free at."""
 
 import numpy as np
 import pytest
@@ -22,10 +23,20 @@ def test_grasp_on_empty_space_fails(box_world):
     assert result.outcome == Outcome.EMPTY and not result.success
 
 
-def test_grasp_into_the_box_collides(box_world):
-    # TCP 6 cm below the top face: the palm (4.5 cm behind the TCP) would be inside the box.
-    result = box_world.trial(make_pose(TOP_DOWN, [0.5, 0.0, 0.02]))
+def test_a_pregrasp_inside_the_box_collides(box_world):
+    # At the pre-grasp, 6 cm above a TCP on the table, one open finger is inside the box.
+    result = box_world.trial(make_pose(TOP_DOWN, [0.5, 0.04, 0.0]))
     assert result.outcome == Outcome.COLLISION
+
+
+def test_an_approach_that_meets_the_box_pushes_as_the_arm_does(box_world):
+    # TCP 6 cm below the top face: the palm (4.5 cm behind the TCP) meets the box on the way
+    # down. The arm's approach stops on it and the fingers close on the box, so the trial does.
+    pose = make_pose(TOP_DOWN, [0.5, 0.0, 0.02])
+    result = box_world.trial(pose)
+    assert result.outcome == Outcome.SUCCESS
+    assert result.width == pytest.approx(0.03, abs=2e-3)
+    assert box_world.trial(pose) == result  # the approach under physics starts from rest too
 
 
 def test_trials_are_independent(box_world):

@@ -1,5 +1,7 @@
 """The robust-label rule on a hand-made scene: a grasp with room to spare stays a positive, one
-that succeeds only at its exact pose (a box 1.5 mm narrower than the open hand) is fragile."""
+that succeeds only at its exact pose is fragile. That one is a tall box 1.5 mm wider than the
+open hand: at the exact pre-grasp each open finger sinks 0.75 mm into it, within the arm's 1 mm
+tolerance, and a perturbation of a few tenths of a millimetre sinks one deeper."""
 
 import numpy as np
 import pytest
@@ -17,16 +19,16 @@ TOP_DOWN = np.column_stack([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 def two_box_world(tmp_path_factory, box_model):
     folder = tmp_path_factory.mktemp("robust_boxes")
     narrow = box_model(folder, "narrow", (0.03, 0.03, 0.08))
-    wide = box_model(folder, "wide", (0.03, 0.0785, 0.08))  # 0.75 mm to spare each side
+    wide = box_model(folder, "wide", (0.03, 0.0815, 0.2))  # 0.75 mm too wide each side
     objects = (PlacedObject("a", "narrow", (0.5, 0.1, 0.04), (1, 0, 0, 0)),
-               PlacedObject("b", "wide", (0.5, -0.1, 0.04), (1, 0, 0, 0)))
+               PlacedObject("b", "wide", (0.5, -0.1, 0.1), (1, 0, 0, 0)))
     return GraspWorld(Scene("packed", 0, str(folder), objects, (0.0,) * 7),
                       {m.name: m for m in (narrow, wide)})
 
 
 def test_a_grasp_with_room_stays_positive_and_a_tight_one_is_fragile(two_box_world):
     roomy = make_pose(TOP_DOWN, [0.5, 0.1, 0.06])
-    tight = make_pose(TOP_DOWN, [0.5, -0.1, 0.06])
+    tight = make_pose(TOP_DOWN, [0.5, -0.1, 0.13])  # the pre-grasp's fingers are beside the box
     assert two_box_world.trial(roomy).success and two_box_world.trial(tight).success  # both hold exactly
     perturbation = Perturbation(0.002, 2.0, repeats=4)
     kept, ran = robust_trial(two_box_world, roomy, perturbation, np.random.default_rng(0))
@@ -39,7 +41,7 @@ def test_a_grasp_with_room_stays_positive_and_a_tight_one_is_fragile(two_box_wor
 
 
 def test_a_failure_is_not_retried(two_box_world):
-    result, ran = robust_trial(two_box_world, make_pose(TOP_DOWN, [0.5, 0.0, 0.05]), Perturbation(),
+    result, ran = robust_trial(two_box_world, make_pose(TOP_DOWN, [0.62, 0.0, 0.05]), Perturbation(),
                                np.random.default_rng(0))
     assert result.outcome == Outcome.EMPTY and ran == 1
 

@@ -69,7 +69,8 @@ from nbv_mj.workspace import GRID_SIZE, WORKSPACE
 
 # Bump when a change to this module or the trial changes what a seed produces, so that a
 # resumed run never mixes data of two versions.
-DATAGEN_VERSION = 3  # 2: half the scenes see policy-like view paths; 3: robust labels
+DATAGEN_VERSION = 4  # 2: half the scenes see policy-like view paths; 3: robust labels;
+# 4: the trial approaches as the arm does, and blocked candidates get a trial too
 SCENE_ATTEMPTS = 3  # generator seeds tried per scene before giving up
 MAX_DRAWS = 10  # candidates drawn per stored grasp at most (see label_candidates)
 RETRY_KEY = 1_000  # the robust re-trials' seed key, apart from the scene attempts' (scene_seeds)
@@ -107,7 +108,7 @@ class DatagenConfig:
         depth_range: Range of the TCP's depth into the surface along the approach, m
             (negative: in front of the surface). The pads reach 1 cm past the TCP and the
             palm starts 4.5 cm behind it.
-        keep_blocked: Share of the candidates blocked at every yaw that is kept (as negatives).
+        keep_blocked: Share of the candidates blocked at every yaw that is kept (and tried).
         min_point_height: Surface points lower than this above the table are skipped, m.
         max_approach_up: Largest upward component of an approach direction (a unit vector):
             candidates approaching from further below are skipped.
@@ -328,10 +329,11 @@ def label_candidates(world: GraspWorld, points: np.ndarray, normals: np.ndarray,
     """Draw candidates at the surface points and label ``grasps_per_scene`` of them by trials
     (robust ones with ``config.robust``, perturbed by ``retry_rng``).
 
-    A candidate whose open hand collides at every examined yaw (``blocked``) is labelled a
-    collision without physics, and kept only with probability ``keep_blocked`` (always after
-    ``MAX_DRAWS`` candidates per stored grasp), so such easy negatives do not crowd out the
-    rest.
+    A candidate whose open hand touches something at every examined yaw (``blocked``) is kept
+    only with probability ``keep_blocked`` (always after ``MAX_DRAWS`` candidates per stored
+    grasp), so that such mostly hopeless grasps do not crowd out the rest. A kept one gets its
+    trial at the candidate's own yaw: the arm pushes past what it brushes, so it is not a
+    collision unless its pre-grasp is (the trial's rule).
 
     Returns:
         ``(positions (G, 3), R_task_tcp (G, 3, 3), outcomes (G,), widths (G,), trials)``, task
@@ -351,19 +353,16 @@ def label_candidates(world: GraspWorld, points: np.ndarray, normals: np.ndarray,
         i += 1
         draws += 1
         free = world.free_yaws(T_world_task @ make_pose(R, p), yaws)
-        if not free.any():
-            if draws <= MAX_DRAWS * count and rng.random() >= config.keep_blocked:
-                continue
-            outcome, width = Outcome.COLLISION, 0.0
+        if not free.any() and draws <= MAX_DRAWS * count and rng.random() >= config.keep_blocked:
+            continue
+        R = R @ _rot_z(best_yaw(free))
+        T = T_world_task @ make_pose(R, p)
+        if config.robust is None:
+            result, ran = world.trial(T), 1
         else:
-            R = R @ _rot_z(best_yaw(free))
-            T = T_world_task @ make_pose(R, p)
-            if config.robust is None:
-                result, ran = world.trial(T), 1
-            else:
-                result, ran = robust_trial(world, T, config.robust, retry_rng)
-            outcome, width = result.outcome, result.width
-            trials += ran
+            result, ran = robust_trial(world, T, config.robust, retry_rng)
+        outcome, width = result.outcome, result.width
+        trials += ran
         positions.append(p)
         rotations.append(R)
         outcomes.append(outcome)

@@ -4,11 +4,18 @@ A :class:`GraspWorld` is one scene compiled once in the free-hand world
 (:func:`nbv_mj.sim.world.free_hand_spec`), with a snapshot of its rest state. Every trial
 (:meth:`GraspWorld.trial`) restores that snapshot, so trials never see each other, and runs:
 
-1. **Pre-grasp and approach**, kinematically: the open hand is placed at poses from
-   ``pregrasp_offset`` behind the grasp to the grasp itself, no further apart than its shortest
-   geom along the approach axis, so the samples cover the swept volume. Any contact of the hand
-   with anything there is a failure (``collision``), as VGN labels it: the objects are at rest,
-   so a contact-free sweep is exactly an approach without contact.
+1. **Pre-grasp and approach**, as the arm approaches (:mod:`nbv_mj.robot.grasp_execution`).
+   The open hand at the pre-grasp, ``pregrasp_offset`` behind the grasp, must not sink deeper
+   than ``pregrasp_depth`` into anything (``collision``), the tolerance of the arm's pre-grasp
+   check. Then the approach is swept kinematically: the open hand is placed at poses from the
+   pre-grasp to the grasp, no further apart than its shortest geom along the approach axis, so
+   the samples cover the swept volume. The objects are at rest, so a contact-free sweep is
+   exactly an approach without contact, and the hand is put at the grasp. A sweep that
+   touches something is run under physics instead: the hand's target moves from the
+   pre-grasp to the grasp in ``approach_time`` on a minimum-jerk profile, and the hand pushes
+   what it meets, as the arm's position-controlled approach does. VGN fails any contact
+   (``collision``); the arm brushes past and lifts a third of such grasps (measured,
+   docs/results/labels/README.md).
 2. **Close**: the fingers first advance kinematically to just short of the nearest obstacle
    (conservative advancement on the distances MuJoCo reports within a geom margin), which skips
    the free travel that would otherwise cost most of the physics steps and changes nothing but
@@ -39,7 +46,7 @@ import numpy.typing as npt
 
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import Intrinsics, make_pose
-from nbv_mj.physics import PhysicsConfig
+from nbv_mj.physics import PhysicsConfig, minimum_jerk
 from nbv_mj.robot import panda
 from nbv_mj.sim.objects import ObjectModel, add_object
 from nbv_mj.sim.scenes.model import Scene
@@ -68,7 +75,7 @@ class Outcome(IntEnum):
     """How a trial ended; only ``SUCCESS`` is a positive label."""
 
     SUCCESS = 0
-    COLLISION = 1  # the open hand touches something at the pre-grasp or along the approach
+    COLLISION = 1  # the open hand sinks into something at the pre-grasp
     EMPTY = 2  # nothing between the fingers: they could close fully without touching anything
     SLIPPED = 3  # held after the squeeze, but not carried up by the lift
     SQUEEZED = 4  # touched, but the squeeze pushed it out: no object held between the fingers
@@ -82,8 +89,14 @@ class TrialConfig:
 
     Attributes:
         pregrasp_offset: Pre-grasp distance behind the grasp along the approach axis, m.
+        pregrasp_depth: Deepest penetration of the open hand at the pre-grasp that still
+            counts as free, m: the arm's pre-grasp check
+            (:class:`~nbv_mj.sim.simulation.ArmCollisionChecker`) allows 1 mm.
         approach_step: Largest spacing of the kinematic approach samples, m; must not exceed
             the hand's shortest geom along its approach axis (the 2 cm pads).
+        approach_time: Duration of an approach run under physics, s: the arm's 6 cm approach
+            at its 0.2 speed scale takes 0.80 / 1.16 / 1.90 s (5th / 50th / 95th percentile
+            of 53 reachable grasps, ruckig timing).
         close_time: Longest squeeze under physics, s.
         settle_speed: Finger speed (m/s) below which the squeeze counts as finished.
         min_width: Openings at or below this mean nothing is held, m.
@@ -92,7 +105,9 @@ class TrialConfig:
     """
 
     pregrasp_offset: float = 0.06
+    pregrasp_depth: float = 0.001
     approach_step: float = 0.01
+    approach_time: float = 1.2
     close_time: float = 0.3
     settle_speed: float = 0.005
     min_width: float = 0.002
@@ -100,13 +115,15 @@ class TrialConfig:
     settle_time: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("pregrasp_offset", "approach_step", "close_time", "settle_speed"):
+        for name in ("pregrasp_offset", "approach_step", "approach_time", "close_time", "settle_speed"):
             if not getattr(self, name) > 0:
                 raise InputError(f"TrialConfig.{name} must be > 0, got {getattr(self, name)}")
         if self.approach_step > 0.02:
             raise InputError(f"TrialConfig.approach_step {self.approach_step} m exceeds the 2 cm "
                              "finger pads; the approach samples would leave gaps in the swept "
                              "volume")
+        if not self.pregrasp_depth >= 0:
+            raise InputError(f"TrialConfig.pregrasp_depth must be >= 0, got {self.pregrasp_depth}")
         if not 0 <= self.min_width < panda.MAX_WIDTH:
             raise InputError(f"TrialConfig.min_width must be in [0, {panda.MAX_WIDTH}) m, "
                              f"got {self.min_width}")
@@ -189,6 +206,8 @@ class GraspWorld:
         self._gripper = m.actuator(panda.GRIPPER_ACTUATOR).id
         self._quat = np.empty(4)
         self._lift_profile = physics.lift_steps()  # the mocap target's rise at each lift step
+        steps = max(1, int(np.ceil(config.approach_time / physics.timestep)))
+        self._approach_profile = minimum_jerk(np.arange(1, steps + 1) / steps)  # share travelled
         self._park()
         self._settle()
         self._snapshot = np.empty(mujoco.mj_stateSize(m, _STATE))
@@ -258,14 +277,15 @@ class GraspWorld:
         n = self.data.ncon
         return self.data.contact.geom[:n], self.data.contact.dist[:n]
 
-    def _open_hand_collides_at(self, T_world_hand: np.ndarray) -> bool:
+    def _open_hand_collides_at(self, T_world_hand: np.ndarray, depth: float = 0.0) -> bool:
         """With the kinematic filter on and the fingers open: does the hand (its body frame at
-        ``T_world_hand``) touch anything? The filter keeps only hand-vs-rest pairs, so any
-        contact is the hand's."""
+        ``T_world_hand``) touch anything, or with ``depth`` > 0 sink deeper than that? The
+        filter keeps only hand-vs-rest pairs, so any contact is the hand's."""
         self._set_hand(T_world_hand)
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_collision(self.model, self.data)
-        return self.data.ncon > 0
+        n = self.data.ncon
+        return n > 0 and (depth <= 0.0 or bool(np.any(self.data.contact.dist[:n] < -depth)))
 
     def free_yaws(self, T_world_tcp: npt.ArrayLike, yaws: npt.ArrayLike) -> np.ndarray:
         """Which rotations of a grasp about its approach axis leave the open hand contact-free
@@ -297,16 +317,50 @@ class GraspWorld:
             self._kinematic_filter(False)
         return free
 
-    def _approach_collides(self, T_world_tcp: np.ndarray) -> bool:
+    def _pregrasp(self, T_world_tcp: np.ndarray) -> np.ndarray:
+        T = T_world_tcp.copy()
+        T[:3, 3] -= self.config.pregrasp_offset * T[:3, 2]
+        return T
+
+    def _free_share(self, T_world_tcp: np.ndarray) -> float:
+        """Share of the approach the open hand travels from the pre-grasp without touching
+        anything: 1 for a contact-free sweep, else the last contact-free sample's."""
         approach = T_world_tcp[:3, 2]
         n = int(np.ceil(self.config.pregrasp_offset / self.config.approach_step)) + 1
         T = T_world_tcp.copy()
         self.data.qpos[self._finger_qpos] = panda.MAX_WIDTH / 2.0
-        for back in np.linspace(self.config.pregrasp_offset, 0.0, n):
-            T[:3, 3] = T_world_tcp[:3, 3] - back * approach
+        shares = np.linspace(0.0, 1.0, n)
+        for k, share in enumerate(shares):
+            T[:3, 3] = T_world_tcp[:3, 3] - (1.0 - share) * self.config.pregrasp_offset * approach
             if self._open_hand_collides_at(T @ _T_TCP_HAND):
-                return True
-        return False
+                return float(shares[max(0, k - 1)])
+        return 1.0
+
+    def _physical_approach(self, T_world_tcp: np.ndarray, free_share: float) -> np.ndarray:
+        """Move the open hand to the grasp under physics (sleep on), its target on the
+        approach's minimum-jerk profile; returns the TCP pose reached.
+
+        The contact-free first ``free_share`` of the approach is skipped: the objects rest
+        until the hand meets one, so the physics starts there, the hand moving at the
+        profile's speed."""
+        m, d = self.model, self.data
+        profile = self._approach_profile
+        k0 = int(np.searchsorted(profile, free_share))  # the first step beyond the free share
+        travel = self.config.pregrasp_offset * T_world_tcp[:3, 2]
+        start = self._pregrasp(T_world_tcp)
+        done = profile[k0 - 1] if k0 > 0 else 0.0
+        start[:3, 3] += done * travel
+        self._place_hand(start, panda.MAX_WIDTH)
+        d.qvel[self._free_dof:self._free_dof + 3] = (profile[k0] - done) / m.opt.timestep * travel
+        d.ctrl[self._gripper] = panda.MAX_WIDTH
+        origin = d.mocap_pos[self._mocap] - done * travel
+        for share in profile[k0:]:
+            d.mocap_pos[self._mocap] = origin + share * travel
+            mujoco.mj_step(m, d)
+        a = self._free_qpos
+        R = np.empty(9)
+        mujoco.mju_quat2Mat(R, d.qpos[a + 3:a + 7])
+        return make_pose(R.reshape(3, 3), d.qpos[a:a + 3]) @ panda.T_HAND_TCP
 
     def _preclose(self, T_world_tcp: np.ndarray) -> float:
         """Largest width at which the fingers are within ``finger_clearance`` of an obstacle.
@@ -338,25 +392,33 @@ class GraspWorld:
         mujoco.mj_setState(m, d, self._snapshot, _STATE)
         self._kinematic_filter(True)
         try:
-            if self._approach_collides(T):
+            d.qpos[self._finger_qpos] = panda.MAX_WIDTH / 2.0
+            if self._open_hand_collides_at(self._pregrasp(T) @ _T_TCP_HAND, cfg.pregrasp_depth):
                 return TrialResult(Outcome.COLLISION, 0.0)
-            m.geom_margin[self._finger_geoms] = self._finger_margin
-            width = self._preclose(T)
+            free_share = self._free_share(T)
         finally:
-            m.geom_margin[self._finger_geoms] = 0.0
             self._kinematic_filter(False)
-        if width <= cfg.min_width:
-            return TrialResult(Outcome.EMPTY, 0.0)
+        d.tree_asleep[:] = _AWAKE  # every trial's physics starts with all awake: none sees another
         m.opt.enableflags |= _SLEEP
         try:
+            if free_share < 1.0:
+                T = self._physical_approach(T, free_share)
+            self._kinematic_filter(True)
+            m.geom_margin[self._finger_geoms] = self._finger_margin
+            try:
+                width = self._preclose(T)
+            finally:
+                m.geom_margin[self._finger_geoms] = 0.0
+                self._kinematic_filter(False)
+            if width <= cfg.min_width:
+                return TrialResult(Outcome.EMPTY, 0.0)
             return self._squeeze_and_lift(T, width)
         finally:
             m.opt.enableflags &= ~_SLEEP
 
     def _squeeze_and_lift(self, T: np.ndarray, width: float) -> TrialResult:
-        """The trial's physics, from the pre-closed hand at the grasp pose, with sleep on."""
+        """The squeeze and the lift, from the pre-closed hand at the grasp pose, with sleep on."""
         cfg, m, d = self.config, self.model, self.data
-        d.tree_asleep[:] = _AWAKE  # every trial starts with all awake: no trial sees another
         self._place_hand(T, width)
         d.ctrl[self._gripper] = panda.GRASP_CTRL
         mujoco.mj_forward(m, d)
