@@ -13,9 +13,9 @@ A :class:`GraspWorld` is one scene compiled once in the free-hand world
    exactly an approach without contact, and the hand is put at the grasp. A sweep that
    touches something is run under physics instead: the hand's target moves from the
    pre-grasp to the grasp in ``approach_time`` on a minimum-jerk profile, and the hand pushes
-   what it meets, as the arm's position-controlled approach does. VGN fails any contact
-   (``collision``); the arm brushes past and lifts a third of such grasps (measured,
-   docs/results/labels/README.md).
+   what it meets, as the arm's position-controlled approach does. VGN's data generation fails
+   any contact; the arm lifted 35 of 119 such grasps, and with this approach the label agrees
+   with the arm on 93.5 % of 572 grasps, against 89.9 % (docs/results/labels/README.md).
 2. **Close**: the fingers first advance kinematically to just short of the nearest obstacle
    (conservative advancement on the distances MuJoCo reports within a geom margin), which skips
    the free travel that would otherwise cost most of the physics steps and changes nothing but
