@@ -310,8 +310,9 @@ def test_ctrl_c_on_the_driver_leaves_a_resumable_dataset(cluster, box_set, tmp_p
     from nbv_mj.training.datagen import DatagenConfig
 
     out = tmp_path / "ray"
-    # 32 scenes: enough that the run is still going 1 s after its first task starts.
-    cli = [str(Path(sys.executable).with_name("nbv-mj")), "datagen", "--objects", str(box_set), "--grasps", "192",
+    # 96 scenes: enough that the run is still going 1 s after its first task starts (32 scenes
+    # once finished within that second on the 2-core CI machine).
+    cli = [str(Path(sys.executable).with_name("nbv-mj")), "datagen", "--objects", str(box_set), "--grasps", "576",
            "--grasps-per-scene", "6", "--seed", "3", "--out", str(out), "--ray", cluster]
     driver = subprocess.Popen(cli, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     assert _busy_worker() is not None
@@ -322,10 +323,10 @@ def test_ctrl_c_on_the_driver_leaves_a_resumable_dataset(cluster, box_set, tmp_p
     assert "'interrupted': True" in stdout
     resumed = subprocess.run(cli, capture_output=True, text=True, timeout=120, check=False)
     assert resumed.returncode == 0, resumed.stderr
-    run_datagen(DatagenConfig(objects=str(box_set), grasps=192, grasps_per_scene=6, seed=3, workers=1,
+    run_datagen(DatagenConfig(objects=str(box_set), grasps=576, grasps_per_scene=6, seed=3, workers=1,
                               out=str(tmp_path / "local"), progress=False))
     a, b = _scenes(tmp_path / "local"), _scenes(out)
-    assert sorted(b) == sorted(a) == list(range(32))
+    assert sorted(b) == sorted(a) == list(range(96))
     assert all(np.array_equal(a[i][k], b[i][k]) for i in a for k in a[i])
 
 
