@@ -72,22 +72,38 @@ def _scenes(out: Path) -> dict[int, dict[str, np.ndarray]]:
     return scenes
 
 
-def _busy_worker(timeout: float = 60.0, stop: threading.Event | None = None) -> int | None:
-    """The pid of the first Ray worker seen running a task (its title ``ray::_Worker.run``)."""
+def _of_cluster(pid: str, address: str) -> bool:
+    """Whether process ``pid`` descends from the raylet of the cluster at ``address``: the other
+    xdist process runs a cluster of its own, whose busy workers are not this test's. The raylet
+    names the head by the host's address, so only the port is compared."""
+    mark = re.compile(rb"--gcs-address=[^\x00]*:" + address.rsplit(":", 1)[1].encode() + rb"\x00")
+    for _ in range(6):
+        pid = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1]  # the parent
+        if int(pid) <= 1:
+            return False
+        if mark.search(Path(f"/proc/{pid}/cmdline").read_bytes()):
+            return True
+    return False
+
+
+def _busy_worker(address: str, timeout: float = 60.0, stop: threading.Event | None = None) -> int | None:
+    """The pid of the first worker of the cluster at ``address`` seen running a task (its title
+    ``ray::_Worker.run``)."""
     end = time.monotonic() + timeout
     while time.monotonic() < end and not (stop and stop.is_set()):
         for pid in os.listdir("/proc"):
             try:
-                if Path(f"/proc/{pid}/cmdline").read_bytes().startswith(b"ray::_Worker.run"):
+                if (Path(f"/proc/{pid}/cmdline").read_bytes().startswith(b"ray::_Worker.run")
+                        and _of_cluster(pid, address)):
                     return int(pid)
-            except (OSError, ValueError):
+            except (OSError, ValueError, IndexError):
                 continue
         time.sleep(0.02)
     return None
 
 
 @contextmanager
-def _killing_a_busy_worker() -> Iterator[list[int]]:
+def _killing_a_busy_worker(address: str) -> Iterator[list[int]]:
     """While the block runs, SIGKILL the first Ray worker seen running a task; yields the killed pids.
 
     The kill follows the sighting at once: these tasks last a fraction of a second, and the run
@@ -97,7 +113,7 @@ def _killing_a_busy_worker() -> Iterator[list[int]]:
     stop = threading.Event()
 
     def kill() -> None:
-        while not killed and (pid := _busy_worker(stop=stop)) is not None:
+        while not killed and (pid := _busy_worker(address, stop=stop)) is not None:
             try:
                 os.kill(pid, signal.SIGKILL)
                 killed.append(pid)
@@ -115,7 +131,7 @@ def _killing_a_busy_worker() -> Iterator[list[int]]:
 
 def test_datagen_on_the_cluster_matches_local_despite_a_killed_worker(cluster, datagen_config, tmp_path):
     local = run_datagen(datagen_config(tmp_path / "local", grasps=24))
-    with _killing_a_busy_worker() as killed:
+    with _killing_a_busy_worker(cluster) as killed:
         remote = run_datagen(datagen_config(tmp_path / "ray", grasps=24, ray=cluster))
     assert killed, "no worker was killed"
     assert remote["scenes"] == local["scenes"] == 4 and remote["grasps"] == local["grasps"]
@@ -287,7 +303,7 @@ def test_trials_on_the_cluster_match_local_and_survive_a_killed_worker(cluster, 
     spec = RunSpec("initial-view", "packed", "test", 7, None, policy_config("unfiltered", fast).to_dict(),
                    "unfiltered")
     run_trials(spec, 4, tmp_path / "local.jsonl", workers=1)
-    with _killing_a_busy_worker() as killed:
+    with _killing_a_busy_worker(cluster) as killed:
         tally = run_trials(spec, 4, tmp_path / "ray.jsonl", ray=cluster)
     assert killed, "no worker was killed"
     assert tally.ran == 4
@@ -310,12 +326,11 @@ def test_ctrl_c_on_the_driver_leaves_a_resumable_dataset(cluster, box_set, tmp_p
     from nbv_mj.training.datagen import DatagenConfig
 
     out = tmp_path / "ray"
-    # 96 scenes: enough that the run is still going 1 s after its first task starts (32 scenes
-    # once finished within that second on the 2-core CI machine).
+    # 96 scenes: the run is still going 1 s after its first task starts, with room to spare.
     cli = [str(Path(sys.executable).with_name("nbv-mj")), "datagen", "--objects", str(box_set), "--grasps", "576",
            "--grasps-per-scene", "6", "--seed", "3", "--out", str(out), "--ray", cluster]
     driver = subprocess.Popen(cli, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    assert _busy_worker() is not None
+    assert _busy_worker(cluster) is not None
     time.sleep(1.0)
     driver.send_signal(signal.SIGINT)
     stdout, stderr = driver.communicate(timeout=60)
