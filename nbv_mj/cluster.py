@@ -177,7 +177,10 @@ def imap_unordered(address: str, job: Job, items: Iterable[Any], max_tries: int 
                 pending[actor.run.remote(item)] = (actor, item)
             if not pending:
                 raise ClusterError(f"--ray {address}: every worker died; see the Ray logs (`ray logs`)")
-            (ref,), _ = ray.wait(list(pending), num_returns=1)
+            ready: list = []
+            while not ready:  # a timeout returns to Python, so a Ctrl-C is seen within 0.5 s
+                ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
+            (ref,) = ready
             actor, item = pending.pop(ref)
             try:
                 result = ray.get(ref)
