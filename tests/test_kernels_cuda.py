@@ -96,7 +96,7 @@ def test_mismatched_devices() -> None:
 def test_hand_check_cuda_matches_cpu() -> None:
     from nbv_mj.geometry import make_pose
     from nbv_mj.kernels.hand_clearance import HandClearance
-    from nbv_mj.policies.hand_clearance import open_hand_points
+    from nbv_mj.policies.hand_path import open_hand_points
     from nbv_mj.testing.box_scene import fuse_box_scene
 
     scene = fuse_box_scene(resolution=40, n_views=2, device="cpu")

@@ -54,12 +54,12 @@ def test_update_on_cuda_matches_cpu(episode, stopping: str, ieee_convolutions) -
         assert decision_key(b) == decision_key(a)
         assert gpu.map.tsdf.values_torch().is_cuda  # the grid stayed on the device
         np.testing.assert_allclose(gpu.map.tsdf.values, cpu.map.tsdf.values, atol=1e-5, rtol=0)
-        if cpu.trace is None:
+        if a.trace is None:
             continue
-        ta, tb = cpu.trace, gpu.trace
+        ta, tb = a.trace, b.trace
         assert tb.grid.smoothed_torch.is_cuda and tb.grid.surface_torch.is_cuda
         np.testing.assert_array_equal(tb.grid.surface, ta.grid.surface)
-        np.testing.assert_allclose(tb.quality, ta.quality, atol=1e-4, rtol=0)
+        np.testing.assert_allclose(tb.grid.smoothed, ta.grid.smoothed, atol=1e-4, rtol=0)
         assert [g.voxel for g in tb.grasps] == [g.voxel for g in ta.grasps]
         for ga, gb in zip(ta.grasps, tb.grasps):
             assert gb.quality == pytest.approx(ga.quality, abs=1e-4)
