@@ -7,8 +7,14 @@ accepted (draws whose target breaks an invariant are skipped), fused from the ch
 views into the check's workspace cube, and scored by both checkpoints. Resumable, one JSON row
 per scene.
 
+With `--execute`, the simulated arm also executes each detector's best grasp on the target
+(whatever its quality) from the scene's rest state, as the clutter and label checks execute a
+grasp (IK plan, pre-grasp collision check, approach, close, lift), and the row records whether
+the target was lifted. The report then says how often each quality band's grasps lift the
+target: whether a detector that reaches 0.9 less often has worse grasps or only lower scores.
+
   MUJOCO_GL=egl OMP_NUM_THREADS=1 .venv/bin/python scripts/check_quality_pair.py \
-      --checkpoints shipped runs/train_v5/ft_xy12.pt --seeds 240 --shard 0/2 --out ROWS.jsonl
+      --checkpoints shipped runs/train_v5/ft_xy12.pt --seeds 240 --shard 0/2 [--execute] --out ROWS.jsonl
   .venv/bin/python scripts/check_quality_pair.py --report ROWS.jsonl...
 """
 
@@ -35,6 +41,45 @@ def _target_or_none(sim) -> str | None:
         return reference_target(sim)
     except SceneInvariantError:
         return None
+
+
+class TargetExecution:
+    """The arm executing grasps in one reference scene, each from the scene's rest state."""
+
+    def __init__(self, sim, target: str) -> None:
+        import mujoco
+
+        from nbv_mj.robot import panda
+        from nbv_mj.robot.ik import PoseIK
+        from nbv_mj.sim.robot import SimRobot
+
+        self.sim, self.target = sim, target
+        self.robot = SimRobot(sim)
+        self.ik = PoseIK(panda.panda_spec().compile(), panda.TCP_SITE, list(panda.ARM_JOINTS), panda.HOME)
+        self._kind = mujoco.mjtState.mjSTATE_INTEGRATION
+        self._rest = np.empty(mujoco.mj_stateSize(sim.model, self._kind))
+        mujoco.mj_getState(sim.model, sim.data, self._rest, self._kind)
+
+    def best_target_grasp(self, vgn, tsdf, T_base_task, config, on_target) -> dict:
+        """The detector's best on-target grasp at any quality, executed: ``arm`` the outcome
+        (``succeeded``, ``failed`` or why there is no motion plan) and ``target_held``."""
+        import mujoco
+
+        from nbv_mj.robot.grasp_execution import GraspExecutionConfig
+        from nbv_mj.training.execution_agreement import arm_outcome
+
+        detection = vgn.detect_with_quality(tsdf.values, tsdf.weights, T_base_task, config.voxel_size,
+                                            config.detection)
+        grasp = detection.best_where(on_target, (slice(None),) * 3)  # the whole grid
+        if grasp is None:
+            return {"arm": None, "target_held": False}
+        mujoco.mj_setState(self.sim.model, self.sim.data, self._rest, self._kind)
+        mujoco.mj_forward(self.sim.model, self.sim.data)
+        outcome = arm_outcome(self.sim, self.robot, self.ik, grasp.T_base_tcp, GraspExecutionConfig())
+        return {"arm": outcome, "target_held": outcome == "succeeded" and self.sim.held_by_fingers(self.target)}
+
+    def close(self) -> None:
+        self.robot.camera.close()
 
 
 def score(args: argparse.Namespace) -> None:
@@ -77,6 +122,11 @@ def score(args: argparse.Namespace) -> None:
         tsdf = fused(check_frames(sim), T_ws, config)
         row = {"seed": seed, "target": target,
                **{c: target_qualities(vgn, tsdf, T_ws, config, on_target) for c, vgn in nets.items()}}
+        if args.execute:
+            arm = TargetExecution(sim, target)
+            for c, vgn in nets.items():
+                row[c].update(arm.best_target_grasp(vgn, tsdf, T_ws, config, on_target))
+            arm.close()
         with args.out.open("a") as f:
             f.write(json.dumps(row) + "\n")
 
@@ -98,6 +148,20 @@ def report(paths: list[Path]) -> None:
           f"{b} lower in {np.sum(best[b] < best[a])} scenes, higher in {np.sum(best[b] > best[a])}")
     for t in (0.5, 0.7, 0.8, 0.9):
         print(f"best target quality >= {t}: {a} {100 * np.mean(best[a] >= t):.1f} %, {b} {100 * np.mean(best[b] >= t):.1f} %")
+    executed = [r for r in rows if "arm" in r[a] and "arm" in r[b]]
+    if executed:
+        print(f"the arm executing each detector's best target grasp, {len(executed)} scenes:")
+        for c in (a, b):
+            held = np.array([r[c]["target_held"] for r in executed])
+            ran = np.array([r[c]["arm"] in ("succeeded", "failed") for r in executed])
+            q = np.array([r[c]["on_target"] or 0.0 for r in executed])
+            bands = []
+            for lo, hi in ((0.0, 0.5), (0.5, 0.8), (0.8, 0.9), (0.9, 1.01)):
+                m = ran & (q >= lo) & (q < hi)
+                bands.append(f"[{lo:.1f}, {min(hi, 1.0):.1f}) {held[m].sum()}/{m.sum()}")
+            unplanned = sum(r[c]["arm"] not in ("succeeded", "failed", None) for r in executed)
+            print(f"  {c}: target lifted in {held.sum()} scenes ({100 * held.mean():.1f} %); lifted / executed "
+                  f"by quality: {', '.join(bands)}; no motion plan {unplanned}")
 
 
 def main() -> None:
@@ -106,6 +170,8 @@ def main() -> None:
     parser.add_argument("--objects", default="vgn:packed/test")
     parser.add_argument("--seeds", type=int, default=240, help="trial seeds 0..N-1")
     parser.add_argument("--shard", default="0/1", help="K/N: this process takes seeds K, K+N, ...")
+    parser.add_argument("--execute", action="store_true",
+                        help="also let the arm execute each detector's best target grasp")
     parser.add_argument("--out", type=Path)
     parser.add_argument("--report", type=Path, nargs="+", help="summarise row files instead")
     args = parser.parse_args()
