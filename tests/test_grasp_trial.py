@@ -5,8 +5,10 @@ is free at."""
 import numpy as np
 import pytest
 
+from nbv_mj.errors import InputError
 from nbv_mj.geometry import make_pose
-from nbv_mj.training.grasp_trial import Outcome
+from nbv_mj.robot import panda
+from nbv_mj.training.grasp_trial import Outcome, TrialConfig
 
 # TCP x (closing) along world y, z (approach) straight down.
 TOP_DOWN = np.column_stack([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
@@ -78,3 +80,9 @@ def test_resting_objects_sleep_during_the_trial_and_wake_for_the_next(box_set):
     assert world.model.opt.enableflags == flags
     assert not flags & int(mujoco.mjtEnableBit.mjENBL_SLEEP)
     assert world.trial(pose) == world.trial(pose)
+
+
+def test_approach_step_longer_than_the_pads_is_refused():
+    TrialConfig(approach_step=panda.PAD_HEIGHT)
+    with pytest.raises(InputError, match="approach_step"):
+        TrialConfig(approach_step=panda.PAD_HEIGHT + 0.001)

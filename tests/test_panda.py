@@ -105,6 +105,40 @@ def test_fingers_and_tcp_frame(arm):
     np.testing.assert_allclose(T_flange_hand, panda.T_FLANGE_HAND, atol=1e-9)
 
 
+def _open_hand_boxes() -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Each colliding geom's (min, max) corners in the hand frame, fingers fully open, mm."""
+    model = panda.hand_spec().compile()
+    data = mujoco.MjData(model)
+    for joint in panda.FINGER_JOINTS:
+        data.qpos[model.joint(joint).qposadr[0]] = panda.FINGER_MAX
+    mujoco.mj_forward(model, data)
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+    boxes = {}
+    for g in np.flatnonzero((model.geom_contype | model.geom_conaffinity) > 0):
+        corners = (signs * model.geom_size[g]) @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g]
+        boxes[model.geom(g).name] = (corners.min(axis=0) * 1000, corners.max(axis=0) * 1000)
+    return boxes
+
+
+def test_open_hand_has_the_published_dimensions():
+    boxes = _open_hand_boxes()
+    lo, hi = boxes[panda.PAD_GEOMS[0]]
+    np.testing.assert_allclose([lo[2], hi[2]], [94.4, 112.9], atol=1e-6)  # Franka's rubber tip
+    np.testing.assert_allclose(hi[2] - lo[2], panda.PAD_HEIGHT * 1000, atol=1e-6)
+    np.testing.assert_allclose([hi[0] - lo[0], lo[1]], [17.5, 40.0], atol=1e-6)  # inner face at 40 mm
+    assert lo[2] < panda.TCP_OFFSET * 1000 < hi[2]
+    # The casing: 63 mm deep at the flange, 40 mm below z = 20 mm, flat at the finger joints.
+    casing = [boxes[n] for n in ("hand_flange", "hand_palm")]
+    np.testing.assert_allclose([c[1][0] - c[0][0] for c in casing], [63.0, 40.0], atol=1e-6)
+    assert max(c[1][2] for c in casing) == pytest.approx(58.4)
+    # The camera bracket reaches the palm's face and carries the housing.
+    assert boxes["camera_bracket"][0][0] == pytest.approx(boxes["hand_palm"][1][0])
+    assert boxes["camera_bracket"][1][0] == pytest.approx(boxes["camera_housing"][0][0])
+    # Nothing of the hand lies between the open fingers' inner faces at the pads' height.
+    for lo, hi in boxes.values():
+        assert not (hi[2] > 94.4 and lo[1] < 40.0 - 1e-6 and hi[1] > -40.0 + 1e-6)
+
+
 def test_wrist_camera_mount(arm):
     model, data = arm
     cam = model.camera(panda.CAMERA).id
@@ -208,7 +242,7 @@ def test_free_hand_geometry_is_the_arms_hand(arm):
                 for g in range(m.ngeom) if m.geom_bodyid[g] in bodies}
 
     assert hand_geoms(arm_model) == hand_geoms(hand_model)
-    assert len(hand_geoms(arm_model)) == 7
+    assert len(hand_geoms(arm_model)) == 12  # 2 casing, 2 camera, 4 per finger
 
 
 def test_bad_gripper_inputs_raise():

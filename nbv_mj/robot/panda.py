@@ -59,6 +59,7 @@ HOME = np.array([0.0, -1.062, 0.0, -2.415, 0.0, 1.702, 0.785])
 HAND_YAW = -np.pi / 4  # the hand is mounted on the flange rotated -45 deg about z
 TCP_OFFSET = 0.1034  # flange -> TCP along z (m), Franka's value
 FINGER_MAX = 0.04  # travel of each finger (m)
+PAD_HEIGHT = 0.0185  # the rubber fingertip along the approach (m): the hand's shortest stack
 MAX_WIDTH = 2 * FINGER_MAX
 MAX_GRASP_FORCE = 70.0  # continuous force of the Franka Hand (N)
 DEFAULT_GRASP_FORCE = 20.0

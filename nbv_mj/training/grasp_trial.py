@@ -93,7 +93,7 @@ class TrialConfig:
             counts as free, m: the arm's pre-grasp check
             (:class:`~nbv_mj.sim.simulation.ArmCollisionChecker`) allows 1 mm.
         approach_step: Largest spacing of the kinematic approach samples, m; must not exceed
-            the hand's shortest geom along its approach axis (the 2 cm pads).
+            the hand's shortest geom along its approach axis (the 18.5 mm fingertip pads).
         approach_time: Duration of an approach run under physics, s: the arm's 6 cm approach
             at its 0.2 speed scale takes 0.80 / 1.16 / 1.90 s (5th / 50th / 95th percentile
             of 53 reachable grasps, ruckig timing).
@@ -118,10 +118,10 @@ class TrialConfig:
         for name in ("pregrasp_offset", "approach_step", "approach_time", "close_time", "settle_speed"):
             if not getattr(self, name) > 0:
                 raise InputError(f"TrialConfig.{name} must be > 0, got {getattr(self, name)}")
-        if self.approach_step > 0.02:
-            raise InputError(f"TrialConfig.approach_step {self.approach_step} m exceeds the 2 cm "
-                             "finger pads; the approach samples would leave gaps in the swept "
-                             "volume")
+        if self.approach_step > panda.PAD_HEIGHT:
+            raise InputError(f"TrialConfig.approach_step {self.approach_step} m exceeds the "
+                             f"{panda.PAD_HEIGHT} m finger pads; the approach samples would leave "
+                             "gaps in the swept volume")
         if not self.pregrasp_depth >= 0:
             raise InputError(f"TrialConfig.pregrasp_depth must be >= 0, got {self.pregrasp_depth}")
         if not 0 <= self.min_width < panda.MAX_WIDTH:
