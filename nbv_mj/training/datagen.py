@@ -69,8 +69,9 @@ from nbv_mj.workspace import GRID_SIZE, WORKSPACE
 
 # Bump when a change to this module or the trial changes what a seed produces, so that a
 # resumed run never mixes data of two versions.
-DATAGEN_VERSION = 4  # 2: half the scenes see policy-like view paths; 3: robust labels;
-# 4: the trial approaches as the arm does, and blocked candidates get a trial too
+DATAGEN_VERSION = 5  # 2: half the scenes see policy-like view paths; 3: robust labels;
+# 4: the trial approaches as the arm does, and blocked candidates get a trial too; 5: the real
+# Franka hand's collision boxes
 SCENE_ATTEMPTS = 3  # generator seeds tried per scene before giving up
 MAX_DRAWS = 10  # candidates drawn per stored grasp at most (see label_candidates)
 RETRY_KEY = 1_000  # the robust re-trials' seed key, apart from the scene attempts' (scene_seeds)
