@@ -124,9 +124,11 @@ def score(args: argparse.Namespace) -> None:
                **{c: target_qualities(vgn, tsdf, T_ws, config, on_target) for c, vgn in nets.items()}}
         if args.execute:
             arm = TargetExecution(sim, target)
-            for c, vgn in nets.items():
-                row[c].update(arm.best_target_grasp(vgn, tsdf, T_ws, config, on_target))
-            arm.close()
+            try:
+                for c, vgn in nets.items():
+                    row[c].update(arm.best_target_grasp(vgn, tsdf, T_ws, config, on_target))
+            finally:
+                arm.close()
         with args.out.open("a") as f:
             f.write(json.dumps(row) + "\n")
 
@@ -138,7 +140,10 @@ def report(paths: list[Path]) -> None:
         _fail(f"cannot read the rows ({err}); give files this script wrote with --out")
     if not rows:
         _fail("no rows in the given files")
-    a, b = [k for k in rows[0] if k not in ("seed", "target")]
+    detectors = [k for k in rows[0] if k not in ("seed", "target")]
+    if len(detectors) != 2:
+        _fail(f"the rows hold {len(detectors)} detectors, not 2; give files this script wrote with --out")
+    a, b = detectors
     accepted = {c: np.array([r[c]["detected"] is not None for r in rows]) for c in (a, b)}
     best = {c: np.array([r[c]["on_target"] or 0.0 for r in rows]) for c in (a, b)}
     print(f"{len(rows)} scenes; accepted: {a} {accepted[a].sum()}, {b} {accepted[b].sum()} "
@@ -178,6 +183,8 @@ def main() -> None:
     if args.report:
         report(args.report)
     elif args.checkpoints and args.out:
+        if args.checkpoints[0] == args.checkpoints[1]:
+            _fail(f"--checkpoints names {args.checkpoints[0]!r} twice; give two different checkpoints")
         score(args)
     else:
         _fail("give --checkpoints A B --out ROWS.jsonl, or --report ROWS.jsonl...")
