@@ -49,33 +49,27 @@ class TargetExecution:
     def __init__(self, sim, target: str) -> None:
         import mujoco
 
-        from nbv_mj.robot import panda
-        from nbv_mj.robot.ik import PoseIK
         from nbv_mj.sim.robot import SimRobot
 
         self.sim, self.target = sim, target
         self.robot = SimRobot(sim)
-        self.ik = PoseIK(panda.panda_spec().compile(), panda.TCP_SITE, list(panda.ARM_JOINTS), panda.HOME)
         self._kind = mujoco.mjtState.mjSTATE_INTEGRATION
         self._rest = np.empty(mujoco.mj_stateSize(sim.model, self._kind))
         mujoco.mj_getState(sim.model, sim.data, self._rest, self._kind)
 
-    def best_target_grasp(self, vgn, tsdf, T_base_task, config, on_target) -> dict:
-        """The detector's best on-target grasp at any quality, executed: ``arm`` the outcome
-        (``succeeded``, ``failed`` or why there is no motion plan) and ``target_held``."""
+    def execute(self, grasp, ik) -> dict:
+        """``grasp`` (None: the detector had none on the target) executed with ``ik``: ``arm``
+        the outcome (``succeeded``, ``failed`` or why there is no motion plan) and ``target_held``."""
         import mujoco
 
         from nbv_mj.robot.grasp_execution import GraspExecutionConfig
         from nbv_mj.training.execution_agreement import arm_outcome
 
-        detection = vgn.detect_with_quality(tsdf.values, tsdf.weights, T_base_task, config.voxel_size,
-                                            config.detection)
-        grasp = detection.best_where(on_target, (slice(None),) * 3)  # the whole grid
         if grasp is None:
             return {"arm": None, "target_held": False}
         mujoco.mj_setState(self.sim.model, self.sim.data, self._rest, self._kind)
         mujoco.mj_forward(self.sim.model, self.sim.data)
-        outcome = arm_outcome(self.sim, self.robot, self.ik, grasp.T_base_tcp, GraspExecutionConfig())
+        outcome = arm_outcome(self.sim, self.robot, ik, grasp.T_base_tcp, GraspExecutionConfig())
         return {"arm": outcome, "target_held": outcome == "succeeded" and self.sim.held_by_fingers(self.target)}
 
     def close(self) -> None:
@@ -91,11 +85,13 @@ def score(args: argparse.Namespace) -> None:
     import torch
 
     from nbv_mj.errors import NbvError
-    from nbv_mj.experiments.abort_anatomy import fused, on_target_test, target_qualities
+    from nbv_mj.experiments.abort_anatomy import best_target_grasp, detection_qualities, fused, on_target_test
     from nbv_mj.experiments.protocol import (check_frames, check_task_frame, draw_seed, policy_config,
                                              reference_world)
     from nbv_mj.grasping.checkpoint import checkpoint_option
     from nbv_mj.grasping.detection import VGN
+    from nbv_mj.robot import panda
+    from nbv_mj.robot.ik import PoseIK
     from nbv_mj.sim.object_sets import load_object_set
     from nbv_mj.sim.scenes.generate import generate_reference
 
@@ -107,6 +103,7 @@ def score(args: argparse.Namespace) -> None:
         _fail(str(err))
     by_name = {m.name: m for m in models}
     config = policy_config("reference")
+    ik = PoseIK(panda.panda_spec().compile(), panda.TCP_SITE, list(panda.ARM_JOINTS), panda.HOME) if args.execute else None
     done = {json.loads(line)["seed"] for line in args.out.read_text().splitlines()} if args.out.exists() else set()
     for seed in range(k, args.seeds, n):
         if seed in done:
@@ -120,13 +117,14 @@ def score(args: argparse.Namespace) -> None:
         on_target = on_target_test(lo, hi, config)
         T_ws = check_task_frame()
         tsdf = fused(check_frames(sim), T_ws, config)
-        row = {"seed": seed, "target": target,
-               **{c: target_qualities(vgn, tsdf, T_ws, config, on_target) for c, vgn in nets.items()}}
+        detections = {c: vgn.detect_with_quality(tsdf.values, tsdf.weights, T_ws, config.voxel_size, config.detection)
+                      for c, vgn in nets.items()}
+        row = {"seed": seed, "target": target, **{c: detection_qualities(d, on_target) for c, d in detections.items()}}
         if args.execute:
             arm = TargetExecution(sim, target)
             try:
-                for c, vgn in nets.items():
-                    row[c].update(arm.best_target_grasp(vgn, tsdf, T_ws, config, on_target))
+                for c, d in detections.items():
+                    row[c].update(arm.execute(best_target_grasp(d, on_target), ik))
             finally:
                 arm.close()
         with args.out.open("a") as f:

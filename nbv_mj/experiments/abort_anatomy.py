@@ -29,7 +29,8 @@ from nbv_mj.experiments.protocol import (
 )
 from nbv_mj.experiments.trial import run_posed_trial
 from nbv_mj.geometry import make_pose
-from nbv_mj.grasping.detection import VGN
+from nbv_mj.grasping.detection import VGN, Detection
+from nbv_mj.grasping.grasp import Grasp
 from nbv_mj.kernels.tsdf import TSDFVolume
 from nbv_mj.policies.config import PolicyConfig, SelectionConfig
 from nbv_mj.policies.loop import EpisodeObserver, EpisodeResult
@@ -97,9 +98,19 @@ def target_qualities(vgn: VGN, tsdf: TSDFVolume | tuple[np.ndarray, np.ndarray],
     threshold after NMS (the check's accept test), ``on_target`` the best at any quality."""
     values, weights = (tsdf.values, tsdf.weights) if isinstance(tsdf, TSDFVolume) else tsdf
     detection = vgn.detect_with_quality(values, weights, T_base_task, config.voxel_size, config.detection)
+    return detection_qualities(detection, on_target)
+
+
+def detection_qualities(detection: Detection, on_target) -> dict[str, float | None]:
+    """:func:`target_qualities` of a detection already made."""
     detected = [g.quality for g in detection.grasps if on_target(g)]
-    best = detection.best_where(on_target, _WHOLE_GRID)
+    best = best_target_grasp(detection, on_target)
     return {"detected": _max(detected), "on_target": round(best.quality, 4) if best else None}
+
+
+def best_target_grasp(detection: Detection, on_target) -> Grasp | None:
+    """The best on-target grasp of ``detection`` anywhere in the grid, at any quality."""
+    return detection.best_where(on_target, _WHOLE_GRID)
 
 
 def fused(frames: list[DepthFrame], T_base_task: np.ndarray, config: PolicyConfig) -> TSDFVolume:
