@@ -371,6 +371,20 @@ def calibrate(checkpoint: str = typer.Option("shipped", help="VGN checkpoint, or
     typer.echo(summary_line(run_calibration(checkpoint_file(checkpoint), data, out, device), out))
 
 
+@app.command("shift-prior")
+def shift_prior(checkpoint: str = typer.Option(..., help="VGN checkpoint written by nbv-mj train, or 'shipped'"),
+                out: Path = typer.Option(..., help="checkpoint file to write"),
+                reference_share: float = typer.Option(None, help="the positive share to refer the quality to "
+                                                      "(default: v3's training labels, 0.2652)")) -> None:
+    """Refer a checkpoint's quality to another share of positive labels (the prior-shift correction)."""
+    from nbv_mj.grasping.checkpoint import checkpoint_file
+    from nbv_mj.grasping.score_prior import REFERENCE_POSITIVE_SHARE, shift_score_prior
+
+    path, offset = shift_score_prior(checkpoint_file(checkpoint), out, REFERENCE_POSITIVE_SHARE if reference_share is None
+                                     else reference_share)
+    typer.echo(f"{checkpoint} -> {path}: quality logit {offset:+.4f}")
+
+
 @app.command("import-vgn")
 def import_vgn(src: Path = typer.Argument(..., help="VGN's ConvNet state dict (e.g. vgn_conv.pth)"),
                out: Path = typer.Option(..., help="checkpoint file to write")) -> None:

@@ -178,6 +178,12 @@ def test_conventions_are_recorded_and_checked(tmp_path, untrained_net):
         ckpt.read_checkpoint(variant(input_mapping="observed"))
     with pytest.raises(InputError, match="needs the fields"):
         ckpt.read_checkpoint(variant(depth=1.0))
+    older = torch.load(good, weights_only=True)  # a record written before quality_logit_offset existed
+    del older["conventions"]["quality_logit_offset"]
+    torch.save(older, tmp_path / "older.pt")
+    assert ckpt.read_checkpoint(tmp_path / "older.pt").conventions == AUTHORS_VGN
+    with pytest.raises(InputError, match="quality_logit_offset must be a finite number"):
+        ckpt.read_checkpoint(variant(quality_logit_offset=float("nan")))
     payload = torch.load(good, weights_only=True)
     del payload["conventions"]
     torch.save(payload, tmp_path / "none.pt")

@@ -24,6 +24,10 @@ The fields, and the two families' values (:data:`OURS`, :data:`AUTHORS_VGN`):
 * ``mask``: which voxels post-processing keeps: ``"at_or_behind_surface"`` (ours, the TCP at
   the surface or inside; :func:`~nbv_mj.grasping.postprocess.surface_mask`) or
   ``"in_front_of_surface"`` (VGN's, the finger base in free space before the surface).
+* ``quality_logit_offset``: added to the logit of the smoothed quality, referring it to another
+  share of positive labels than the balanced training's (:mod:`nbv_mj.grasping.score_prior`).
+  0 for both families unless ``nbv-mj shift-prior`` wrote it. Records written before it existed
+  read as 0.
 """
 
 from __future__ import annotations
@@ -61,13 +65,14 @@ class Conventions:
     tcp_offset: float = 0.0
     voxel_position: VoxelPosition = "centre"
     mask: MaskRule = "at_or_behind_surface"
+    quality_logit_offset: float = 0.0
 
     def __post_init__(self) -> None:
         for name, choices in _CHOICES.items():
             if getattr(self, name) not in choices:
                 raise InputError(f"checkpoint conventions: {name} {getattr(self, name)!r} is not one this "
                                  f"code reads ({', '.join(choices)})")
-        for name in ("approach_turn", "tcp_offset"):
+        for name in ("approach_turn", "tcp_offset", "quality_logit_offset"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise InputError(f"checkpoint conventions: {name} must be a finite number, got {value!r}")
@@ -81,6 +86,8 @@ class Conventions:
         """The conventions a checkpoint's record states; :class:`InputError` naming ``source`` for a
         record that is not a dict of exactly these fields."""
         names = {f.name for f in fields(cls)}
+        if isinstance(record, dict) and set(record) == names - {"quality_logit_offset"}:
+            record = {**record, "quality_logit_offset": 0.0}  # written before the field existed
         if not isinstance(record, dict) or set(record) != names:
             got = sorted(record) if isinstance(record, dict) else type(record).__name__
             raise InputError(f"{source} has a conventions record {got} but needs the fields {sorted(names)}; "

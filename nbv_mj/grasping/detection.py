@@ -44,9 +44,9 @@ from nbv_mj.grasping.postprocess import (
     DetectionConfig,
     as_tensor,
     ranked_maxima,
+    scored_quality,
     select_smoothed,
     select_voxels,
-    smooth_quality,
     surface_mask,
     width_outside,
 )
@@ -232,7 +232,7 @@ class VGN:
                 return grasps, q, surface, rest
             x, v, w = self._input(values, weights)
             coarse, quality = self.quality_volume(x)
-            q = smooth_quality(quality.float(), config.sigma)  # once: the grasps and the grid share it
+            q = scored_quality(quality.float(), config.sigma, self.conventions.quality_logit_offset)  # once: the grasps and the grid share it
             surface = surface_mask(v, w, config, self.conventions)
             rest = SparsePass(self, coarse, q, T_base_task, voxel_size, config)
             grasps = self.grasps_from_quality(coarse, q, surface, T_base_task, voxel_size, config)
@@ -258,7 +258,8 @@ class VGN:
                     T_base_task: np.ndarray, voxel_size: float, config: DetectionConfig) -> list[Grasp]:
         """Detection steps 1-5 on :meth:`quality_volume`'s outputs, with the width and orientation
         heads evaluated only at the voxels that need them (checked inputs, inference mode)."""
-        return self.grasps_from_quality(coarse, smooth_quality(quality.float(), config.sigma),
+        return self.grasps_from_quality(coarse, scored_quality(quality.float(), config.sigma,
+                                                               self.conventions.quality_logit_offset),
                             surface_mask(values, weights, config, self.conventions), T_base_task, voxel_size,
                             config)
 

@@ -30,7 +30,7 @@ from nbv_mj.grasping.postprocess import (
     as_tensor,
     nms_maxima,
     ranked_maxima,
-    smooth_quality,
+    scored_quality,
     surface_mask,
     width_outside,
 )
@@ -64,7 +64,7 @@ def dense_detection(folded: FoldedVGN, values: Tensor, weights: Tensor, conventi
     extrema = tsdf_extrema(values, weights)
     x = tsdf_to_network_input(values, weights, conventions.input_mapping)[None, None]
     out = split_heads(folded.dense(folded.coarse_features(x))[0], dim=0)
-    smoothed = smooth_quality(out.quality.float(), config.sigma)
+    smoothed = scored_quality(out.quality.float(), config.sigma, conventions.quality_logit_offset)
     surface = surface_mask(values, weights, config, conventions)
     width = out.width * voxel_size
     quality = torch.where(surface & (smoothed >= config.threshold) & ~width_outside(width, config), smoothed, 0.0)

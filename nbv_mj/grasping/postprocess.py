@@ -118,6 +118,14 @@ def smooth_quality(quality: Tensor, sigma: float) -> Tensor:
     return torch.einsum("ck,...abk->...abc", S, v)
 
 
+def scored_quality(quality: Tensor, sigma: float, logit_offset: float) -> Tensor:
+    """The quality detection thresholds: :func:`smooth_quality`'s, with ``logit_offset`` added to
+    its logit (a checkpoint's ``Conventions.quality_logit_offset``). Training's loss is on the
+    smoothed quality, so that is where a change of class prior applies exactly."""
+    smoothed = smooth_quality(quality, sigma)
+    return smoothed if logit_offset == 0 else torch.sigmoid(torch.logit(smoothed, eps=1e-6) + logit_offset)
+
+
 def box_max(volume: Tensor, radius: int) -> Tensor:
     """Maximum over the ``(2r+1)^3`` cube around each voxel of a ``(D, H, W)`` volume (clipped
     at the edges).
@@ -178,12 +186,12 @@ def front_surface_mask(values: Tensor, weights: Tensor) -> Tensor:
 def select_voxels(quality: Tensor, values: Tensor, weights: Tensor, config: DetectionConfig,
                   width_at: Callable[[Tensor], Tensor],
                   conventions: Conventions = OURS) -> tuple[Tensor, Tensor]:
-    """Steps 1-4: ``(N, 3)`` voxel indices and their smoothed qualities, best first.
+    """Steps 1-4: ``(N, 3)`` voxel indices and their smoothed (:func:`scored_quality`) qualities, best first.
 
     ``width_at(idx)`` returns predicted widths in metres at ``(M, 3)`` voxels; it is called only
     for the voxels that pass the threshold, so callers can evaluate the width head sparsely.
     """
-    return select_smoothed(smooth_quality(quality.float(), config.sigma),
+    return select_smoothed(scored_quality(quality.float(), config.sigma, conventions.quality_logit_offset),
                            surface_mask(values, weights, config, conventions), config, width_at)
 
 

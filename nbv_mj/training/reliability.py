@@ -38,7 +38,8 @@ def predicted_quality(checkpoint: str | os.PathLike, data: Sequence[str | os.Pat
     with torch.inference_mode():
         for batch in dataset.batches(batch_size, device, shuffle=False):
             raw = head_outputs(fast, batch, DetectionConfig().sigma)
-            qualities.append(torch.sigmoid(raw[:, 0]).cpu().numpy())
+            # raw[:, 0] is the smoothed quality's logit, where a shifted prior applies (score_prior)
+            qualities.append(torch.sigmoid(raw[:, 0] + conventions.quality_logit_offset).cpu().numpy())
             labels.append(batch["label"].cpu().numpy())
     return np.concatenate(qualities), np.concatenate(labels)
 

@@ -33,6 +33,7 @@ from nbv_mj.errors import ConfigError, InputError
 from nbv_mj.grasping.checkpoint import read_checkpoint, save_checkpoint
 from nbv_mj.grasping.conventions import conventions_for
 from nbv_mj.grasping.postprocess import smooth_quality
+from nbv_mj.grasping.score_prior import refuse_shifted
 from nbv_mj.grasping.network import (
     FoldedVGN,
     InputMapping,
@@ -174,7 +175,8 @@ def initial_network(config: TrainConfig, device: torch.device) -> VGNNet:
     net = VGNNet(config.input_mapping).to(device)
     if config.init_checkpoint is not None:
         # The weights may come from a network of the other input mapping: fine-tuning adapts them.
-        init, _, conventions = read_checkpoint(config.init_checkpoint, device=device)
+        init, metadata, conventions = read_checkpoint(config.init_checkpoint, device=device)
+        refuse_shifted(conventions, metadata, config.init_checkpoint)
         if conventions != conventions_for(init.input_mapping):  # e.g. imported with import-vgn
             warnings.warn(f"--init {config.init_checkpoint} reads its outputs by other conventions than ours "
                           f"({conventions}); the network is fine-tuned on our labels and saved with ours",
