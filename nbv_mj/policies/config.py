@@ -62,12 +62,11 @@ class SelectionConfig:
 # VGN's post-processing as the policies run it: VGN's smoothing (sigma = 1 voxel), mask and
 # 5-voxel NMS, the 1-8 cm width filter (ours; the authors' code keeps every width and opens the
 # hand fully: min_width = 0, max_width = None), and a lower threshold than VGN's 0.9: grasps
-# below 0.7 smoothed quality are not candidates. 0.7 is chosen for the shipped weights on
-# training-object scenes: the lowest threshold whose top-view failure rate, in whole per cent
-# as the paper gives it, is within the paper's Table II (<= 4 %); turning NMS off (nms_window
-# = 1) doubles top-view's failure rate at 0.7 with no more successes (docs/results/README.md,
-# "Detection threshold").
-DETECTION = DetectionConfig(threshold=0.7)
+# below 0.8 smoothed quality are not candidates. 0.8 is chosen for the shipped weights by the
+# rule of docs/results/README.md, "Detection threshold": the lowest threshold whose held-out
+# precision, as if balanced, is >= 80 % while top-view aborts <= 20 % on training-object scenes
+# (0.7 reaches 79.6 %).
+DETECTION = DetectionConfig(threshold=0.8)
 
 
 @dataclass(frozen=True)
