@@ -58,6 +58,7 @@ def _bad_inputs(tmp: Path) -> dict[str, list[str]]:
         "clutter": ["clutter", "--checkpoint", "nope.pt", "--out", str(tmp / "clutter.json")],
         "clutter --set": ["clutter", "--set", "views=two", "--out", str(tmp / "clutter.json")],
         "import-vgn": ["import-vgn", none, "--out", str(tmp / "vgn_authors.pt")],
+        "shift-prior": ["shift-prior", "--checkpoint", "nope.pt", "--out", str(tmp / "shifted.pt")],
     }
 
 

@@ -326,12 +326,16 @@ def test_ctrl_c_on_the_driver_leaves_a_resumable_dataset(cluster, box_set, tmp_p
     from nbv_mj.training.datagen import DatagenConfig
 
     out = tmp_path / "ray"
-    # 96 scenes: the run is still going 1 s after its first task starts, with room to spare.
+    # 96 scenes in shards of 32: once the first shard is written the driver is in its result loop
+    # (a busy worker alone may still be another test's, and the driver still starting), and 64
+    # scenes are left to interrupt.
     cli = [str(Path(sys.executable).with_name("nbv-mj")), "datagen", "--objects", str(box_set), "--grasps", "576",
            "--grasps-per-scene", "6", "--seed", "3", "--out", str(out), "--ray", cluster]
     driver = subprocess.Popen(cli, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    assert _busy_worker(cluster) is not None
-    time.sleep(1.0)
+    end = time.monotonic() + 60.0
+    while not any(out.glob("shard_*.npz")) and driver.poll() is None and time.monotonic() < end:
+        time.sleep(0.02)
+    assert driver.poll() is None and any(out.glob("shard_*.npz")), "the run ended before its first shard"
     driver.send_signal(signal.SIGINT)
     stdout, stderr = driver.communicate(timeout=60)
     assert driver.returncode == 0, stderr

@@ -136,6 +136,6 @@ def test_detection_settings_of_flat_and_nested_configs():
     from nbv_mj.policies.config import PolicyConfig
 
     assert detection_settings({"quality_sigma": 0.5, "detection_threshold": 0.8}) == (0.5, 0.8)
-    assert detection_settings(PolicyConfig().to_dict()) == (1.0, 0.7)
+    assert detection_settings(PolicyConfig().to_dict()) == (1.0, 0.8)
     with pytest.raises(KeyError):
         detection_settings({"window": 12})

@@ -17,7 +17,8 @@ from nbv_mj.experiments.demo import run_demo
 from nbv_mj.policies.config import PolicyConfig
 from nbv_mj.viz.film import FILM_FPS
 
-SHORT = PolicyConfig().with_overrides(["max_updates=2"])  # two updates, then the budget stops it
+# Two updates, then the budget stops it; no grasp passes 0.99, so it stops without one whatever the weights.
+SHORT = PolicyConfig().with_overrides(["max_updates=2", "detection.threshold=0.99"])
 
 
 @pytest.fixture(scope="module")

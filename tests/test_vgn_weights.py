@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from pathlib import Path
 
@@ -156,7 +157,13 @@ def test_import_errors_name_the_input(tmp_path):
 
 
 def test_conventions_are_recorded_and_checked(tmp_path, untrained_net):
-    assert ckpt.read_checkpoint().conventions == OURS  # the shipped weights predate the record
+    shipped = ckpt.read_checkpoint().conventions  # ours, with the quality referred to v3's prior
+    assert shipped.quality_logit_offset > 0 and dataclasses.replace(shipped, quality_logit_offset=0.0) == OURS
+    legacy = torch.load(ckpt.save_checkpoint(tmp_path / "legacy.pt", untrained_net), weights_only=True)
+    legacy["version"] = 1  # a version-1 file carries no conventions record and reads as ours
+    del legacy["conventions"]
+    torch.save(legacy, tmp_path / "legacy.pt")
+    assert ckpt.read_checkpoint(tmp_path / "legacy.pt").conventions == OURS
     band = ckpt.save_checkpoint(tmp_path / "band.pt", VGNNet("narrow_band"))
     assert ckpt.read_checkpoint(band).conventions == Conventions(input_mapping="narrow_band")
     with pytest.raises(InputError, match="input mapping"):

@@ -7,7 +7,7 @@ A checkpoint is a ``torch.save``-d dict::
      "conventions": Conventions.record() (nbv_mj.grasping.conventions),
      "state_dict": {...}, "metadata": {...}}   # metadata: JSON-like training record
 
-Version 1 files (the shipped ``assets/weights/vgn.pt`` among them) carry no conventions record
+Version 1 files (the third shipped weights among them) carry no conventions record
 and read as the project's own (:data:`~nbv_mj.grasping.conventions.OURS`).
 
 Loading uses ``weights_only=True`` (no arbitrary code from pickles) and ``map_location``, so
