@@ -331,7 +331,10 @@ def test_ctrl_c_on_the_driver_leaves_a_resumable_dataset(cluster, box_set, tmp_p
     # scenes are left to interrupt.
     cli = [str(Path(sys.executable).with_name("nbv-mj")), "datagen", "--objects", str(box_set), "--grasps", "576",
            "--grasps-per-scene", "6", "--seed", "3", "--out", str(out), "--ray", cluster]
-    driver = subprocess.Popen(cli, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    # SIGINT at its default in the driver, as in a terminal: a suite started in the background
+    # (`nohup ... &`) runs with SIGINT ignored, which its children would inherit.
+    driver = subprocess.Popen(cli, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                              preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     end = time.monotonic() + 60.0
     while not any(out.glob("shard_*.npz")) and driver.poll() is None and time.monotonic() < end:
         time.sleep(0.02)
