@@ -380,8 +380,8 @@ def shift_prior(checkpoint: str = typer.Option(..., help="VGN checkpoint written
     from nbv_mj.grasping.checkpoint import checkpoint_file
     from nbv_mj.grasping.score_prior import REFERENCE_POSITIVE_SHARE, shift_score_prior
 
-    path, offset = shift_score_prior(checkpoint_file(checkpoint), out, REFERENCE_POSITIVE_SHARE if reference_share is None
-                                     else reference_share)
+    share = REFERENCE_POSITIVE_SHARE if reference_share is None else reference_share
+    path, offset = shift_score_prior(checkpoint_file(checkpoint), out, share)
     typer.echo(f"{checkpoint} -> {path}: quality logit {offset:+.4f}")
 
 

@@ -232,7 +232,8 @@ class VGN:
                 return grasps, q, surface, rest
             x, v, w = self._input(values, weights)
             coarse, quality = self.quality_volume(x)
-            q = scored_quality(quality.float(), config.sigma, self.conventions.quality_logit_offset)  # once: the grasps and the grid share it
+            # once: the grasps and the grid share it
+            q = scored_quality(quality.float(), config.sigma, self.conventions.quality_logit_offset)
             surface = surface_mask(v, w, config, self.conventions)
             rest = SparsePass(self, coarse, q, T_base_task, voxel_size, config)
             grasps = self.grasps_from_quality(coarse, q, surface, T_base_task, voxel_size, config)

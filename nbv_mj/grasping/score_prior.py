@@ -72,8 +72,9 @@ def shift_score_prior(checkpoint: str | os.PathLike, out: str | os.PathLike,
         raise InputError(f"--out {out} is the input checkpoint; write the shifted one to another file")
     net, metadata, conventions = read_checkpoint(source)
     if conventions.quality_logit_offset != 0:
-        raise InputError(f"checkpoint {source} is already shifted (from "
-                         f"{metadata.get(METADATA_KEY, {}).get('shifted_from')}); shift the checkpoint it was made from")
+        made_from = metadata.get(METADATA_KEY, {}).get("shifted_from")
+        raise InputError(f"checkpoint {source} is already shifted (from {made_from}); "
+                         "shift the checkpoint it was made from")
     train_share = training_positive_share(metadata, source)
     offset = _logit(train_share) - _logit(reference_share)
     metadata[METADATA_KEY] = {"training_positive_share": train_share, "reference_positive_share": reference_share,
