@@ -108,7 +108,7 @@ def bench_device(device: str, threads: int | None, repeat: int, scene) -> list[d
         def detect_naive():
             out = split_heads(net.head_logits(net.trunk(x))[0], dim=0)
             outputs = (out.quality.cpu().numpy(), out.rotation.cpu().numpy(), (out.width * vs).cpu().numpy())
-            return detect_grasps(outputs, values, weights, T_base_task, vs, cfg)
+            return detect_grasps(outputs, values, weights, T_base_task, vs, cfg, vgn.conventions)
 
         naive_grasps = detect_naive()
         assert [g.voxel for g in naive_grasps] == [g.voxel for g in grasps], "fast and naive detection differ"
@@ -117,7 +117,8 @@ def bench_device(device: str, threads: int | None, repeat: int, scene) -> list[d
             "forward_dense": lambda: fast(x),
             "forward_quality": lambda: fast.dense(fast.coarse_features(x), ("quality",)),
             "postprocess": postprocess,
-            "postprocess_dense_outputs": lambda: detect_grasps(dense, values, weights, T_base_task, vs, cfg),
+            "postprocess_dense_outputs": lambda: detect_grasps(dense, values, weights, T_base_task, vs, cfg,
+                                                               vgn.conventions),
             "detect": lambda: vgn.detect(values, weights, T_base_task, vs, cfg),
             "detect_resident": lambda: vgn.detect(v, w, T_base_task, vs, cfg),
             "detect_naive": detect_naive,
