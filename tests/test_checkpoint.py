@@ -83,7 +83,7 @@ def test_checkpoint_errors(untrained_net, tmp_path):
 
     with pytest.raises(InputError, match="version"):
         ckpt.load_checkpoint(variant("v3.pt", version=3))
-    other_arch = dict(ARCHITECTURE, encoder=[[1, 16, 3], [16, 32, 3], [32, 64, 3]])  # another kernel
+    other_arch = dict(ARCHITECTURE, encoder=[[1, 8, 5], [8, 32, 3], [32, 64, 3]])
     with pytest.raises(InputError, match=r"another architecture.*encoder"):
         ckpt.load_checkpoint(variant("arch.pt", architecture=other_arch))
     state = {k: v for k, v in untrained_net.state_dict().items() if not k.startswith("heads.width")}
@@ -98,22 +98,3 @@ def test_default_checkpoint_missing_says_how_to_get_it(monkeypatch, tmp_path):
     with pytest.raises(InputError, match="nbv-mj train"):
         VGN()
     assert ckpt.default_checkpoint_path().name == "vgn.pt"
-
-
-def test_a_wider_network_round_trips_and_a_bad_channel_record_is_refused(tmp_path):
-    wide = VGNNet(channels=(32, 64, 128))
-    path = ckpt.save_checkpoint(tmp_path / "wide.pt", wide)
-    loaded, _ = ckpt.load_checkpoint(path)
-    assert loaded.channels == (32, 64, 128)
-    x = torch.rand(1, 1, G, G, G)
-    with torch.no_grad():
-        torch.testing.assert_close(wide(x).quality, loaded(x).quality, atol=0, rtol=0)
-    payload = torch.load(path, weights_only=True)
-    payload["architecture"]["decoder"][0] = [128, 96, 3]  # a decoder that the encoder does not make
-    torch.save(payload, tmp_path / "odd.pt")
-    with pytest.raises(InputError, match=r"another architecture \(differs in \['decoder'\]\)"):
-        ckpt.load_checkpoint(tmp_path / "odd.pt")
-    payload["architecture"]["encoder"][0] = [1, 0, 5]
-    torch.save(payload, tmp_path / "zero.pt")
-    with pytest.raises(InputError, match="another architecture"):
-        ckpt.load_checkpoint(tmp_path / "zero.pt")

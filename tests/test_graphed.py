@@ -29,9 +29,9 @@ def scene():
             fused.T_base_task, fused.volume.voxel_size)
 
 
-def _random_net(mapping: str = "observed", channels: tuple[int, int, int] = (16, 32, 64)) -> VGNNet:
+def _random_net(mapping: str = "observed") -> VGNNet:
     torch.manual_seed(0)
-    net = VGNNet(mapping, channels)
+    net = VGNNet(mapping)
     with torch.no_grad():  # many voxels pass the threshold; widths spread across the filter's bounds
         net.heads["quality"].bias.fill_(2.5)
         net.heads["width"].bias.fill_(6.0)
@@ -47,14 +47,14 @@ def authors_checkpoint(tmp_path_factory):
 
 def _networks(authors_checkpoint):
     return {"shipped": VGN(None, "cpu"), "random": VGN.from_network(_random_net()),
-            "authors": VGN(authors_checkpoint, "cpu"), "wide": VGN.from_network(_random_net(channels=(24, 48, 96)))}
+            "authors": VGN(authors_checkpoint, "cpu")}
 
 
 CONFIGS = (DetectionConfig(threshold=0.5), DetectionConfig(threshold=0.6, max_width=0.05, nms_window=3),
            DetectionConfig(threshold=0.9, sigma=0.0, interior_dilation=0, max_grasps=3))
 
 
-@pytest.mark.parametrize("name", ["shipped", "random", "authors", "wide"])
+@pytest.mark.parametrize("name", ["shipped", "random", "authors"])
 def test_dense_form_finds_the_sparse_paths_grasps(scene, authors_checkpoint, name: str) -> None:
     vgn = _networks(authors_checkpoint)[name]
     values, weights, T_base_task, vs = scene
@@ -70,7 +70,7 @@ def test_dense_form_finds_the_sparse_paths_grasps(scene, authors_checkpoint, nam
         region = (slice(10, 30), slice(10, 30), slice(0, 20))
         for accept in (lambda g: True, lambda g: g.T_base_tcp[0, 0] < 0):
             a, b = from_dense.best_where(accept, region), detection.best_where(accept, region)
-            assert (a is None) == (b is None) and (a is not None or name in ("authors", "wide"))
+            assert (a is None) == (b is None) and (a is not None or name == "authors")
             if a is not None:
                 assert a.voxel == b.voxel and a.quality == pytest.approx(b.quality, abs=1e-6)
                 np.testing.assert_allclose(a.T_base_tcp, b.T_base_tcp, atol=1e-5)
@@ -89,11 +89,10 @@ def test_dense_form_finds_the_sparse_paths_grasps(scene, authors_checkpoint, nam
 
 @needs_cuda
 @pytest.mark.cuda
-@pytest.mark.parametrize("name", ["shipped", "authors", "wide"])
+@pytest.mark.parametrize("name", ["shipped", "authors"])
 def test_the_graph_replays_the_eager_detection(scene, authors_checkpoint, name: str) -> None:
     values, weights, T_base_task, vs = scene
-    vgn = (VGN.from_network(_random_net(channels=(32, 64, 128)), "cuda") if name == "wide"
-           else VGN(authors_checkpoint if name == "authors" else None, "cuda"))
+    vgn = VGN(authors_checkpoint if name == "authors" else None, "cuda")
     config = DetectionConfig(threshold=0.5)
     v, w = values.cuda(), weights.cuda()
     with torch.inference_mode():

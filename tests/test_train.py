@@ -258,18 +258,3 @@ def test_fine_tuning_starts_from_the_init_checkpoint(box_data, tmp_path):
 def test_missing_init_checkpoint_is_a_config_error(tmp_path):
     with pytest.raises(ConfigError, match="init_checkpoint .*missing.pt is not a file"):
         TrainConfig(init_checkpoint=str(tmp_path / "missing.pt"))
-
-
-def test_a_wider_network_trains_saves_and_refuses_a_narrow_init(box_data, tmp_path):
-    wide = TrainConfig(epochs=1, batch_size=4, device="cpu", channels=(24, 48, 96))
-    result = train([box_data], tmp_path / "wide.pt", wide, log=lambda line: None)
-    net, meta = load_checkpoint(result.checkpoint)
-    assert net.channels == (24, 48, 96) and meta["config"]["channels"] == [24, 48, 96]
-    assert net.encoder[0].out_channels == 24 and net.heads["quality"].in_channels == 24
-    narrow = train([box_data], tmp_path / "narrow.pt", TrainConfig(epochs=1, batch_size=4, device="cpu"),
-                   log=lambda line: None).checkpoint
-    with pytest.raises(ConfigError, match="channels 16,32,64 but training builds 24,48,96"):
-        initial_network(TrainConfig(channels=(24, 48, 96), init_checkpoint=str(narrow)), torch.device("cpu"))
-    for bad in ((16, 32), (16, 0, 64), (16.0, 32, 64)):
-        with pytest.raises(ConfigError, match="channels must be three ints"):
-            TrainConfig(channels=bad)

@@ -25,8 +25,7 @@ import torch
 
 from nbv_mj.errors import InputError
 from nbv_mj.grasping.conventions import Conventions, conventions_for
-from nbv_mj.grasping.network import (ARCHITECTURE, INPUT_MAPPINGS, VGNNet, architecture, recorded_channels,
-                                     resolve_device)
+from nbv_mj.grasping.network import ARCHITECTURE, INPUT_MAPPINGS, VGNNet, architecture, resolve_device
 from nbv_mj.paths import asset_path
 
 FORMAT = "nbv_mj-vgn-checkpoint"
@@ -89,7 +88,7 @@ def save_checkpoint(path: str | os.PathLike, net: VGNNet, metadata: dict | None 
     payload = {
         "format": FORMAT,
         "version": VERSION,
-        "architecture": architecture(net.input_mapping, net.channels),
+        "architecture": architecture(net.input_mapping),
         "conventions": conventions.record(),
         "state_dict": {k: v.detach().cpu() for k, v in net.state_dict().items()},
         "metadata": metadata,
@@ -142,15 +141,13 @@ def read_checkpoint(path: str | os.PathLike | None = None,
                          "or retrain")
     arch = payload.get("architecture") or {}
     mapping = next((m for m, text in INPUT_MAPPINGS.items() if arch.get("input_mapping") == text), None)
-    channels = recorded_channels(arch)
-    expected = architecture(mapping or "observed", channels) if channels else ARCHITECTURE
-    if mapping is None or arch != expected:
-        diff = sorted(k for k in set(expected) | set(arch)
-                      if arch.get(k) != expected.get(k) and (k != "input_mapping" or mapping is None))
+    if mapping is None or arch != architecture(mapping):
+        diff = sorted(k for k in set(ARCHITECTURE) | set(arch)
+                      if arch.get(k) != ARCHITECTURE.get(k) and (k != "input_mapping" or mapping is None))
         raise InputError(f"VGN checkpoint {path} is for another architecture (differs in {diff}); "
                          f"this code builds {ARCHITECTURE['name']!r}; retrain with this code")
     conventions = _conventions(payload, mapping, path)
-    net = VGNNet(mapping, channels)
+    net = VGNNet(mapping)
     try:
         net.load_state_dict(payload["state_dict"])
     except (RuntimeError, KeyError, TypeError) as exc:

@@ -41,24 +41,13 @@ INPUT_MAPPINGS: dict[str, str] = {
 }
 NARROW_BAND = 0.98  # |value| bound of VGN's band (its grid keeps -0.98 <= tsdf < 0.98)
 
-# VGN's channels at the three resolutions (40^3 -> 20^3, 10^3, 5^3); a wider network scales them.
-VGN_CHANNELS: tuple[int, int, int] = (16, 32, 64)
-
-
-def _layers(channels: tuple[int, int, int]) -> tuple[list[list[int]], list[list[int]]]:
-    """The encoder's and the decoder's ``[in, out, kernel]`` rows for ``channels``."""
-    c1, c2, c3 = channels
-    return [[1, c1, 5], [c1, c2, 3], [c2, c3, 3]], [[c3, c3, 3], [c3, c2, 3], [c2, c1, 5]]
-
-
 # Everything a checkpoint must agree on to be loadable by this code; ``input_mapping`` is the
-# default network's and may be any of INPUT_MAPPINGS' values, and the encoder's and decoder's
-# channels may be any :func:`check_channels` accepts (see ``architecture``).
+# default network's and may be any of INPUT_MAPPINGS' values (see ``architecture``).
 ARCHITECTURE: dict = {
     "name": "vgn-fcn",
     "grid_size": GRID_SIZE,
-    "encoder": _layers(VGN_CHANNELS)[0],  # [in, out, kernel], stride 2
-    "decoder": _layers(VGN_CHANNELS)[1],  # each followed by a 2x upsample
+    "encoder": [[1, 16, 5], [16, 32, 3], [32, 64, 3]],  # [in, out, kernel], stride 2
+    "decoder": [[64, 64, 3], [64, 32, 3], [32, 16, 5]],  # each followed by a 2x upsample
     "upsample": "nearest",
     "head_kernel": 5,
     "heads": {"quality": 1, "rotation": 4, "width": 1},
@@ -68,29 +57,9 @@ ARCHITECTURE: dict = {
 }
 
 
-def architecture(mapping: InputMapping, channels: tuple[int, int, int] = VGN_CHANNELS) -> dict:
-    """The architecture record of a network of ``channels`` trained on ``mapping``'s input."""
-    encoder, decoder = _layers(channels)
-    return {**ARCHITECTURE, "encoder": encoder, "decoder": decoder, "input_mapping": INPUT_MAPPINGS[mapping]}
-
-
-def recorded_channels(record: dict) -> tuple[int, int, int] | None:
-    """The channels an architecture record's encoder names, or None if it names no three
-    positive ints."""
-    try:
-        channels = tuple(row[1] for row in record["encoder"])
-    except (KeyError, TypeError, IndexError):
-        return None
-    ok = len(channels) == 3 and all(isinstance(c, int) and c >= 1 for c in channels)
-    return channels if ok else None  # type: ignore[return-value]
-
-
-def check_channels(channels: tuple[int, ...]) -> tuple[int, int, int]:
-    """``channels`` if they are three positive ints, else :class:`InputError`."""
-    if len(channels) != 3 or not all(isinstance(c, int) and c >= 1 for c in channels):
-        raise InputError(f"network channels must be three ints >= 1 (VGN: {','.join(map(str, VGN_CHANNELS))}), "
-                         f"got {channels!r}")
-    return tuple(channels)  # type: ignore[return-value]
+def architecture(mapping: InputMapping) -> dict:
+    """The architecture record of a network trained on ``mapping``'s input."""
+    return {**ARCHITECTURE, "input_mapping": INPUT_MAPPINGS[mapping]}
 
 
 def check_input_mapping(mapping: str) -> InputMapping:
@@ -233,26 +202,22 @@ def _conv(c_in: int, c_out: int, k: int, stride: int = 1) -> nn.Conv3d:
 class VGNNet(nn.Module):
     """VGN's FCN: a 3-level strided encoder, a decoder with nearest 2x upsampling, three heads.
 
-    313,238 parameters with VGN's ``channels``. ``forward`` takes ``(B, 1, 40, 40, 40)`` network
-    inputs (see :func:`tsdf_to_network_input`) and returns a :class:`VGNOutput` of batched
-    tensors. ``input_mapping`` names the input the network is (to be) trained on; it is no
-    parameter, but it travels with the network into its checkpoint and into detection, as do the
-    ``channels`` at the three resolutions.
+    313,238 parameters. ``forward`` takes ``(B, 1, 40, 40, 40)`` network inputs (see
+    :func:`tsdf_to_network_input`) and returns a :class:`VGNOutput` of batched tensors.
+    ``input_mapping`` names the input the network is (to be) trained on; it is no parameter,
+    but it travels with the network into its checkpoint and into detection.
     """
 
-    def __init__(self, input_mapping: InputMapping = "observed",
-                 channels: tuple[int, int, int] = VGN_CHANNELS) -> None:
+    def __init__(self, input_mapping: InputMapping = "observed") -> None:
         super().__init__()
         self.input_mapping = check_input_mapping(input_mapping)
-        self.channels = check_channels(tuple(channels))
-        encoder, decoder = _layers(self.channels)
-        self.encoder = nn.ModuleList(_conv(i, o, k, stride=2) for i, o, k in encoder)
-        self.decoder = nn.ModuleList(_conv(i, o, k) for i, o, k in decoder)
-        k, c = ARCHITECTURE["head_kernel"], decoder[-1][1]
+        self.encoder = nn.ModuleList(_conv(i, o, k, stride=2) for i, o, k in ARCHITECTURE["encoder"])
+        self.decoder = nn.ModuleList(_conv(i, o, k) for i, o, k in ARCHITECTURE["decoder"])
+        k, c = ARCHITECTURE["head_kernel"], ARCHITECTURE["decoder"][-1][1]
         self.heads = nn.ModuleDict({n: _conv(c, o, k) for n, o in ARCHITECTURE["heads"].items()})
 
     def trunk(self, x: Tensor) -> Tensor:
-        """Shared features at full resolution, ``(B, channels[0], 40, 40, 40)``."""
+        """Shared features at full resolution, ``(B, 16, 40, 40, 40)``."""
         for conv in self.encoder:
             x = F.relu(conv(x))
         for conv in self.decoder:
@@ -362,7 +327,7 @@ class FoldedVGN:
         self._offsets: dict[torch.device, Tensor] = {}
 
     def coarse_features(self, x: Tensor) -> Tensor:
-        """``(B, channels[0], 20, 20, 20)`` features; upsampling them 2x gives :meth:`VGNNet.trunk`."""
+        """``(B, 16, 20, 20, 20)`` features; upsampling them 2x gives :meth:`VGNNet.trunk`."""
         for conv in self.encoder:
             x = F.relu(fast_conv3d(x, conv.weight, conv.bias, stride=2, padding=conv.padding[0]))
         x = F.relu(fast_conv3d(x, self.dec1.weight, self.dec1.bias))

@@ -37,9 +37,7 @@ from nbv_mj.grasping.score_prior import refuse_shifted
 from nbv_mj.grasping.network import (
     FoldedVGN,
     InputMapping,
-    VGN_CHANNELS,
     VGNNet,
-    check_channels,
     check_input_mapping,
     resolve_device,
 )
@@ -60,8 +58,6 @@ class TrainConfig:
         augment_config: The augmentation's parameters when ``augment`` is on.
         balance: Downsample the majority label in each split.
         input_mapping: The network input (:func:`~nbv_mj.grasping.network.tsdf_to_network_input`).
-        channels: The network's channels at its three resolutions (VGN: 16, 32, 64); a
-            fine-tune's ``init_checkpoint`` must have the same.
         width_weight: Weight of the width MSE (voxel units) in the loss (VGN: 0.01).
         quality_sigma: Gaussian smoothing (voxels) applied to the dense quality before the BCE;
             0 trains the raw per-voxel quality as VGN does. Detection thresholds the quality
@@ -83,7 +79,6 @@ class TrainConfig:
     augment_config: AugmentConfig = field(default_factory=AugmentConfig)
     balance: bool = True
     input_mapping: InputMapping = "observed"
-    channels: tuple[int, int, int] = VGN_CHANNELS
     width_weight: float = 0.01
     quality_sigma: float = 1.0
     device: str = "auto"
@@ -98,10 +93,6 @@ class TrainConfig:
         if not self.lr > 0:
             raise ConfigError(f"TrainConfig.lr must be > 0, got {self.lr}")
         check_input_mapping(self.input_mapping)
-        try:
-            check_channels(self.channels)
-        except InputError as exc:
-            raise ConfigError(f"TrainConfig.channels: {exc}") from None
         check_literals(self)
         if not self.quality_sigma >= 0:
             raise ConfigError(f"TrainConfig.quality_sigma must be >= 0 voxels, got {self.quality_sigma}")
@@ -181,15 +172,11 @@ def head_outputs(fast: FoldedVGN, batch: dict[str, Tensor], quality_sigma: float
 def initial_network(config: TrainConfig, device: torch.device) -> VGNNet:
     """The network training starts from: ``config.init_checkpoint``'s weights, or a fresh
     initialisation (seeded by the caller's ``torch.manual_seed``)."""
-    net = VGNNet(config.input_mapping, config.channels).to(device)
+    net = VGNNet(config.input_mapping).to(device)
     if config.init_checkpoint is not None:
         # The weights may come from a network of the other input mapping: fine-tuning adapts them.
         init, metadata, conventions = read_checkpoint(config.init_checkpoint, device=device)
         refuse_shifted(conventions, metadata, config.init_checkpoint)
-        if init.channels != net.channels:
-            raise ConfigError(f"--init {config.init_checkpoint} has channels {','.join(map(str, init.channels))} "
-                              f"but training builds {','.join(map(str, net.channels))}; set channels to the "
-                              "checkpoint's or train from scratch")
         if conventions != conventions_for(init.input_mapping):  # e.g. imported with import-vgn
             warnings.warn(f"--init {config.init_checkpoint} reads its outputs by other conventions than ours "
                           f"({conventions}); the network is fine-tuned on our labels and saved with ours",
