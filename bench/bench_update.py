@@ -7,8 +7,9 @@ The episode is what one seeded simulated nbv episode fed its policy: the packed 
 ``--seed`` (default 1, the demo's lifting seed) on the project's objects, the CPU policy with
 Table I's parameters and the shipped weights. Its target box, camera mount and first joint
 positions, and per update the depth frame (float32, exact), the camera pose and the joint
-positions, are recorded once into ``--episode`` (default ``out/bench/update_episode_seed<S>.npz``,
-recorded when missing or with ``--record``; recording needs MuJoCo rendering, replaying does not).
+positions, are recorded once into ``--episode`` (default
+``out/bench/update_episode_seed<S>_<first 12 hex of the shipped weights' sha256>.npz``, recorded
+when missing or with ``--record``; recording needs MuJoCo rendering, replaying does not).
 
 Each pass activates a fresh nbv policy on the recorded box and calls ``update`` on every
 recorded frame in order, whatever it decides (the views dropped after a stall in the recording
@@ -46,10 +47,12 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _common import emit, machine, timing, value  # noqa: E402
 
 from nbv_mj.errors import InputError  # noqa: E402
+from nbv_mj.grasping.checkpoint import default_checkpoint_path  # noqa: E402
 from nbv_mj.grasping.detection import VGN  # noqa: E402
 from nbv_mj.policies.config import PolicyConfig  # noqa: E402
 from nbv_mj.policies.loop import robot_only_ik  # noqa: E402
 from nbv_mj.policies.policy import NextBestViewPolicy  # noqa: E402
+from nbv_mj.paths import file_sha256  # noqa: E402
 from nbv_mj.testing.recorded_episode import RecordedEpisode, decision_key, record_episode  # noqa: E402
 
 NOTES = ("device", "threads", "samples", "p95_ms", "cpu_median_ms", "target_ms", "updates")
@@ -114,7 +117,10 @@ def main() -> None:
         parser.error("--repeat and --threads must be >= 1")
     if args.device == "cuda" and not torch.cuda.is_available():
         parser.error("--device cuda: torch finds no CUDA device; use --device cpu")
-    path = args.episode or Path("out/bench") / f"update_episode_seed{args.seed}.npz"
+    # The default file is named for the shipped weights it was recorded with: new weights decide
+    # otherwise, so their episode is recorded afresh instead of replaying to mismatches.
+    weights = file_sha256(default_checkpoint_path())[:12]
+    path = args.episode or Path("out/bench") / f"update_episode_seed{args.seed}_{weights}.npz"
     try:
         if args.record or not path.is_file():
             record_episode(args.seed).save(path)
