@@ -49,10 +49,10 @@ from _common import emit, machine, timing, value  # noqa: E402
 from nbv_mj.errors import InputError  # noqa: E402
 from nbv_mj.grasping.checkpoint import default_checkpoint_path  # noqa: E402
 from nbv_mj.grasping.detection import VGN  # noqa: E402
+from nbv_mj.paths import file_sha256  # noqa: E402
 from nbv_mj.policies.config import PolicyConfig  # noqa: E402
 from nbv_mj.policies.loop import robot_only_ik  # noqa: E402
 from nbv_mj.policies.policy import NextBestViewPolicy  # noqa: E402
-from nbv_mj.paths import file_sha256  # noqa: E402
 from nbv_mj.testing.recorded_episode import RecordedEpisode, decision_key, record_episode  # noqa: E402
 
 NOTES = ("device", "threads", "samples", "p95_ms", "cpu_median_ms", "target_ms", "updates")
@@ -101,6 +101,12 @@ def stage_results(timings: list[dict], cpu: list[float], ctx: dict) -> list[dict
     return results
 
 
+def default_episode(seed: int) -> Path:
+    """The cached episode of ``seed``, named for the shipped weights that record it: new weights
+    decide otherwise, so their episode is recorded afresh instead of replaying to mismatches."""
+    return Path("out/bench") / f"update_episode_seed{seed}_{file_sha256(default_checkpoint_path())[:12]}.npz"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--device", default="cpu", choices=["cpu", "cuda"],
@@ -117,10 +123,7 @@ def main() -> None:
         parser.error("--repeat and --threads must be >= 1")
     if args.device == "cuda" and not torch.cuda.is_available():
         parser.error("--device cuda: torch finds no CUDA device; use --device cpu")
-    # The default file is named for the shipped weights it was recorded with: new weights decide
-    # otherwise, so their episode is recorded afresh instead of replaying to mismatches.
-    weights = file_sha256(default_checkpoint_path())[:12]
-    path = args.episode or Path("out/bench") / f"update_episode_seed{args.seed}_{weights}.npz"
+    path = args.episode or default_episode(args.seed)
     try:
         if args.record or not path.is_file():
             record_episode(args.seed).save(path)

@@ -5,7 +5,8 @@
 # then SR / FR / AR per threshold. The rule (docs/results/README.md, "Detection threshold"): the
 # lowest threshold whose held-out precision as if balanced (nbv-mj calibrate) is >= 80 %, provided
 # this run's abort rate stays <= 20 %. It set the default 0.8 (PolicyConfig.detection.threshold)
-# for the shipped fourth weights (docs/results/detection_threshold_v4/). Resumable.
+# for the fourth weights and keeps it for the shipped fifth (docs/results/detection_threshold_v5/).
+# Resumable.
 # Usage: scripts/detection_threshold.sh [TRIALS=100] [WORKERS=2] [OUT_DIR=docs/results/detection_threshold_v3] [RUN_ARGS...]
 # RUN_ARGS go to every `nbv-mj run`, e.g. `--set detection.nms_window=1`. The runs are --protocol
 # unfiltered (the threshold is our own setting; the reference protocol fixes it at 0.9).

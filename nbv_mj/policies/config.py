@@ -65,7 +65,7 @@ class SelectionConfig:
 # below 0.8 smoothed quality are not candidates. 0.8 is chosen for the shipped weights by the
 # rule of docs/results/README.md, "Detection threshold": the lowest threshold whose held-out
 # precision, as if balanced, is >= 80 % while top-view aborts <= 20 % on training-object scenes
-# (0.7 reaches 79.6 %).
+# (0.7 reaches 79.1 % with the fifth weights, 79.6 % with the fourth).
 DETECTION = DetectionConfig(threshold=0.8)
 
 
