@@ -12,8 +12,9 @@ import torch
 from nbv_mj.errors import InputError
 from nbv_mj.grasping.checkpoint import save_checkpoint
 from nbv_mj.grasping.conventions import AUTHORS_VGN
-from nbv_mj.grasping.detection import VGN, DensePass, Detection, DetectionConfig, grasps_from_voxels
-from nbv_mj.grasping.graphed import GraphedDetection, dense_detection, ranked_voxels
+from nbv_mj.grasping.detection import VGN, DensePass, Detection, DetectionConfig, grasps_from_rows
+from nbv_mj.grasping.graphed import DenseDetection, GraphedDetection, _ranked_rows, dense_detection, read_ranked
+from nbv_mj.grasping.postprocess import ranked_maxima
 from nbv_mj.grasping.network import VGNNet
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -63,7 +64,7 @@ def test_dense_form_finds_the_sparse_paths_grasps(scene, authors_checkpoint, nam
         expected, grid = detection.grasps, detection.quality
         with torch.inference_mode():
             dense = dense_detection(vgn.folded, values, weights, vgn.conventions, config, vs)
-            got = grasps_from_voxels(*ranked_voxels(dense, config), T_base_task, vs, vgn.conventions)
+            got = grasps_from_rows(read_ranked(dense, config)[1], T_base_task, vs, vgn.conventions)
         # the pictures' best grasp in a region, read from the dense heads as from the sparse ones
         from_dense = Detection(got, grid, DensePass(dense.smoothed, dense.rotation, dense.width, T_base_task, vs,
                                                     config, vgn.conventions))
@@ -87,6 +88,30 @@ def test_dense_form_finds_the_sparse_paths_grasps(scene, authors_checkpoint, nam
                                         weights.max().item())
 
 
+def test_the_rows_rank_the_maxima_as_ranked_maxima_does() -> None:
+    # Few distinct qualities, so most maxima tie: the rows must break ties in index order too.
+    gen = torch.Generator().manual_seed(3)
+    quality = torch.randint(0, 4, (40, 40, 40), generator=gen).float() / 4
+    maxima = torch.rand((40, 40, 40), generator=gen) < 0.05
+    quality[maxima & (quality == 0)] = 0.25
+    rotation = torch.nn.functional.normalize(torch.randn((4, 40, 40, 40), generator=gen), dim=0)
+    width = torch.rand((40, 40, 40), generator=gen) * 0.08
+    extrema = torch.tensor([-1.0, 1.0, 0.0, 2.0])
+    summary = torch.cat([extrema, maxima.sum()[None].float()])
+    dense = DenseDetection(extrema, quality, maxima, quality, maxima, rotation, width, summary,
+                           _ranked_rows(quality, maxima, rotation, width))
+    for config in (DetectionConfig(), DetectionConfig(max_grasps=7)):
+        got_extrema, rows = read_ranked(dense, config)
+        idx, score = ranked_maxima(quality, config, maxima)
+        assert got_extrema == extrema.tolist()
+        assert len(rows) == len(idx) == min(int(maxima.sum()), config.max_grasps or len(quality.reshape(-1)))
+        np.testing.assert_array_equal(rows[:, :3], idx.numpy())
+        np.testing.assert_array_equal(rows[:, 7], score.numpy())
+        i, j, k = idx.T
+        np.testing.assert_array_equal(rows[:, 3:7], rotation[:, i, j, k].T.numpy())
+        np.testing.assert_array_equal(rows[:, 8], width[i, j, k].numpy())
+
+
 @needs_cuda
 @pytest.mark.cuda
 @pytest.mark.parametrize("name", ["shipped", "authors"])
@@ -98,14 +123,14 @@ def test_the_graph_replays_the_eager_detection(scene, authors_checkpoint, name: 
     with torch.inference_mode():
         graphed = GraphedDetection(vgn.folded, vgn.conventions, config, vs, torch.device("cuda"))
         for scale in (1.0, 0.5, 1.0):  # a second input must not see the first one's results
-            got = graphed(v * scale, w)
+            rows, smoothed, surface = graphed(v * scale, w)
             dense = dense_detection(vgn.folded, v * scale, w, vgn.conventions, config, vs)
-            expected = (*ranked_voxels(dense, config), dense.smoothed, dense.surface)
-            for a, b in zip(got, expected):
-                if a.dtype.is_floating_point:
-                    torch.testing.assert_close(a, b, atol=1e-6, rtol=0)
-                else:
-                    assert torch.equal(a, b)
+            expected = read_ranked(dense, config)[1]
+            assert len(rows) == len(expected) > 0
+            np.testing.assert_array_equal(rows[:, :3], expected[:, :3])
+            np.testing.assert_allclose(rows, expected, atol=1e-6, rtol=0)
+            torch.testing.assert_close(smoothed, dense.smoothed, atol=1e-6, rtol=0)
+            assert torch.equal(surface, dense.surface)
         with pytest.raises(InputError, match="NaN"):
             graphed(torch.full_like(v, float("nan")), w)
         with pytest.raises(InputError, match="shape"):

@@ -92,6 +92,12 @@ def grasps_from_voxels(idx: Tensor, score: Tensor, quaternion: Tensor, width: Te
     # One device-to-host copy for all of it (float64 holds the indices and float32s exactly).
     rows = torch.cat([idx.double(), quaternion.double(), score.double()[:, None], width.double()[:, None]],
                      dim=1).cpu().numpy()
+    return grasps_from_rows(rows, T_base_task, voxel_size, conventions)
+
+
+def grasps_from_rows(rows: np.ndarray, T_base_task: np.ndarray, voxel_size: float,
+                     conventions: Conventions = OURS) -> list[Grasp]:
+    """Step 5 on ``(N, 9)`` float64 rows ``[i, j, k, qx, qy, qz, qw, score, width]``, best first."""
     idx_np = rows[:, :3].astype(np.int64)
     n = idx_np.shape[0]
     T = conventions.tcp_poses(idx_np, rows[:, 3:7], voxel_size)
@@ -224,12 +230,11 @@ class VGN:
         with torch.inference_mode():
             if self.device.type == "cuda":  # one graph launch instead of ~100 small ones
                 graphed = self._graphed(config, voxel_size)
-                idx, score, quat, width, q, surface = graphed(values, weights)
+                rows, q, surface = graphed(values, weights)
                 # the dense heads, copied before the next replay overwrites them
                 rest = DensePass(q, graphed.outputs.rotation.clone(), graphed.outputs.width.clone(),
                                  T_base_task, voxel_size, config, self.conventions)
-                grasps = grasps_from_voxels(idx, score, quat, width, T_base_task, voxel_size, self.conventions)
-                return grasps, q, surface, rest
+                return grasps_from_rows(rows, T_base_task, voxel_size, self.conventions), q, surface, rest
             x, v, w = self._input(values, weights)
             coarse, quality = self.quality_volume(x)
             # once: the grasps and the grid share it

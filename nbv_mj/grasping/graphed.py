@@ -6,10 +6,11 @@ time for microseconds of GPU work. Every step of detection but the last has fixe
 the width and orientation heads are evaluated densely, which a GPU does in one convolution:
 
 - :func:`dense_detection`: the input check's extrema, the input mapping, the folded network with
-  all heads dense, smoothing, the surface mask, the threshold, the width filter and the NMS
-  mask, all on fixed-shape tensors;
-- :func:`ranked_voxels`: the maxima as indices, best first, with their orientations and widths
-  (sizes known only after the mask, so after the graph).
+  all heads dense, smoothing, the surface mask, the threshold, the width filter, the NMS mask
+  and every voxel ranked, the maxima first and best first, with its orientation and width, all
+  on fixed-shape tensors;
+- :func:`read_ranked`: the extrema and the maxima's count in one small copy to the host, then
+  the maxima's rows in a second (how many there are is known only after the graph).
 
 :class:`GraphedDetection` captures the first once per network, config and voxel size, and per
 update copies the TSDF into the graph's input buffers, replays it and runs the second. The
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -29,7 +31,6 @@ from nbv_mj.grasping.postprocess import (
     DetectionConfig,
     as_tensor,
     nms_maxima,
-    ranked_maxima,
     scored_quality,
     surface_mask,
     width_outside,
@@ -56,6 +57,8 @@ class DenseDetection(NamedTuple):
     maxima: Tensor  # bool: the NMS maxima of ``quality``
     rotation: Tensor  # (4, 40, 40, 40) unit quaternions, xyzw
     width: Tensor  # metres
+    summary: Tensor  # (5,) ``extrema`` and the number of maxima
+    ranked: Tensor  # (64000, 9) float32 rows [i, j, k, qx, qy, qz, qw, quality, width], maxima best first
 
 
 def dense_detection(folded: FoldedVGN, values: Tensor, weights: Tensor, conventions: Conventions,
@@ -68,15 +71,32 @@ def dense_detection(folded: FoldedVGN, values: Tensor, weights: Tensor, conventi
     surface = surface_mask(values, weights, config, conventions)
     width = out.width * voxel_size
     quality = torch.where(surface & (smoothed >= config.threshold) & ~width_outside(width, config), smoothed, 0.0)
-    return DenseDetection(extrema, smoothed, surface, quality, nms_maxima(quality, config), out.rotation, width)
+    maxima = nms_maxima(quality, config)
+    summary = torch.cat([extrema, maxima.sum()[None].to(extrema.dtype)])
+    return DenseDetection(extrema, smoothed, surface, quality, maxima, out.rotation, width, summary,
+                          _ranked_rows(quality, maxima, out.rotation, width))
 
 
-def ranked_voxels(dense: DenseDetection, config: DetectionConfig) -> tuple[Tensor, Tensor, Tensor, Tensor]:
-    """Step 5's inputs: the maxima's ``(N, 3)`` indices and qualities, best first, with their
-    ``(N, 4)`` quaternions and ``(N,)`` widths in metres."""
-    idx, score = ranked_maxima(dense.quality, config, dense.maxima)
-    i, j, k = idx[:, 0], idx[:, 1], idx[:, 2]
-    return idx, score, dense.rotation[:, i, j, k].T, dense.width[i, j, k]
+def _ranked_rows(quality: Tensor, maxima: Tensor, rotation: Tensor, width: Tensor) -> Tensor:
+    """Every voxel's row, the maxima first in
+    :func:`~nbv_mj.grasping.postprocess.ranked_maxima`'s order (quality descending,
+    ties in index order), by one sort of keys that are all distinct."""
+    n, (_, nj, nk) = quality.numel(), quality.shape
+    flat = torch.arange(n, device=quality.device)
+    # Non-negative float32s order as their bit patterns do; the index below breaks the ties.
+    bits = quality.reshape(-1).view(torch.int32).long()
+    order = torch.argsort(torch.where(maxima.reshape(-1), bits * n + (n - 1 - flat), -1), descending=True)
+    ijk = torch.stack([order // (nj * nk), order // nk % nj, order % nk], dim=1).float()
+    return torch.cat([ijk, rotation.reshape(4, -1)[:, order].T, quality.reshape(-1)[order, None],
+                      width.reshape(-1)[order, None]], dim=1)
+
+
+def read_ranked(dense: DenseDetection, config: DetectionConfig) -> tuple[list[float], np.ndarray]:
+    """The TSDF's four extrema, and step 5's float64 rows of the maxima (best first, at most
+    ``max_grasps``): the two copies to the host that a detection needs."""
+    *extrema, count = dense.summary.tolist()
+    n = int(count) if config.max_grasps is None else min(int(count), config.max_grasps)
+    return extrema, dense.ranked[:n].cpu().numpy().astype(np.float64)
 
 
 class GraphedDetection:
@@ -104,14 +124,15 @@ class GraphedDetection:
         with torch.cuda.graph(self.graph):
             self.outputs = run()
 
-    def __call__(self, values, weights) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
-        """Detect in a checked TSDF: the grasps' indices, qualities, quaternions and widths (step
-        5's inputs), and copies of the smoothed quality and the surface mask (the graph's own
-        buffers change at the next call)."""
+    def __call__(self, values, weights) -> tuple[np.ndarray, Tensor, Tensor]:
+        """Detect in a checked TSDF: the grasps' rows (:func:`read_ranked`, step 5's input), and
+        copies of the smoothed quality and the surface mask (the graph's own buffers change at
+        the next call)."""
         check_tsdf_layout(values, weights)
         self.values.copy_(as_tensor(values, self.values.device))
         self.weights.copy_(as_tensor(weights, self.weights.device))
         self.graph.replay()
         out = self.outputs
-        check_tsdf_statistics(*statistics_from_extrema(*out.extrema.tolist()))
-        return (*ranked_voxels(out, self.config), out.smoothed.clone(), out.surface.clone())
+        extrema, rows = read_ranked(out, self.config)
+        check_tsdf_statistics(*statistics_from_extrema(*extrema))
+        return rows, out.smoothed.clone(), out.surface.clone()
