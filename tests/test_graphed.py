@@ -83,7 +83,7 @@ def test_dense_form_finds_the_sparse_paths_grasps(scene, authors_checkpoint, nam
             np.testing.assert_allclose(a.T_base_tcp, b.T_base_tcp, atol=1e-5)
         np.testing.assert_allclose(dense.smoothed.numpy(), grid.smoothed, atol=1e-6)
         np.testing.assert_array_equal(dense.surface.numpy(), grid.surface)
-        lo, hi, w_lo, w_hi = dense.extrema.tolist()
+        lo, hi, w_lo, w_hi = dense.summary[:4].tolist()
         assert (lo, hi, w_lo, w_hi) == (values.min().item(), values.max().item(), weights.min().item(),
                                         weights.max().item())
 
@@ -98,7 +98,7 @@ def test_the_rows_rank_the_maxima_as_ranked_maxima_does() -> None:
     width = torch.rand((40, 40, 40), generator=gen) * 0.08
     extrema = torch.tensor([-1.0, 1.0, 0.0, 2.0])
     summary = torch.cat([extrema, maxima.sum()[None].float()])
-    dense = DenseDetection(extrema, quality, maxima, quality, maxima, rotation, width, summary,
+    dense = DenseDetection(quality, maxima, quality, maxima, rotation, width, summary,
                            _ranked_rows(quality, maxima, rotation, width))
     for config in (DetectionConfig(), DetectionConfig(max_grasps=7)):
         got_extrema, rows = read_ranked(dense, config)

@@ -50,14 +50,13 @@ from nbv_mj.grasping.network import (
 class DenseDetection(NamedTuple):
     """The fixed-shape results of detection steps 1-4 (grids ``(40, 40, 40)``)."""
 
-    extrema: Tensor  # (4,) the TSDF's value and weight extrema, for the input check
     smoothed: Tensor  # the smoothed quality
     surface: Tensor  # the surface mask
     quality: Tensor  # the smoothed quality where it passes the mask, threshold and width filter, else 0
     maxima: Tensor  # bool: the NMS maxima of ``quality``
     rotation: Tensor  # (4, 40, 40, 40) unit quaternions, xyzw
     width: Tensor  # metres
-    summary: Tensor  # (5,) ``extrema`` and the number of maxima
+    summary: Tensor  # (5,) the TSDF's value and weight extrema (the input check's), then the number of maxima
     ranked: Tensor  # (64000, 9) float32 rows [i, j, k, qx, qy, qz, qw, quality, width], maxima best first
 
 
@@ -73,7 +72,7 @@ def dense_detection(folded: FoldedVGN, values: Tensor, weights: Tensor, conventi
     quality = torch.where(surface & (smoothed >= config.threshold) & ~width_outside(width, config), smoothed, 0.0)
     maxima = nms_maxima(quality, config)
     summary = torch.cat([extrema, maxima.sum()[None].to(extrema.dtype)])
-    return DenseDetection(extrema, smoothed, surface, quality, maxima, out.rotation, width, summary,
+    return DenseDetection(smoothed, surface, quality, maxima, out.rotation, width, summary,
                           _ranked_rows(quality, maxima, out.rotation, width))
 
 
