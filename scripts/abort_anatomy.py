@@ -10,45 +10,26 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 
+from _rerun import append_row, check_same_world, done_seeds, fail, read_run, shard
+
+
+TOOL = "abort_anatomy"
+
 
 def _fail(message: str) -> None:
-    print(f"abort_anatomy: {message}", file=sys.stderr)
-    raise SystemExit(2)
-
-
-def _read_run(path: Path) -> tuple[dict, list[dict]]:
-    try:
-        lines = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-    except (OSError, json.JSONDecodeError) as err:
-        _fail(f"{path}: not a readable nbv-mj run file ({err}); give a run's .jsonl")
-    if not lines or "run" not in lines[0]:
-        _fail(f"{path}: no run header; give an `nbv-mj run` .jsonl")
-    return lines[0]["run"], lines[1:]
+    fail(TOOL, message)
 
 
 def _reference_run(args: argparse.Namespace) -> tuple[dict, list[dict], int, int]:
     """The run file's header and records, and the shard (K, N), checked."""
-    header, records = _read_run(args.run_file)
+    header, records = read_run(TOOL, args.run_file)
     if header["protocol"] != "reference" or header["scene"] != "packed":
         _fail(f"{args.run_file}: a {header['protocol']} {header['scene']} run; give a reference packed one")
-    try:
-        k, n = (int(x) for x in args.shard.split("/"))
-        assert 0 <= k < n
-    except (ValueError, AssertionError):
-        _fail(f"--shard {args.shard!r}: use K/N with 0 <= K < N")
-    return header, records, k, n
-
-
-def _done(out: Path) -> set[int]:
-    """The seeds already in a rows file (a rerun resumes)."""
-    if not out.exists():
-        return set()
-    return {json.loads(line)["seed"] for line in out.read_text().splitlines() if line.strip()}
+    return (header, records, *shard(TOOL, args.shard))
 
 
 def run(args: argparse.Namespace) -> None:
@@ -56,21 +37,14 @@ def run(args: argparse.Namespace) -> None:
     import torch
 
     from nbv_mj.experiments.abort_anatomy import anatomy
-    from nbv_mj.grasping.checkpoint import default_checkpoint_path
     from nbv_mj.grasping.detection import VGN
     from nbv_mj.kernels.warm import warm_up
-    from nbv_mj.paths import file_sha256
-    from nbv_mj.physics import PhysicsConfig
     from nbv_mj.policies.config import PolicyConfig
 
-    weights = Path(header["checkpoint"] or default_checkpoint_path())
-    if file_sha256(weights) != header["checkpoint_sha256"]:
-        _fail(f"{weights}: not the weights of {args.run_file}; rerun with the run's checkpoint")
-    if PhysicsConfig().sha256() != header["physics_sha256"]:
-        _fail(f"{args.run_file}: run under other physics than this checkout's; use the matching commit")
+    check_same_world(TOOL, header, args.run_file)
     aborted = [r for r in records if r.get("outcome") == "aborted"]
     mine = [r for i, r in enumerate(sorted(aborted, key=lambda r: r["trial"])) if i % n == k]
-    done = _done(args.out)
+    done = done_seeds(args.out)
     torch.set_num_threads(1)
     warm_up()
     config = PolicyConfig.from_dict(header["config"])
@@ -83,8 +57,7 @@ def run(args: argparse.Namespace) -> None:
         except Exception as err:  # noqa: BLE001 - one bad trial never ends the diagnostic
             row = {"seed": record["seed"], "policy": header["policy"], "error": f"{type(err).__name__}: {err}"}
         row.update(trial=record["trial"], recorded_outcome=record["outcome"], recorded_reason=record["reason"])
-        with args.out.open("a") as f:
-            f.write(json.dumps(row) + "\n")
+        append_row(args.out, row)
         print(row["trial"], row.get("outcome"), row.get("reason"), row.get("error", ""), flush=True)
 
 
@@ -97,7 +70,7 @@ def check(args: argparse.Namespace) -> None:
     from nbv_mj.grasping.detection import VGN
     from nbv_mj.policies.config import PolicyConfig
 
-    done = _done(args.out)
+    done = done_seeds(args.out)
     torch.set_num_threads(1)
     config = PolicyConfig.from_dict(header["config"])
     vgn = VGN(header["checkpoint"], device="cpu")
@@ -107,8 +80,7 @@ def check(args: argparse.Namespace) -> None:
             continue
         row = scene_check(record["seed"], config, vgn, header["objects"])
         row.update(trial=record["trial"], outcome={header["policy"]: record["outcome"]})
-        with args.out.open("a") as f:
-            f.write(json.dumps(row) + "\n")
+        append_row(args.out, row)
 
 
 def _views(angles: list[list[float]]) -> str:

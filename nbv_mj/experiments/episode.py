@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from nbv_mj.experiments.protocol import CameraSettings
 from nbv_mj.grasping.detection import VGN
 from nbv_mj.policies.config import PolicyConfig
@@ -47,7 +49,8 @@ def run_episode(scene: Scene, models: dict[str, ObjectModel], policy_name: str, 
         result.search_s = robot.time() - t0
         result.views, result.updates = policy.views, policy.updates
         if decision.action == "grasp":
-            result.outcome, result.reason = _grasp(sim, robot, decision, target, grasp_config)
+            result.outcome, result.reason = _grasp(sim, robot, decision, target, grasp_config,
+                                                   observer.grasp_step if observer is not None else None)
             result.grasp_pose = decision.grasp.T_base_tcp.tolist()
         else:
             result.reason = decision.reason
@@ -60,7 +63,7 @@ def run_episode(scene: Scene, models: dict[str, ObjectModel], policy_name: str, 
 
 
 def _grasp(sim: Simulation, robot: SimRobot, decision: Decision, target: str,
-           config: GraspExecutionConfig) -> tuple[str, str]:
+           config: GraspExecutionConfig, after_step: Callable[[str], None] | None) -> tuple[str, str]:
     grasp = decision.grasp
     # The policy chose a grasp with a kinematic plan. As in the authors' code, a trial has no
     # motion plan when no path reaches the pre-grasp, here when the pre-grasp itself collides
@@ -70,7 +73,7 @@ def _grasp(sim: Simulation, robot: SimRobot, decision: Decision, target: str,
         return "no_motion_plan", "pre-grasp in collision"
     z_before = sim.object_pose(target)[0][2]
     try:
-        width = execute_grasp(robot, grasp.plan, grasp.width, config)
+        width = execute_grasp(robot, grasp.plan, grasp.width, config, after_step)
     except GraspMotionError as err:
         return "no_motion_plan", str(err)
     lifted = sim.object_pose(target)[0][2] - z_before

@@ -47,7 +47,8 @@ def run_hardware_episode(robot: FrankaRobot, bbox_min: np.ndarray, bbox_max: np.
                 result.reason = decision.reason
             else:
                 result.grasp_pose = decision.grasp.T_base_tcp.tolist()
-                execute_grasp(robot, decision.grasp.plan, decision.grasp.width, grasp_config)
+                execute_grasp(robot, decision.grasp.plan, decision.grasp.width, grasp_config,
+                              observer.grasp_step if observer is not None else None)
                 width = robot.gripper_width()
                 held = width > grasp_config.min_width
                 result.outcome = "succeeded" if held else "failed"

@@ -57,6 +57,10 @@ class EpisodeObserver:
         """One policy update ran on ``frame`` and answered ``decision`` (``decision.trace``:
         what it saw, None when it detected nothing)."""
 
+    def grasp_step(self, step: str) -> None:
+        """One step of the grasp motion has run (``pre-grasp``, ``approach``, ``close``,
+        ``lift``: :data:`~nbv_mj.robot.grasp_execution.GRASP_STEPS`)."""
+
     def finished(self, result: EpisodeResult, decision: Decision | None) -> None:
         """The episode ended; ``result`` is final, ``decision`` the search's last (None when a
         stop came before the search ended)."""
@@ -75,6 +79,10 @@ class Observers(EpisodeObserver):
     def updated(self, frame, decision) -> None:
         for o in self.observers:
             o.updated(frame, decision)
+
+    def grasp_step(self, step) -> None:
+        for o in self.observers:
+            o.grasp_step(step)
 
     def finished(self, result, decision) -> None:
         for o in self.observers:

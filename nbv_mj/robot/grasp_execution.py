@@ -8,6 +8,7 @@ simulation, a pre-grasp that collides with the scene.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -114,8 +115,12 @@ def _plan_or_failure(ik: PoseIK, T_base_grasp: np.ndarray, start: np.ndarray | G
     return GraspPlan(approach_q[0], approach_q, lift.q)
 
 
+GRASP_STEPS = ("pre-grasp", "approach", "close", "lift")  # the motion's steps, in order
+
+
 def execute_grasp(robot: Robot, plan: GraspPlan, width: float,
-                  config: GraspExecutionConfig = GraspExecutionConfig()) -> float:
+                  config: GraspExecutionConfig = GraspExecutionConfig(),
+                  after_step: Callable[[str], None] | None = None) -> float:
     """Run the planned grasp on ``robot``: open, go to the pre-grasp, approach straight, close
     with the constant grasp force, lift in the physics' ``lift_time`` on a minimum-jerk
     profile and hold ``hold_time``, as the data generation's grasp trial lifts.
@@ -126,6 +131,8 @@ def execute_grasp(robot: Robot, plan: GraspPlan, width: float,
         width: the detected grasp width (m); the hand opens at least this wide, i.e. fully
             (8 cm), so an underestimated width never makes the fingers hit the object.
         config: approach speed and grasp force.
+        after_step: called with each step's name of :data:`GRASP_STEPS` once it has run (a
+            diagnostic's hook; None: nothing is called).
 
     Returns:
         The finger opening after closing (m).
@@ -133,14 +140,19 @@ def execute_grasp(robot: Robot, plan: GraspPlan, width: float,
     Raises:
         GraspMotionError: the robot refused a motion step (e.g. a path it cannot time).
     """
+    done = after_step or (lambda step: None)
     q_now = robot.joint_state().position
     robot.open_gripper(max(MAX_WIDTH, width))
     _move(robot, "pre-grasp", np.vstack([q_now, plan.pregrasp_q]), 1.0)
+    done("pre-grasp")
     _move(robot, "approach", plan.approach_q, config.approach_speed_scale)
+    done("approach")
     closed_width = robot.grasp(config.grasp_force)
+    done("close")
     # The lift of the data generation's grasp trials: the physics' time, profile and hold.
     _move(robot, "lift", np.vstack([plan.approach_q[-1], plan.lift_q]), 1.0,
           duration=config.physics.lift_time, hold=config.physics.hold_time)
+    done("lift")
     return closed_width
 
 

@@ -431,7 +431,7 @@ class GraspWorld:
                 break
         if panda.gripper_width(m, d) <= cfg.min_width:
             return TrialResult(Outcome.SQUEEZED, 0.0)
-        held = self._held_object()
+        held = self.held_object()
         if held < 0:
             return TrialResult(Outcome.SQUEEZED, panda.gripper_width(m, d))
 
@@ -445,14 +445,14 @@ class GraspWorld:
         mujoco.mj_step(m, d, nstep=max(0, int(round(self.physics.hold_time / dt))))
         mujoco.mj_forward(m, d)  # contacts of the final state
         width = panda.gripper_width(m, d)
-        held = self._held_object()
+        held = self.held_object()
         rose = held >= 0 and (d.xpos[self.object_bodies[held], 2] - self.rest_positions[held, 2]
                               > 0.5 * self.physics.lift_height)
         if width > cfg.min_width and rose:
             return TrialResult(Outcome.SUCCESS, width)
         return TrialResult(Outcome.SLIPPED, width)
 
-    def _held_object(self) -> int:
+    def held_object(self) -> int:
         """Index (in ``object_names``) of an object touching both fingers, or -1."""
         n = self.data.ncon
         if n == 0 or len(self.object_bodies) == 0:
