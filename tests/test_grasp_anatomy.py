@@ -17,9 +17,10 @@ needs_assets = pytest.mark.skipif(
     reason="shared VGN objects or shipped weights not present")
 
 
-def _row(lags=(0.0, 0.0, 0.0, 0.0), heights=(0.05, 0.05, 0.05, 0.05), contacts=(), held="t", outcome="success"):
-    steps = {s: {"lag": lag, "contacts": list(contacts), "heights": {"t": h, "n": 0.04}}
-             for s, lag, h in zip(GRASP_STEPS, lags, heights)}
+def _row(lags=(0.0, 0.0, 0.0, 0.0), heights=(0.05, 0.05, 0.05, 0.05), contacts=(), held="t", outcome="success",
+         between=("t",)):
+    steps = {s: {"lag": lag, "contacts": list(contacts), "heights": {"t": h, "n": 0.04},
+                 "between_fingers": list(between)} for s, lag, h in zip(GRASP_STEPS, lags, heights)}
     return {"target": "t", "start_heights": {"t": 0.05, "n": 0.04}, "steps": steps,
             "label": {"outcome": outcome, "held": held}}
 
@@ -28,7 +29,10 @@ def test_failure_classes():
     assert failure_class(_row(lags=(0.01, 0.3, 0.3, 0.3), contacts=["hand/table"])) == "arm jammed (approach, table)"
     assert failure_class(_row(lags=(0.7, 0.7, 0.7, 0.7), contacts=["left_finger/n"])) == "arm jammed (pre-grasp, object)"
     assert failure_class(_row(heights=(0.05, 0.05, 0.02, 0.02))) == "target knocked (close)"
-    assert failure_class(_row(heights=(0.05, 0.05, 0.05, 0.02))) == "not lifted"  # dropped in the lift
+    assert failure_class(_row(heights=(0.05, 0.05, 0.05, 0.045))) == "target dropped in the lift"
+    assert failure_class(_row(heights=(0.05, 0.05, 0.05, 0.14))) == "target lifted, not between both fingers"
+    assert failure_class(_row(between=("n",))) == "fingers closed on another object"
+    assert failure_class(_row(between=())) == "fingers closed on nothing"
     assert label_verdict(_row()) == "label: success on the target"
     assert label_verdict(_row(held="n")) == "label: success on another object"
     assert label_verdict(_row(outcome="slipped", held=None)) == "label: failure"
@@ -44,3 +48,5 @@ def test_a_rerun_grasp_records_its_steps_and_label():
     # the observer's heights tell what the episode's judge told: lifted by more than half of 10 cm
     assert (rise > 0.05) == (row["outcome"] == "succeeded")
     assert row["steps"]["close"]["width"] > 0.002 or row["outcome"] == "failed"
+    if row["outcome"] == "succeeded":  # held between both fingers, as the judge found
+        assert row["target"] in row["steps"]["lift"]["between_fingers"]

@@ -29,7 +29,6 @@ from nbv_mj.sim.object_sets import load_object_set
 from nbv_mj.sim.robot import MAX_SETPOINT_LEAD
 from nbv_mj.training.grasp_trial import GraspWorld, TrialConfig
 
-CONTACT_DEPTH = 0.002  # m: robot contacts shallower than this are touches, not pushes
 KNOCKED = 0.01  # m: a target this much lower after a step was knocked
 
 
@@ -72,12 +71,13 @@ class GraspObserver(EpisodeObserver):
         contacts = set()
         for c in d.contact[:d.ncon]:
             g1, g2 = int(c.geom1), int(c.geom2)
-            if c.dist < -CONTACT_DEPTH and (g1 in robot_geoms) != (g2 in robot_geoms):
+            if c.dist < 0.0 and (g1 in robot_geoms) != (g2 in robot_geoms):
                 ours, other = (g1, g2) if g1 in robot_geoms else (g2, g1)
                 contacts.add(f"{m.body(m.geom_bodyid[ours]).name}/{m.body(m.geom_bodyid[other]).name}")
         self.steps[step] = {"heights": self._heights(), "lag": round(float(lag.max()), 4),
                             "lag_joint": int(lag.argmax()) + 1, "contacts": sorted(contacts),
-                            "width": round(panda.gripper_width(m, d), 4)}
+                            "width": round(panda.gripper_width(m, d), 4),
+                            "between_fingers": [n for n in sim.object_body_ids if sim.held_by_fingers(n)]}
 
     def _heights(self) -> dict[str, float]:
         sim = self.robot.sim
@@ -86,8 +86,9 @@ class GraspObserver(EpisodeObserver):
 
 def failure_class(row: dict) -> str:
     """What went wrong in a failed grasp, from a :func:`anatomy` row: the first step whose servos
-    lag more than the sim robot's blocked-motion bound (the arm jammed, and against what), else
-    the first step after which the target stood ``KNOCKED`` lower, else the lift."""
+    lag more than the sim robot's blocked-motion bound (the arm jammed, against the table if the
+    robot touches it then), else the first step after which the target stood ``KNOCKED`` lower,
+    else what the closed fingers held."""
     steps, target = row["steps"], row["target"]
     for step, s in steps.items():
         if s["lag"] > MAX_SETPOINT_LEAD:
@@ -97,7 +98,11 @@ def failure_class(row: dict) -> str:
     for step in ("pre-grasp", "approach", "close"):
         if step in steps and start - steps[step]["heights"][target] > KNOCKED:
             return f"target knocked ({step})"
-    return "not lifted"
+    closed = steps["close"]["between_fingers"]
+    if target in closed:
+        lifted = steps["lift"]["heights"][target] - start
+        return "target lifted, not between both fingers" if lifted > KNOCKED else "target dropped in the lift"
+    return "fingers closed on another object" if closed else "fingers closed on nothing"
 
 
 def label_verdict(row: dict) -> str:
