@@ -25,7 +25,8 @@ def _top_down_grasp(x: float, z: float, quality: float) -> Grasp:
     return Grasp(T, T, 0.04, quality, (0, 0, 0))
 
 
-NO_HAND_CHECK = SelectionConfig(map_collision_depth=0.0)  # the stand-in IKs have no forward kinematics
+# the stand-in IKs' joints are no arm's: no forward kinematics for the hand or the table check
+NO_HAND_CHECK = SelectionConfig(map_collision_depth=0.0, table_depth=0.0)
 
 
 def _selector(ik, config: SelectionConfig = NO_HAND_CHECK, box=BOX) -> GraspSelector:
@@ -116,7 +117,8 @@ def test_an_unreachable_approach_is_replaced_by_a_steeper_one(tilted_tcp_pose):
     assert chosen is not None and np.isclose(np.degrees(np.arccos(-chosen.T_base_tcp[2, 2])), 20.0)
     assert np.allclose(chosen.T_base_tcp[:3, 3], grasp.T_base_tcp[:3, 3])
     # Off, the grasp has no plan.
-    off = _selector(TiltLimitedIK(max_deg=25.0), SelectionConfig(steeper_approaches_deg=(), map_collision_depth=0.0))
+    off = _selector(TiltLimitedIK(max_deg=25.0), SelectionConfig(steeper_approaches_deg=(), map_collision_depth=0.0,
+                                                                 table_depth=0.0))
     assert off.select([grasp], np.zeros(7)) is None
 
 
@@ -129,17 +131,29 @@ def test_the_joint_path_to_the_pregrasp_is_checked_against_the_map(make_selector
     # An observed wall beside the target, across x: a hand that comes in along x (a stand-in
     # forward kinematics: joint 0 moves the hand along x, above the target) sweeps through it
     # on its way to the pre-grasp; the same grasp reached from the other side does not.
-    selector = make_selector(SelectionConfig(map_collision_depth=0.015))
+    selector = make_selector(SelectionConfig(map_collision_depth=0.015, table_depth=0.0))
     _load_grids(selector, *grid_with_block((10, 0, 25), (12, N, N)))  # x 7.5-9 cm, z > 19 cm
     origin = selector.map.T_base_task[:3, 3]
     selector.ik.forward_batch = lambda qs: np.stack([make_pose(DOWN, origin + [q[0], 0.15, 0.25]) for q in qs])
     assert selector.path_blocked(np.array([0.02] * 7), np.array([0.25] * 7))
     assert not selector.path_blocked(np.array([0.2] * 7), np.array([0.28] * 7))  # the palm spans +-10 cm
-    assert not make_selector(SelectionConfig(map_collision_depth=0.0)).path_blocked(np.zeros(7), np.ones(7))
+    assert not make_selector(NO_HAND_CHECK).path_blocked(np.zeros(7), np.ones(7))
 
 
 def test_a_collision_depth_the_tsdf_cannot_see_is_refused_up_front(make_selector):
     with pytest.raises(ConfigError, match="map_collision_depth"):
         SelectionConfig(map_collision_depth=-0.01)
     with pytest.raises(ConfigError, match="truncation"):  # 4 voxels = 3 cm
-        make_selector(SelectionConfig(map_collision_depth=0.05))
+        make_selector(SelectionConfig(map_collision_depth=0.05, table_depth=0.0))
+    with pytest.raises(ConfigError, match="table_depth"):
+        SelectionConfig(table_depth=-0.001)
+
+
+def test_a_grasp_whose_approach_runs_into_the_table_is_refused():
+    # The real arm: a top-down grasp with its TCP 5 mm above the table puts the fingertips'
+    # pads into it (they reach below the TCP); 3 cm up they clear it. The better grasp is refused.
+    low, high = _top_down_grasp(0.50, 0.005, 0.97), _top_down_grasp(0.50, 0.03, 0.93)
+    checked = _selector(robot_only_ik(), SelectionConfig(map_collision_depth=0.0))
+    assert checked.select([low, high], robot_only_ik().home_q).quality == 0.93
+    unchecked = _selector(robot_only_ik(), NO_HAND_CHECK)
+    assert unchecked.select([low, high], robot_only_ik().home_q).quality == 0.97

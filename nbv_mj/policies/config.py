@@ -49,11 +49,16 @@ class SelectionConfig:
     # Checking the straight approach too lowered SR (docs/protocol.md, "No motion plan, and the
     # hand check").
     map_collision_depth: float = 0.015
+    # m: > 0 refuses grasps whose arm or open hand would reach deeper than this below the table
+    # top at a pose of the straight approach: the servos would push the hand into the table and
+    # jam (docs/protocol.md, "The table check"). 1 mm, the true scene's pre-grasp check. 0 = off.
+    table_depth: float = 0.001
 
     def __post_init__(self) -> None:
         check_literals(self)
-        if not self.map_collision_depth >= 0.0:
-            raise ConfigError(f"map_collision_depth must be >= 0 m (0 = off), got {self.map_collision_depth}")
+        for name in ("map_collision_depth", "table_depth"):
+            if not getattr(self, name) >= 0.0:
+                raise ConfigError(f"{name} must be >= 0 m (0 = off), got {getattr(self, name)}")
         if not all(0.0 < a <= 90.0 for a in self.steeper_approaches_deg):
             raise ConfigError(f"steeper_approaches_deg must lie in (0, 90] degrees (empty = off), "
                               f"got {self.steeper_approaches_deg}")

@@ -3,7 +3,9 @@
 Each update's detections, best first, are filtered to those on the target, and the first whose
 whole motion has IK solutions is chosen, trying each as detected, with its fingers swapped and
 with steeper approaches. With the hand check on (``map_collision_depth`` > 0), the open hand
-must also stay out of the map on its way to the pre-grasp (:mod:`nbv_mj.policies.hand_path`).
+must also stay out of the map on its way to the pre-grasp (:mod:`nbv_mj.policies.hand_path`);
+with the table check on (``table_depth`` > 0), the arm and hand must stay above the table
+along the approach (:mod:`nbv_mj.robot.table_clearance`).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from nbv_mj.policies.hand_path import open_hand_points, site_path
 from nbv_mj.policies.scene_map import SceneMap
 from nbv_mj.robot.grasp_execution import MAX_WIDTH, GraspExecutionConfig, GraspPlan, plan_grasp, replan_grasp
 from nbv_mj.robot.ik import PoseIK
+from nbv_mj.robot.table_clearance import TableClearance
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,6 +70,7 @@ class GraspSelector:
         self.grasp_config = grasp_config
         self.hand = HandClearance(open_hand_points(), scene_map.tsdf.device) if config.map_collision_depth > 0 else None
         self._previous_plans: dict[tuple, GraspPlan] = {}  # (voxel, pose variant) -> plan, last select's
+        self.table = TableClearance() if config.table_depth > 0 else None
 
     def reset(self) -> None:
         """Forget the last update's plans (a new episode)."""
@@ -87,7 +91,8 @@ class GraspSelector:
 
         Not only the grasp pose: the pre-grasp, the straight approach (in one IK branch) and the
         lift must be reachable too (:func:`plan_grasp` without a collision check, which needs
-        the scene), else the grasp could be chosen and then never executed. Each grasp is tried
+        the scene), else the grasp could be chosen and then never executed; with the table check
+        on, the approach may not run the arm into the table (:meth:`into_table`). Each grasp is tried
         as detected, with its fingers swapped, then with steeper approaches (:meth:`_poses`).
         With the hand check on, the joint path from ``q_seed`` to the pre-grasp may not take the
         open hand into the map (:meth:`path_blocked`); the straight approach is not checked, as
@@ -111,6 +116,8 @@ class GraspSelector:
             if plan is None:
                 continue
             plans[grasp.voxel, variant] = plan
+            if self.into_table(plan):
+                continue
             if not self.path_blocked(q_seed, plan.pregrasp_q):
                 # without the width filter a grasp may be predicted wider than the hand opens
                 width = min(grasp.width, MAX_WIDTH)
@@ -129,6 +136,11 @@ class GraspSelector:
         at_grasp = self.ik.solve(candidate, q_seed)
         # Seeding the motion with the grasp's own solution keeps it in that IK branch.
         return plan_grasp(self.ik, candidate, at_grasp.q, self.grasp_config) if at_grasp.reachable else None
+
+    def into_table(self, plan: GraspPlan) -> bool:
+        """With ``table_depth`` > 0: does the arm or open hand reach deeper than that below the
+        table at a pose of the straight approach, the pre-grasp and the grasp included?"""
+        return self.table is not None and self.table.depth(plan.approach_q) > self.config.table_depth
 
     def path_blocked(self, q_start: np.ndarray, q_pregrasp: np.ndarray) -> bool:
         """With ``map_collision_depth`` > 0: does the open hand enter an observed object of the
