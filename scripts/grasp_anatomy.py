@@ -3,6 +3,7 @@
 
   nice -n 10 .venv/bin/python scripts/grasp_anatomy.py run RUN.jsonl ROWS.jsonl [--shard K/N]
   .venv/bin/python scripts/grasp_anatomy.py report NAME=ROWS.jsonl... --md OUT.md --json OUT.json
+(rows files given the same NAME are pooled into one table)
 """
 
 from __future__ import annotations
@@ -59,15 +60,15 @@ def _rows(path: Path) -> list[dict]:
 def report(args: argparse.Namespace) -> None:
     from nbv_mj.experiments.grasp_anatomy import failure_class, label_verdict
 
-    named = []
+    named: dict[str, list[dict]] = {}  # files of the same name are pooled
     for item in args.rows:
         name, sep, path = item.partition("=")
         if not sep:
             fail(TOOL, f"{item!r}: name each rows file, NAME=ROWS.jsonl")
-        named.append((name, Path(path)))
+        named.setdefault(name, []).extend(_rows(Path(path)))
     summary, lines = {}, []
-    for name, path in named:
-        rows = [r for r in _rows(path) if "error" not in r]
+    for name, rows in named.items():
+        rows = [r for r in rows if "error" not in r]
         reproduced = [r for r in rows if r["outcome"] == "failed"]
         classes = Counter(failure_class(r) for r in reproduced)
         cells = Counter((failure_class(r), label_verdict(r)) for r in reproduced)
