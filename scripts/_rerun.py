@@ -4,6 +4,7 @@ check that this checkout runs the file's weights and physics."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -59,3 +60,12 @@ def check_same_world(tool: str, header: dict, run_file: Path) -> None:
 def append_row(out: Path, row: dict) -> None:
     with out.open("a") as f:
         f.write(json.dumps(row) + "\n")
+
+
+def add_run_command(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """The ``run RUN.jsonl ROWS.jsonl [--shard K/N]`` subcommand both diagnostics have."""
+    r = sub.add_parser("run")
+    r.add_argument("run_file", type=Path)
+    r.add_argument("out", type=Path)
+    r.add_argument("--shard", default="0/1")
+    return r

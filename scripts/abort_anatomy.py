@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from _rerun import append_row, check_same_world, done_seeds, fail, read_run, shard
+from _rerun import add_run_command, append_row, check_same_world, done_seeds, fail, read_run, shard
 
 
 TOOL = "abort_anatomy"
@@ -243,10 +243,7 @@ def report(args: argparse.Namespace) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("run")
-    r.add_argument("run_file", type=Path)
-    r.add_argument("out", type=Path)
-    r.add_argument("--shard", default="0/1")
+    add_run_command(sub)
     c = sub.add_parser("check")
     c.add_argument("run_file", type=Path)
     c.add_argument("out", type=Path)

@@ -13,7 +13,7 @@ import json
 from collections import Counter
 from pathlib import Path
 
-from _rerun import append_row, check_same_world, done_seeds, fail, read_run, shard
+from _rerun import add_run_command, append_row, check_same_world, done_seeds, fail, read_run, shard
 
 TOOL = "grasp_anatomy"
 VERDICTS = ("label: success on the target", "label: success on another object", "label: failure")
@@ -89,10 +89,7 @@ def report(args: argparse.Namespace) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("run")
-    r.add_argument("run_file", type=Path)
-    r.add_argument("out", type=Path)
-    r.add_argument("--shard", default="0/1")
+    add_run_command(sub)
     p = sub.add_parser("report")
     p.add_argument("rows", nargs="+", help="NAME=ROWS.jsonl")
     p.add_argument("--md", type=Path, required=True)
