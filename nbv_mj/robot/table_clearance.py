@@ -3,8 +3,10 @@ table top, the plane z = 0 of the base frame (:mod:`nbv_mj.workspace`), which th
 without seeing it.
 
 The arm's links and the open hand (casing, fingers, camera mount: every colliding geom of the
-Panda model but the base link, which stands on the table) are posed at each configuration,
-and MuJoCo's collision against the plane gives their depth below it.
+Panda model but the base link, which stands on the table) are posed at each configuration by
+MuJoCo's kinematics, and each geom's lowest point comes in closed form: the Panda's collision
+geoms are boxes, capsules and cylinders. That is what MuJoCo's plane collision finds
+(``tests/test_table_clearance.py`` compares them) at a tenth of its cost per configuration.
 """
 
 from __future__ import annotations
@@ -15,36 +17,48 @@ import numpy.typing as npt
 
 from nbv_mj.robot import panda
 
+_BOX, _CAPSULE, _CYLINDER, _SPHERE = (int(mujoco.mjtGeom.mjGEOM_BOX), int(mujoco.mjtGeom.mjGEOM_CAPSULE),
+                                      int(mujoco.mjtGeom.mjGEOM_CYLINDER), int(mujoco.mjtGeom.mjGEOM_SPHERE))
+
 
 class TableClearance:
     """The deepest reach of the open-handed arm below the table top, over joint configurations."""
 
     def __init__(self, height: float = 0.0) -> None:
-        spec = panda.panda_spec()
-        # Robot geoms have contype 2 and conaffinity 1, so a plane of contype 1 and conaffinity
-        # 2 meets them and they never meet each other.
-        spec.worldbody.add_geom(name="table_plane", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 1.0],
-                                pos=[0.0, 0.0, height], contype=1, conaffinity=2)
-        self.model = spec.compile()
+        self.height = height
+        self.model = panda.panda_spec().compile()
         self.data = mujoco.MjData(self.model)
         m = self.model
-        self._plane = m.geom("table_plane").id
         self._arm = panda.arm_qpos_ids(m)
         for joint in panda.FINGER_JOINTS:  # the hand approaches fully open
             self.data.qpos[m.joint(joint).qposadr[0]] = panda.FINGER_MAX
-        self._mounted = np.flatnonzero(m.geom_bodyid == m.body(panda.LINK_BODIES[0]).id)
+        colliding = (m.geom_contype | m.geom_conaffinity) > 0
+        mounted = m.geom_bodyid == m.body(panda.LINK_BODIES[0]).id
+        self.geoms = np.flatnonzero(colliding & ~mounted)
+        types = m.geom_type[self.geoms]
+        unknown = sorted({mujoco.mjtGeom(t).name for t in types} - {"mjGEOM_BOX", "mjGEOM_CAPSULE",
+                                                                     "mjGEOM_CYLINDER", "mjGEOM_SPHERE"})
+        if unknown:
+            raise ValueError(f"the table check has no lowest point for robot geoms of type {unknown}")
+        self._types = types
+        self._size = m.geom_size[self.geoms]
+
+    def lowest(self, q: npt.ArrayLike) -> np.ndarray:
+        """(G,) height of each checked geom's lowest point at arm joints ``q`` (m, base frame)."""
+        m, d = self.model, self.data
+        d.qpos[self._arm] = q
+        mujoco.mj_kinematics(m, d)
+        z = d.geom_xpos[self.geoms, 2]
+        up = d.geom_xmat[self.geoms].reshape(-1, 3, 3)[:, 2, :]  # world z of each local axis
+        s, t = self._size, self._types
+        axis = np.abs(up[:, 2])  # of the local z axis, the capsule's and cylinder's
+        low = np.where(t == _BOX, z - (np.abs(up) * s).sum(axis=1), z - s[:, 0])  # spheres: z - r
+        low = np.where(t == _CAPSULE, z - axis * s[:, 1] - s[:, 0], low)
+        return np.where(t == _CYLINDER, z - axis * s[:, 1] - s[:, 0] * np.sqrt(np.maximum(0.0, 1.0 - axis**2)),
+                        low)
 
     def depth(self, qs: npt.ArrayLike) -> float:
         """Deepest penetration (m, >= 0) of any arm or hand geom into the table over the (k, 7)
         configurations ``qs``."""
-        m, d = self.model, self.data
-        deepest = 0.0
-        for q in np.atleast_2d(np.asarray(qs, dtype=np.float64)):
-            d.qpos[self._arm] = q
-            mujoco.mj_kinematics(m, d)
-            mujoco.mj_collision(m, d)
-            for c in d.contact[:d.ncon]:
-                pair = (int(c.geom1), int(c.geom2))
-                if self._plane in pair and not np.isin(pair, self._mounted).any():
-                    deepest = max(deepest, -float(c.dist))
-        return deepest
+        qs = np.atleast_2d(np.asarray(qs, dtype=np.float64))
+        return max(0.0, max(self.height - float(self.lowest(q).min()) for q in qs))
