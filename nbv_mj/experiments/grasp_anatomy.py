@@ -6,8 +6,9 @@ generation's label trial (:class:`~nbv_mj.training.grasp_trial.GraspWorld`, the 
 the same pose in the scene as it stands then: what a label of that grasp would say, and which
 object it held. While the arm executes the grasp, the observer records after each motion step
 (:data:`~nbv_mj.robot.grasp_execution.GRASP_STEPS`) every object's height, the servos' largest
-lag behind their set-points and the robot's contacts. :func:`failure_class` names what went
-wrong from these. A diagnostic: nothing in the policy or the world changes.
+lag behind their set-points, the robot's contacts, the opening and which objects touch both
+fingers. :func:`failure_class` names what went wrong from these. A diagnostic: nothing in the
+policy or the world changes.
 """
 
 from __future__ import annotations
