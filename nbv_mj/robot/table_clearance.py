@@ -6,7 +6,7 @@ The arm's links and the open hand (casing, fingers, camera mount: every collidin
 Panda model but the base link, which stands on the table) are posed at each configuration by
 MuJoCo's kinematics, and each geom's lowest point comes in closed form: the Panda's collision
 geoms are boxes, capsules and cylinders. That is what MuJoCo's plane collision finds
-(``tests/test_table_clearance.py`` compares them) at a tenth of its cost per configuration.
+(``tests/test_table_clearance.py`` compares them), without its collision pass.
 """
 
 from __future__ import annotations
