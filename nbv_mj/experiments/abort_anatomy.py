@@ -50,6 +50,11 @@ def _max(values: list[float | None]) -> float | None:
     return round(max(kept), 4) if kept else None
 
 
+def episode_best(updates: list[dict]) -> dict[str, float | None]:
+    """The highest of each of :class:`AbortObserver`'s per-update qualities over an episode."""
+    return {k: _max([x[k] for x in updates]) for k in ("box", "on_target", "detected", "selected")}
+
+
 @dataclass
 class AbortObserver(EpisodeObserver):
     """Records, per detecting update, the target's quality before and after each filter, and
@@ -223,7 +228,7 @@ def anatomy(seed: int, policy: str, config: PolicyConfig, vgn: VGN, objects: str
     return {
         "seed": seed, "policy": policy, "target": result.target, "outcome": result.outcome,
         "reason": result.reason, "draws": posed.draws, "views": result.views, "updates": result.updates,
-        "episode_best": {k: _max([x[k] for x in u]) for k in ("box", "on_target", "detected", "selected")},
+        "episode_best": episode_best(u),
         "updates_with": {k: sum(x[k] is not None and x[k] >= config.detection.threshold for x in u)
                          for k in ("box", "on_target", "detected", "selected")},
         "last_update": {k: (round(u[-1][k], 4) if u and u[-1][k] is not None else None)

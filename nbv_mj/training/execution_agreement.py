@@ -36,10 +36,10 @@ _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
 def arm_outcome(sim: Simulation, robot: SimRobot, ik, T_base_tcp: np.ndarray,
-                config: GraspExecutionConfig) -> str:
+                config: GraspExecutionConfig, target: str | None = None) -> str:
     """``succeeded`` or ``failed`` of the arm executing one grasp from the current state
-    (success: an object held by both fingers rose more than half the lift), or why it has no
-    motion plan: ``no_ik``, ``pregrasp_collision`` or ``motion_refused``."""
+    (success: an object held by both fingers, ``target`` where given, rose more than half the
+    lift), or why it has no motion plan: ``no_ik``, ``pregrasp_collision`` or ``motion_refused``."""
     plan = plan_grasp(ik, T_base_tcp, robot.joint_state().position, config)
     if plan is None:
         return "no_ik"
@@ -50,7 +50,7 @@ def arm_outcome(sim: Simulation, robot: SimRobot, ik, T_base_tcp: np.ndarray,
         width = execute_grasp(robot, plan, 0.08, config)
     except GraspMotionError:
         return "motion_refused"
-    held = [n for n in sim.object_body_ids if sim.held_by_fingers(n)
+    held = [n for n in sim.object_body_ids if (target is None or n == target) and sim.held_by_fingers(n)
             and sim.object_pose(n)[0][2] - before[n] > 0.5 * config.lift_height]
     return "succeeded" if held and width > config.min_width else "failed"
 

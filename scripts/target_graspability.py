@@ -1,0 +1,145 @@
+"""Could anything have grasped the targets of a run's aborted trials? Rerun each one's scene and
+label grasps on its target with the free hand, then with the arm
+(nbv_mj/experiments/target_graspability.py); resumable, one JSON row per trial.
+
+  nice -n 10 .venv/bin/python scripts/target_graspability.py run RUN.jsonl ROWS.jsonl [--shard K/N]
+      [--candidates 120] [--arm-tries 10]
+  .venv/bin/python scripts/target_graspability.py report NAME=ROWS.jsonl... --md OUT.md --json OUT.json
+(rows files given the same NAME are pooled)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+from collections import Counter
+from pathlib import Path
+
+from _rerun import add_run_command, append_row, check_same_world, done_seeds, fail, read_run, shard
+
+TOOL = "target_graspability"
+
+
+def run(args: argparse.Namespace) -> None:
+    header, records = read_run(TOOL, args.run_file)
+    if header["protocol"] == "reference":
+        fail(TOOL, f"{args.run_file}: a reference run, whose scenes the validity check draws; "
+                   "give an unfiltered one (reference aborts: scripts/abort_anatomy.py)")
+    if args.candidates < 1 or args.arm_tries < 0:
+        fail(TOOL, f"--candidates {args.candidates} / --arm-tries {args.arm_tries}: use >= 1 and >= 0")
+    k, n = shard(TOOL, args.shard)
+    import numpy as np
+    import torch
+
+    from nbv_mj.experiments.target_graspability import episode_record, graspability, posed_scene
+    from nbv_mj.grasping.detection import VGN
+    from nbv_mj.kernels.warm import warm_up
+    from nbv_mj.policies.config import PolicyConfig
+
+    check_same_world(TOOL, header, args.run_file)
+    aborted = sorted((r for r in records if r.get("outcome") == "aborted"), key=lambda r: r["trial"])
+    done = done_seeds(args.out)
+    torch.set_num_threads(1)
+    warm_up()
+    config = PolicyConfig.from_dict(header["config"])
+    vgn = VGN(header["checkpoint"], device="cpu")
+    for record in aborted[k::n]:
+        if record["seed"] in done:
+            continue
+        try:
+            scene, models = posed_scene(header["scene"], header["objects"], record["seed"], record.get("redraws", 0))
+            row = graspability(scene, models, record["target"], record["seed"], args.candidates, args.arm_tries)
+            row.update(episode_record(header["protocol"], header["scene"], header["objects"], record["seed"],
+                                      header["policy"], config, vgn, np.array(row["lift_poses"]).reshape(-1, 4, 4)))
+        except Exception as err:  # noqa: BLE001 - one bad trial never ends the diagnostic
+            row = {"error": f"{type(err).__name__}: {err}"}
+        row.update(seed=record["seed"], trial=record["trial"], policy=header["policy"], reason=record["reason"],
+                   threshold=config.detection.threshold)
+        append_row(args.out, row)
+        print(row["trial"], row.get("model"), row.get("free_hand_target_lifts"), row.get("arm"),
+              row.get("error", ""), flush=True)
+
+
+def _rows(path: Path) -> list[dict]:
+    try:
+        return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    except (OSError, json.JSONDecodeError) as err:
+        fail(TOOL, f"{path}: not a rows file of `target_graspability.py run` ({err})")
+
+
+VERDICTS = ("no free-hand grasp lifts it", "free hand only: the arm cannot reach those grasps",
+            "free hand only: the arm's grasps fail", "the arm lifts it")
+
+
+def verdict(row: dict) -> str:
+    """What the row says the target allows."""
+    if row["free_hand_target_lifts"] == 0:
+        return VERDICTS[0]
+    if row["arm_target_lifts"]:
+        return VERDICTS[3]
+    if all(a in ("no_ik", "pregrasp_collision", "motion_refused") for a in row["arm"]):
+        return VERDICTS[1]
+    return VERDICTS[2]
+
+
+def arm_lift_quality(row: dict) -> float | None:
+    """The final map's smoothed quality at the first grasp the arm lifted the target with."""
+    if not row["arm_target_lifts"]:
+        return None
+    return row["final_map_quality_at_lifts"][row["arm"].index("succeeded")]
+
+
+def median(values: list[float]) -> float | None:
+    return round(float(statistics.median(values)), 3) if values else None
+
+
+def report(args: argparse.Namespace) -> None:
+    named: dict[str, list[dict]] = {}
+    for item in args.rows:
+        name, sep, path = item.partition("=")
+        if not sep:
+            fail(TOOL, f"{item!r}: name each rows file, NAME=ROWS.jsonl")
+        named.setdefault(name, []).extend(_rows(Path(path)))
+    summary, lines = {}, ["| run | aborts | " + " | ".join(VERDICTS) + " | errors |",
+                          "| --- | ---: |" + " ---: |" * (len(VERDICTS) + 1)]
+    for name, rows in named.items():
+        good = [r for r in rows if "error" not in r]
+        counts = Counter(verdict(r) for r in good)
+        best = [r["episode_best"]["box"] for r in good if r["episode_best"]["box"] is not None]
+        liftable = [q for q in map(arm_lift_quality, good) if q is not None]
+        summary[name] = {
+            "aborts": len(rows), "errors": len(rows) - len(good), **{v: counts[v] for v in VERDICTS},
+            "reproduced_aborts": sum(r["outcome"] == "aborted" for r in good),
+            "target_box_quality_below_threshold": sum(q < r["threshold"] for q, r in zip(best, good)),
+            "median_best_target_box_quality": median(best),
+            "median_quality_at_arm_lift": median(liftable),
+            "ungraspable_models": dict(Counter(r["model"] for r in good if verdict(r) == VERDICTS[0]).most_common()),
+            "models": dict(Counter(r["model"] for r in good).most_common()),
+        }
+        lines.append(f"| {name} | {len(rows)} | " + " | ".join(str(counts[v]) for v in VERDICTS)
+                     + f" | {len(rows) - len(good)} |")
+    args.md.write_text("\n".join(lines) + "\n")
+    args.json.write_text(json.dumps(summary, indent=1) + "\n")
+    print("\n".join(lines))
+    print(json.dumps(summary, indent=1))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    r = add_run_command(sub)
+    r.add_argument("--candidates", type=int, default=120, help="labelled free-hand grasps per target")
+    r.add_argument("--arm-tries", type=int, default=10, help="target-lifting grasps the arm executes, at most")
+    p = sub.add_parser("report")
+    p.add_argument("rows", nargs="+", help="NAME=ROWS.jsonl")
+    p.add_argument("--md", type=Path, required=True)
+    p.add_argument("--json", type=Path, required=True)
+    args = parser.parse_args()
+    if args.command == "run" and not args.run_file.is_file():
+        fail(TOOL, f"{args.run_file}: no such file")
+    {"run": run, "report": report}[args.command](args)
+
+
+if __name__ == "__main__":
+    main()
