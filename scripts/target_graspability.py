@@ -90,6 +90,12 @@ def arm_lift_quality(row: dict) -> float | None:
     return row["final_map_quality_at_lifts"][row["arm"].index("succeeded")]
 
 
+def _reached_threshold(row: dict) -> bool:
+    """Whether a grasp in the target's box reached the run's detection threshold at some update."""
+    best = row["episode_best"]["box"]
+    return best is not None and best >= row["threshold"]
+
+
 def median(values: list[float]) -> float | None:
     return round(float(statistics.median(values)), 3) if values else None
 
@@ -111,7 +117,7 @@ def report(args: argparse.Namespace) -> None:
         summary[name] = {
             "aborts": len(rows), "errors": len(rows) - len(good), **{v: counts[v] for v in VERDICTS},
             "reproduced_aborts": sum(r["outcome"] == "aborted" for r in good),
-            "target_box_quality_below_threshold": sum(q < r["threshold"] for q, r in zip(best, good)),
+            "no_target_box_grasp_at_threshold": sum(not _reached_threshold(r) for r in good),
             "median_best_target_box_quality": median(best),
             "median_quality_at_arm_lift": median(liftable),
             "ungraspable_models": dict(Counter(r["model"] for r in good if verdict(r) == VERDICTS[0]).most_common()),
