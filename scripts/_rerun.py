@@ -1,12 +1,14 @@
-"""What the rerun diagnostics (scripts/abort_anatomy.py, scripts/grasp_anatomy.py) share: reading
-an `nbv-mj run` file, its shard of trials, the rows already written (a rerun resumes), and the
-check that this checkout runs the file's weights and physics."""
+"""What the rerun diagnostics (scripts/abort_anatomy.py, grasp_anatomy.py, target_graspability.py)
+share: reading an `nbv-mj run` file, rerunning its shard of trials of one outcome (the rows already
+written are skipped, so a rerun resumes), the check that this checkout runs the file's weights and
+physics, and reading the rows back by name."""
 
 from __future__ import annotations
 
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 
@@ -55,6 +57,53 @@ def check_same_world(tool: str, header: dict, run_file: Path) -> None:
         fail(tool, f"{weights}: not the weights of {run_file}; rerun with the run's checkpoint")
     if PhysicsConfig().sha256() != header["physics_sha256"]:
         fail(tool, f"{run_file}: run under other physics than this checkout's; use the matching commit")
+
+
+def rerun_trials(tool: str, args: argparse.Namespace, header: dict, records: list[dict], outcome: str,
+                 diagnose: Callable) -> None:
+    """Rerun the trials of ``outcome`` in this shard (``args.shard``) that ``args.out`` lacks, in
+    trial order: ``diagnose(record, config, vgn)`` makes each one's row. A trial that raises
+    gets an error row instead, so one bad trial never ends the diagnostic."""
+    k, n = shard(tool, args.shard)
+    import torch
+
+    from nbv_mj.grasping.detection import VGN
+    from nbv_mj.kernels.warm import warm_up
+    from nbv_mj.policies.config import PolicyConfig
+
+    check_same_world(tool, header, args.run_file)
+    chosen = sorted((r for r in records if r.get("outcome") == outcome), key=lambda r: r["trial"])[k::n]
+    done = done_seeds(args.out)
+    torch.set_num_threads(1)
+    warm_up()
+    config = PolicyConfig.from_dict(header["config"])
+    vgn = VGN(header["checkpoint"], device="cpu")
+    for record in chosen:
+        if record["seed"] in done:
+            continue
+        try:
+            row = diagnose(record, config, vgn)
+        except Exception as err:  # noqa: BLE001 - one bad trial never ends the diagnostic
+            row = {"error": f"{type(err).__name__}: {err}"}
+        row.update(seed=record["seed"], policy=header["policy"], trial=record["trial"],
+                   recorded_outcome=record["outcome"], recorded_reason=record["reason"])
+        append_row(args.out, row)
+        print(row["trial"], row.get("outcome"), row.get("reason", ""), row.get("error", ""), flush=True)
+
+
+def named_rows(tool: str, items: list[str]) -> dict[str, list[dict]]:
+    """``NAME=ROWS.jsonl`` arguments as each name's rows; files given the same name are pooled."""
+    named: dict[str, list[dict]] = {}
+    for item in items:
+        name, sep, path = item.partition("=")
+        if not sep:
+            fail(tool, f"{item!r}: name each rows file, NAME=ROWS.jsonl")
+        try:
+            rows = [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
+        except (OSError, json.JSONDecodeError) as err:
+            fail(tool, f"{path}: not a rows file of `{tool}.py run` ({err})")
+        named.setdefault(name, []).extend(rows)
+    return named
 
 
 def append_row(out: Path, row: dict) -> None:

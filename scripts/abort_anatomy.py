@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from _rerun import add_run_command, append_row, check_same_world, done_seeds, fail, read_run, shard
+from _rerun import add_run_command, append_row, done_seeds, fail, read_run, rerun_trials, shard
 
 
 TOOL = "abort_anatomy"
@@ -33,32 +33,11 @@ def _reference_run(args: argparse.Namespace) -> tuple[dict, list[dict], int, int
 
 
 def run(args: argparse.Namespace) -> None:
-    header, records, k, n = _reference_run(args)
-    import torch
-
+    header, records, _, _ = _reference_run(args)
     from nbv_mj.experiments.abort_anatomy import anatomy
-    from nbv_mj.grasping.detection import VGN
-    from nbv_mj.kernels.warm import warm_up
-    from nbv_mj.policies.config import PolicyConfig
 
-    check_same_world(TOOL, header, args.run_file)
-    aborted = [r for r in records if r.get("outcome") == "aborted"]
-    mine = [r for i, r in enumerate(sorted(aborted, key=lambda r: r["trial"])) if i % n == k]
-    done = done_seeds(args.out)
-    torch.set_num_threads(1)
-    warm_up()
-    config = PolicyConfig.from_dict(header["config"])
-    vgn = VGN(header["checkpoint"], device="cpu")
-    for record in mine:
-        if record["seed"] in done:
-            continue
-        try:
-            row = anatomy(record["seed"], header["policy"], config, vgn, header["objects"])
-        except Exception as err:  # noqa: BLE001 - one bad trial never ends the diagnostic
-            row = {"seed": record["seed"], "policy": header["policy"], "error": f"{type(err).__name__}: {err}"}
-        row.update(trial=record["trial"], recorded_outcome=record["outcome"], recorded_reason=record["reason"])
-        append_row(args.out, row)
-        print(row["trial"], row.get("outcome"), row.get("reason"), row.get("error", ""), flush=True)
+    rerun_trials(TOOL, args, header, records, "aborted",
+                 lambda record, config, vgn: anatomy(record["seed"], header["policy"], config, vgn, header["objects"]))
 
 
 def check(args: argparse.Namespace) -> None:

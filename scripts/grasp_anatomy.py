@@ -13,7 +13,7 @@ import json
 from collections import Counter
 from pathlib import Path
 
-from _rerun import add_run_command, append_row, check_same_world, done_seeds, fail, read_run, shard
+from _rerun import add_run_command, fail, named_rows, read_run, rerun_trials
 
 TOOL = "grasp_anatomy"
 VERDICTS = ("label: success on the target", "label: success on another object", "label: failure")
@@ -23,49 +23,16 @@ def run(args: argparse.Namespace) -> None:
     header, records = read_run(TOOL, args.run_file)
     if header["scene"] != "packed":
         fail(TOOL, f"{args.run_file}: a {header['scene']} run; give a packed one")
-    k, n = shard(TOOL, args.shard)
-    import torch
-
     from nbv_mj.experiments.grasp_anatomy import anatomy
-    from nbv_mj.grasping.detection import VGN
-    from nbv_mj.kernels.warm import warm_up
-    from nbv_mj.policies.config import PolicyConfig
 
-    check_same_world(TOOL, header, args.run_file)
-    failed = sorted((r for r in records if r.get("outcome") == "failed"), key=lambda r: r["trial"])
-    done = done_seeds(args.out)
-    torch.set_num_threads(1)
-    warm_up()
-    config = PolicyConfig.from_dict(header["config"])
-    vgn = VGN(header["checkpoint"], device="cpu")
-    for record in failed[k::n]:
-        if record["seed"] in done:
-            continue
-        try:
-            row = anatomy(record["seed"], header["protocol"], header["policy"], config, vgn, header["objects"])
-        except Exception as err:  # noqa: BLE001 - one bad trial never ends the diagnostic
-            row = {"seed": record["seed"], "policy": header["policy"], "error": f"{type(err).__name__}: {err}"}
-        row.update(trial=record["trial"], recorded_outcome=record["outcome"], recorded_reason=record["reason"])
-        append_row(args.out, row)
-        print(row["trial"], row.get("outcome"), row.get("reason"), row.get("error", ""), flush=True)
-
-
-def _rows(path: Path) -> list[dict]:
-    try:
-        return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-    except (OSError, json.JSONDecodeError) as err:
-        fail(TOOL, f"{path}: not a rows file of `grasp_anatomy.py run` ({err})")
+    rerun_trials(TOOL, args, header, records, "failed", lambda record, config, vgn: anatomy(
+        record["seed"], header["protocol"], header["policy"], config, vgn, header["objects"]))
 
 
 def report(args: argparse.Namespace) -> None:
     from nbv_mj.experiments.grasp_anatomy import failure_class, label_verdict
 
-    named: dict[str, list[dict]] = {}  # files of the same name are pooled
-    for item in args.rows:
-        name, sep, path = item.partition("=")
-        if not sep:
-            fail(TOOL, f"{item!r}: name each rows file, NAME=ROWS.jsonl")
-        named.setdefault(name, []).extend(_rows(Path(path)))
+    named = named_rows(TOOL, args.rows)
     summary, lines = {}, []
     for name, rows in named.items():
         rows = [r for r in rows if "error" not in r]

@@ -16,7 +16,7 @@ import statistics
 from collections import Counter
 from pathlib import Path
 
-from _rerun import add_run_command, append_row, check_same_world, done_seeds, fail, read_run, shard
+from _rerun import add_run_command, fail, named_rows, read_run, rerun_trials
 
 TOOL = "target_graspability"
 
@@ -28,44 +28,18 @@ def run(args: argparse.Namespace) -> None:
                    "give an unfiltered one (reference aborts: scripts/abort_anatomy.py)")
     if args.candidates < 1 or args.arm_tries < 0:
         fail(TOOL, f"--candidates {args.candidates} / --arm-tries {args.arm_tries}: use >= 1 and >= 0")
-    k, n = shard(TOOL, args.shard)
     import numpy as np
-    import torch
 
     from nbv_mj.experiments.target_graspability import episode_record, graspability, posed_scene
-    from nbv_mj.grasping.detection import VGN
-    from nbv_mj.kernels.warm import warm_up
-    from nbv_mj.policies.config import PolicyConfig
 
-    check_same_world(TOOL, header, args.run_file)
-    aborted = sorted((r for r in records if r.get("outcome") == "aborted"), key=lambda r: r["trial"])
-    done = done_seeds(args.out)
-    torch.set_num_threads(1)
-    warm_up()
-    config = PolicyConfig.from_dict(header["config"])
-    vgn = VGN(header["checkpoint"], device="cpu")
-    for record in aborted[k::n]:
-        if record["seed"] in done:
-            continue
-        try:
-            scene, models = posed_scene(header["scene"], header["objects"], record["seed"], record.get("redraws", 0))
-            row = graspability(scene, models, record["target"], record["seed"], args.candidates, args.arm_tries)
-            row.update(episode_record(header["protocol"], header["scene"], header["objects"], record["seed"],
-                                      header["policy"], config, vgn, np.array(row["lift_poses"]).reshape(-1, 4, 4)))
-        except Exception as err:  # noqa: BLE001 - one bad trial never ends the diagnostic
-            row = {"error": f"{type(err).__name__}: {err}"}
-        row.update(seed=record["seed"], trial=record["trial"], policy=header["policy"], reason=record["reason"],
-                   threshold=config.detection.threshold)
-        append_row(args.out, row)
-        print(row["trial"], row.get("model"), row.get("free_hand_target_lifts"), row.get("arm"),
-              row.get("error", ""), flush=True)
+    def diagnose(record: dict, config, vgn) -> dict:
+        scene, models = posed_scene(header["scene"], header["objects"], record["seed"], record.get("redraws", 0))
+        row = graspability(scene, models, record["target"], record["seed"], args.candidates, args.arm_tries)
+        row.update(episode_record(header["protocol"], header["scene"], header["objects"], record["seed"],
+                                  header["policy"], config, vgn, np.array(row["lift_poses"]).reshape(-1, 4, 4)))
+        return {**row, "threshold": config.detection.threshold}
 
-
-def _rows(path: Path) -> list[dict]:
-    try:
-        return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-    except (OSError, json.JSONDecodeError) as err:
-        fail(TOOL, f"{path}: not a rows file of `target_graspability.py run` ({err})")
+    rerun_trials(TOOL, args, header, records, "aborted", diagnose)
 
 
 VERDICTS = ("no free-hand grasp lifts it", "free hand only: the arm cannot reach those grasps",
@@ -101,12 +75,7 @@ def median(values: list[float]) -> float | None:
 
 
 def report(args: argparse.Namespace) -> None:
-    named: dict[str, list[dict]] = {}
-    for item in args.rows:
-        name, sep, path = item.partition("=")
-        if not sep:
-            fail(TOOL, f"{item!r}: name each rows file, NAME=ROWS.jsonl")
-        named.setdefault(name, []).extend(_rows(Path(path)))
+    named = named_rows(TOOL, args.rows)
     summary, lines = {}, ["| run | aborts | " + " | ".join(VERDICTS) + " | errors |",
                           "| --- | ---: |" + " ---: |" * (len(VERDICTS) + 1)]
     for name, rows in named.items():
