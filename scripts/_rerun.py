@@ -118,3 +118,20 @@ def add_run_command(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     r.add_argument("out", type=Path)
     r.add_argument("--shard", default="0/1")
     return r
+
+
+def run_report_main(doc: str, tool: str, run: Callable, report: Callable,
+                    run_options: Callable[[argparse.ArgumentParser], None] = lambda parser: None) -> None:
+    """The command line of a diagnostic with ``run`` (plus ``run_options``) and a ``report`` of
+    ``NAME=ROWS.jsonl`` files into ``--md`` and ``--json``."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    run_options(add_run_command(sub))
+    p = sub.add_parser("report")
+    p.add_argument("rows", nargs="+", help="NAME=ROWS.jsonl")
+    p.add_argument("--md", type=Path, required=True)
+    p.add_argument("--json", type=Path, required=True)
+    args = parser.parse_args()
+    if args.command == "run" and not args.run_file.is_file():
+        fail(tool, f"{args.run_file}: no such file")
+    {"run": run, "report": report}[args.command](args)

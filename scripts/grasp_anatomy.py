@@ -11,9 +11,8 @@ from __future__ import annotations
 import argparse
 import json
 from collections import Counter
-from pathlib import Path
 
-from _rerun import add_run_command, fail, named_rows, read_run, rerun_trials
+from _rerun import fail, named_rows, read_run, rerun_trials, run_report_main
 
 TOOL = "grasp_anatomy"
 VERDICTS = ("label: success on the target", "label: success on another object", "label: failure")
@@ -54,17 +53,7 @@ def report(args: argparse.Namespace) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-    add_run_command(sub)
-    p = sub.add_parser("report")
-    p.add_argument("rows", nargs="+", help="NAME=ROWS.jsonl")
-    p.add_argument("--md", type=Path, required=True)
-    p.add_argument("--json", type=Path, required=True)
-    args = parser.parse_args()
-    if args.command == "run" and not args.run_file.is_file():
-        fail(TOOL, f"{args.run_file}: no such file")
-    {"run": run, "report": report}[args.command](args)
+    run_report_main(__doc__, TOOL, run, report)
 
 
 if __name__ == "__main__":

@@ -14,9 +14,8 @@ import argparse
 import json
 import statistics
 from collections import Counter
-from pathlib import Path
 
-from _rerun import add_run_command, fail, named_rows, read_run, rerun_trials
+from _rerun import fail, named_rows, read_run, rerun_trials, run_report_main
 
 TOOL = "target_graspability"
 
@@ -100,20 +99,13 @@ def report(args: argparse.Namespace) -> None:
     print(json.dumps(summary, indent=1))
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-    r = add_run_command(sub)
+def _run_options(r: argparse.ArgumentParser) -> None:
     r.add_argument("--candidates", type=int, default=120, help="labelled free-hand grasps per target")
     r.add_argument("--arm-tries", type=int, default=10, help="target-lifting grasps the arm executes, at most")
-    p = sub.add_parser("report")
-    p.add_argument("rows", nargs="+", help="NAME=ROWS.jsonl")
-    p.add_argument("--md", type=Path, required=True)
-    p.add_argument("--json", type=Path, required=True)
-    args = parser.parse_args()
-    if args.command == "run" and not args.run_file.is_file():
-        fail(TOOL, f"{args.run_file}: no such file")
-    {"run": run, "report": report}[args.command](args)
+
+
+def main() -> None:
+    run_report_main(__doc__, TOOL, run, report, _run_options)
 
 
 if __name__ == "__main__":
