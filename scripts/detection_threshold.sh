@@ -2,10 +2,11 @@
 # Choose the policies' VGN detection threshold on scenes of the *training* objects (the test
 # objects of Table II stay unseen; OBJECTS, default `vgn:packed/train@fit`, the shipped weights'
 # packed training objects, names the set): top-view, N packed scenes, seed 1000, one run per threshold,
-# then SR / FR / AR per threshold. The rule (docs/results/README.md, "Detection threshold"): the
-# lowest threshold whose held-out precision as if balanced (nbv-mj calibrate) is >= 80 %, provided
-# this run's abort rate stays <= 20 %. It set the default 0.8 (PolicyConfig.detection.threshold)
-# for the fourth weights and keeps it for the shipped fifth (docs/results/detection_threshold_v5/).
+# then SR / FR / AR per threshold. The rule (docs/results/README.md, "Detection threshold", since
+# session 24): the threshold with the highest SR in this run, the higher one on a tie. It sets the
+# default 0.6 (PolicyConfig.detection.threshold) for the shipped fifth weights
+# (docs/results/detection_threshold_v5/); the former rule (held-out precision as if balanced >= 80 %)
+# kept 0.8.
 # Resumable.
 # Usage: scripts/detection_threshold.sh [TRIALS=100] [WORKERS=2] [OUT_DIR=docs/results/detection_threshold_v3] [RUN_ARGS...]
 # RUN_ARGS go to every `nbv-mj run`, e.g. `--set detection.nms_window=1`. The runs are --protocol

@@ -133,9 +133,13 @@ def test_thresholds_name_a_header_without_the_settings(tmp_path):
 
 
 def test_detection_settings_of_flat_and_nested_configs():
+    from dataclasses import replace
+
+    from nbv_mj.grasping.detection import DetectionConfig
     from nbv_mj.policies.config import PolicyConfig
 
     assert detection_settings({"quality_sigma": 0.5, "detection_threshold": 0.8}) == (0.5, 0.8)
-    assert detection_settings(PolicyConfig().to_dict()) == (1.0, 0.8)
+    nested = replace(PolicyConfig(), detection=DetectionConfig(sigma=0.5, threshold=0.75))
+    assert detection_settings(nested.to_dict()) == (0.5, 0.75)
     with pytest.raises(KeyError):
         detection_settings({"window": 12})

@@ -15,7 +15,7 @@ def test_defaults_are_table_one_and_todays_detection():
             c.quality_threshold) == (0.3, 40, 4.0, 80, 10.0, 12, 0.9)
     assert len(c.view_thetas_deg) * c.view_azimuths == 16
     assert (c.controller.max_linear_velocity, c.controller.control_rate) == (0.05, 30.0)
-    assert c.detection == DetectionConfig(threshold=0.8)  # VGN's post-processing, our threshold
+    assert c.detection == DetectionConfig(threshold=0.6)  # VGN's post-processing, our threshold
     assert c.selection == SelectionConfig() and c.selection.steeper_approaches_deg == (15.0, 30.0)
 
 
@@ -28,7 +28,7 @@ def test_overrides_reach_nested_fields_and_convert_by_type():
     assert (c.detection.threshold, c.detection.max_width, c.detection.max_grasps) == (0.75, None, 3)
     assert c.selection.map_collision_depth == 0.01 and c.selection.grasp_on_target == "tcp"
     assert (c.controller.control_rate, c.policy_rate) == (60.0, 40.0)  # checked together, not one by one
-    assert c.detection.nms_window == 5 and PolicyConfig().detection.threshold == 0.8  # the rest untouched
+    assert c.detection.nms_window == 5 and PolicyConfig().detection.threshold == 0.6  # the rest untouched
     assert PolicyConfig().with_overrides(["detection.max_grasps=none"]).detection.max_grasps is None
 
 
@@ -61,7 +61,7 @@ def test_the_nested_dict_round_trips_through_json():
     c = PolicyConfig().with_overrides(["detection.max_width=none", "selection.steeper_approaches_deg=10",
                                        "stopping=reference"])
     stored = json.loads(json.dumps(c.to_dict()))
-    assert stored["detection"]["threshold"] == 0.8 and stored["controller"]["control_rate"] == 30.0
+    assert stored["detection"]["threshold"] == 0.6 and stored["controller"]["control_rate"] == 30.0
     assert PolicyConfig.from_dict(stored) == c
 
 
@@ -86,7 +86,7 @@ def test_every_parameter_name_can_be_set():
 def test_candidates_use_the_detection_threshold_and_stability_keeps_epsilon():
     config = PolicyConfig().with_overrides(["detection.threshold=0.65"])
     assert config.detection.threshold == 0.65 and config.quality_threshold == 0.9
-    assert PolicyConfig().detection.threshold == 0.8  # ours, below VGN's 0.9
+    assert PolicyConfig().detection.threshold == 0.6  # ours, below VGN's 0.9
 
 
 def test_thresholds_outside_the_unit_interval_are_refused():

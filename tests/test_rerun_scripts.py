@@ -53,7 +53,7 @@ def test_the_loop_reruns_one_outcome_by_shard_resumes_and_survives_a_bad_trial(t
     rows = {r["trial"]: r for r in _rows(args.out)}
     assert sorted(rows) == [0, 2, 3, 5]
     assert rows[3]["error"] == "RuntimeError: a bad scene" and "outcome" not in rows[3]
-    assert rows[5] == {"outcome": "aborted", "threshold": 0.8, "seed": 105, "policy": "nbv", "trial": 5,
+    assert rows[5] == {"outcome": "aborted", "threshold": PolicyConfig().detection.threshold, "seed": 105, "policy": "nbv", "trial": 5,
                        "recorded_outcome": "aborted", "recorded_reason": "reason 5"}
 
 

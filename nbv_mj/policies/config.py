@@ -67,11 +67,11 @@ class SelectionConfig:
 # VGN's post-processing as the policies run it: VGN's smoothing (sigma = 1 voxel), mask and
 # 5-voxel NMS, the 1-8 cm width filter (ours; the authors' code keeps every width and opens the
 # hand fully: min_width = 0, max_width = None), and a lower threshold than VGN's 0.9: grasps
-# below 0.8 smoothed quality are not candidates. 0.8 is chosen for the shipped weights by the
-# rule of docs/results/README.md, "Detection threshold": the lowest threshold whose held-out
-# precision, as if balanced, is >= 80 % while top-view aborts <= 20 % on training-object scenes
-# (0.7 reaches 79.1 % with the fifth weights, 79.6 % with the fourth).
-DETECTION = DetectionConfig(threshold=0.8)
+# below 0.6 smoothed quality are not candidates. 0.6 is chosen for the shipped weights by the
+# rule of docs/results/README.md, "Detection threshold": the highest top-view SR on 100 scenes of
+# the weights' training objects, the higher threshold on a tie (0.5 and 0.6 tie at 90.7 %; 0.8
+# reaches 85.6 %). An abort and a failed grasp both cost a trial its success.
+DETECTION = DetectionConfig(threshold=0.6)
 
 
 @dataclass(frozen=True)
