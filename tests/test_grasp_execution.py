@@ -1,6 +1,8 @@
 """Grasp execution on the simulated Panda: pre-grasp, straight approach, constant-force close,
 lift, and the paper's success test (target lifted and still between the fingers)."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -15,6 +17,7 @@ from nbv_mj.robot.grasp_execution import (
     execute_grasp,
     grasp_plan_failure,
     judge_grasp,
+    plan_entry,
     plan_grasp,
     replan_grasp,
 )
@@ -112,6 +115,32 @@ def test_an_approach_through_a_neighbour_collides(box, resting_box, hand_scene):
     assert inside is not None and not checker.free(inside.pregrasp_q)
 
 
+def test_the_entry_runs_along_the_approach_axis():
+    # Up to entry_offset behind the pre-grasp, and the joint path through it keeps the TCP on
+    # that axis.
+    ik = robot_only_ik()
+    tilted = make_pose(np.array([[1.0, 0.0, 0.0], [0.0, -np.cos(0.6), -np.sin(0.6)],
+                                 [0.0, np.sin(0.6), -np.cos(0.6)]]), [0.5, 0.05, 0.08])
+    plan = plan_grasp(ik, tilted, ik.home_q, CONFIG)
+    assert plan.entry_q is None
+    entered = replace(plan, entry_q=plan_entry(ik, tilted, plan, CONFIG))
+    assert entered.entry_q.shape == (CONFIG.approach_steps, 7)
+    axis, pregrasp = tilted[:3, 2], ik.forward(plan.pregrasp_q)[:3, 3]
+    np.testing.assert_allclose(ik.forward(entered.entry_q[0])[:3, 3] - pregrasp, -CONFIG.entry_offset * axis, atol=2e-3)
+    path = entered.to_pregrasp_q
+    np.testing.assert_array_equal(path[-1], plan.pregrasp_q)
+    for a, b in zip(path[:-1], path[1:]):
+        for s in np.linspace(0.0, 1.0, 5):
+            p = ik.forward(a + s * (b - a))[:3, 3] - pregrasp
+            assert np.linalg.norm(p - np.dot(p, axis) * axis) < 0.005
+    # Far out, approached from the base's side, the grasp is in reach and its entry is not.
+    towards_base = np.array([-np.sin(np.radians(40.0)), 0.0, -np.cos(np.radians(40.0))])
+    y = np.array([0.0, 1.0, 0.0])
+    far = make_pose(np.column_stack([y, np.cross(towards_base, y), towards_base]), [0.6, 0.0, 0.05])
+    far_plan = plan_grasp(ik, far, ik.home_q, CONFIG)
+    assert far_plan is not None and plan_entry(ik, far, far_plan, CONFIG) is None
+
+
 def test_a_replan_keeps_the_joints_that_still_fit_the_grasp():
     ik = robot_only_ik()
     T = _top_down([0.5, 0.0, 0.05])
@@ -194,5 +223,9 @@ def test_the_arm_lifts_as_the_grasp_trial_does():
     plan = GraspPlan(np.zeros(7), np.zeros((5, 7)), np.zeros(7))
     execute_grasp(robot, plan, 0.05, GraspExecutionConfig(physics=physics))
     pregrasp, approach, lift = robot.motions
+    assert pregrasp[0] == 2  # straight from where the arm is
     assert pregrasp[2] is None and approach[2] is None  # time-optimal
     assert lift == (2, 1.0, 0.7, 0.25)  # the physics' lift time and hold, as GraspWorld.trial lifts
+    robot.motions.clear()
+    execute_grasp(robot, replace(plan, entry_q=np.ones((4, 7))), 0.05, GraspExecutionConfig(physics=physics))
+    assert robot.motions[0][0] == 6  # by way of the entry's 4 poses

@@ -79,6 +79,7 @@ def _scripted_policy(config: PolicyConfig, vgn: ScriptedVGN, gain: float = 100.0
     policy = NextBestViewPolicy(config, vgn, robot_only_ik())
     policy.activate(*BOX, invert(panda.T_HAND_TCP) @ panda.T_HAND_CAM, panda.HOME)
     policy.selector.select = lambda grasps, q: grasps[0] if grasps else None  # every grasp executable
+    policy.selector.entered = lambda grasp, q: grasp  # straight to its pre-grasp
     policy._gains = lambda candidates: np.full(len(candidates), gain)
     return policy
 

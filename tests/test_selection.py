@@ -1,5 +1,6 @@
 """Grasp selection: the best grasp on the target is one the arm can also approach and lift, with
-steeper variants of unreachable approaches and the joint path to the pre-grasp checked against the map."""
+steeper variants of unreachable approaches and the joint path to the pre-grasp checked against the
+map; the chosen grasp enters along its approach where it can."""
 
 import numpy as np
 import pytest
@@ -58,6 +59,15 @@ def test_rejects_a_grasp_whose_pregrasp_is_out_of_reach(height_limited_ik):
     # must not be chosen, because it could never be executed.
     chosen = _selector(height_limited_ik(max_z=0.05)).select([_top_down_grasp(0.50, 0.03, 0.97)], np.zeros(7))
     assert chosen is None
+
+
+def test_a_grasp_without_an_entry_goes_to_the_pregrasp_directly(height_limited_ik):
+    # The entry's farther poses (16.5 and 19 cm up) are out of reach, the rest is not: the
+    # grasp is executed from its pre-grasp as selected.
+    selector = _selector(height_limited_ik(max_z=0.15))
+    chosen = selector.select([_top_down_grasp(0.50, 0.03, 0.97)], np.zeros(7))
+    assert selector.entered(chosen, np.zeros(7)) is chosen
+    np.testing.assert_array_equal(chosen.plan.to_pregrasp_q, [chosen.plan.pregrasp_q])
 
 
 def test_rejects_grasps_with_a_fingertip_outside_the_box(height_limited_ik):
@@ -135,9 +145,28 @@ def test_the_joint_path_to_the_pregrasp_is_checked_against_the_map(make_selector
     _load_grids(selector, *grid_with_block((10, 0, 25), (12, N, N)))  # x 7.5-9 cm, z > 19 cm
     origin = selector.map.T_base_task[:3, 3]
     selector.ik.forward_batch = lambda qs: np.stack([make_pose(DOWN, origin + [q[0], 0.15, 0.25]) for q in qs])
-    assert selector.path_blocked(np.array([0.02] * 7), np.array([0.25] * 7))
-    assert not selector.path_blocked(np.array([0.2] * 7), np.array([0.28] * 7))  # the palm spans +-10 cm
-    assert not make_selector(NO_HAND_CHECK).path_blocked(np.zeros(7), np.ones(7))
+    assert selector.path_blocked(np.array([0.02] * 7), np.array([[0.25] * 7]))
+    assert not selector.path_blocked(np.array([0.2] * 7), np.array([[0.28] * 7]))  # the palm spans +-10 cm
+    # Through waypoints every leg is checked: the same ends, by way of the wall.
+    assert selector.path_blocked(np.array([0.2] * 7), np.array([[0.02] * 7, [0.28] * 7]))
+    assert not make_selector(NO_HAND_CHECK).path_blocked(np.zeros(7), np.ones((1, 7)))
+
+
+def test_the_chosen_grasp_enters_along_its_approach_where_the_path_is_clear(make_selector, grid_with_block):
+    # The stand-in IK answers a pose at height z with all joints z, and the stand-in forward
+    # kinematics puts the hand at x = joint 0: the entry (11.5-19 cm above the grasp at 3 cm,
+    # the pre-grasp at 9 cm) makes the hand pass x = 0.19 ... 0.09 on its way in.
+    selector = make_selector(SelectionConfig(map_collision_depth=0.015, table_depth=0.0))
+    origin = selector.map.T_base_task[:3, 3]
+    selector.ik.forward_batch = lambda qs: np.stack([make_pose(DOWN, origin + [q[0], 0.15, 0.25]) for q in qs])
+    chosen = selector.select([_top_down_grasp(0.50, 0.03, 0.97)], np.full(7, 0.3))
+    assert chosen is not None and chosen.plan.entry_q is None  # select plans the straight path
+    entered = selector.entered(chosen, np.full(7, 0.3))
+    np.testing.assert_allclose(entered.plan.entry_q[:, 0], [0.19, 0.165, 0.14, 0.115])
+    np.testing.assert_allclose(entered.plan.to_pregrasp_q[-1], chosen.plan.pregrasp_q)
+    # An observed wall the hand would sweep through on the way in: the straight path stays.
+    _load_grids(selector, *grid_with_block((10, 0, 25), (12, N, N)))  # x 7.5-9 cm, z > 19 cm
+    assert selector.entered(chosen, np.full(7, 0.02)) is chosen
 
 
 def test_a_collision_depth_the_tsdf_cannot_see_is_refused_up_front(make_selector):

@@ -69,7 +69,7 @@ def _grasp(sim: Simulation, robot: SimRobot, decision: Decision, target: str,
     # motion plan when no path reaches the pre-grasp, here when the pre-grasp itself collides
     # with the true scene; the straight approach after it is not checked but run, and the
     # physics judges it (docs/protocol.md, "No motion plan").
-    if not ArmCollisionChecker(sim).free(grasp.plan.pregrasp_q):
+    if not ArmCollisionChecker(sim).free(grasp.plan.to_pregrasp_q):
         return "no_motion_plan", "pre-grasp in collision"
     z_before = sim.object_pose(target)[0][2]
     try:

@@ -182,13 +182,15 @@ class Policy:
                             m.box_voxels(), m.box_voxels(self.config.selection.bbox_margin), m.tsdf)
         return best, trace
 
-    @staticmethod
-    def conclude(best: PlannedGrasp | None, reason: str, timings: dict[str, float],
+    def conclude(self, best: PlannedGrasp | None, reason: str, timer: StageTimer, q: np.ndarray,
                  trace: UpdateTrace | None = None) -> Decision:
-        """Stop searching: grasp the best grasp if there is one, else abort."""
+        """Stop searching: grasp the best grasp if there is one, from joints ``q`` by way of its
+        entry where it has one (:meth:`GraspSelector.entered`, timed as ``select``), else abort."""
         if best is None:
-            return Decision("abort", reason=f"no grasp on the target ({reason})", timings=timings, trace=trace)
-        return Decision("grasp", grasp=best, reason=reason, timings=timings, trace=trace)
+            return Decision("abort", reason=f"no grasp on the target ({reason})", timings=timer.finish(), trace=trace)
+        grasp = self.selector.entered(best, q)
+        timer.lap("select")
+        return Decision("grasp", grasp=grasp, reason=reason, timings=timer.finish(), trace=trace)
 
 
 class NextBestViewPolicy(Policy):
@@ -228,7 +230,7 @@ class NextBestViewPolicy(Policy):
         rule = self.stopping
         reason = rule.before_frame(self.history, self.best, self.views)
         if reason is not None:
-            return self.conclude(self.best, reason, timer.finish())
+            return self.conclude(self.best, reason, timer, q)
         self.integrate(frame)
         timer.lap("tsdf")
         self.best, trace = self._detect_best(q, timer)
@@ -240,7 +242,7 @@ class NextBestViewPolicy(Policy):
             i, gain = self._next_view(trace, timer)
             reason = rule.after_gain(self.views, gain)
         if reason is not None:
-            return self.conclude(self.best, reason, timer.finish(), trace)
+            return self.conclude(self.best, reason, timer, q, trace)
         return Decision("move", goal=self.candidates[i], grasp=self.best, timings=timer.finish(), trace=trace)
 
     def _next_view(self, trace: UpdateTrace, timer: StageTimer) -> tuple[int, float]:
@@ -283,7 +285,7 @@ class InitialViewPolicy(Policy):
         self.updates += 1
         timer.lap("tsdf")
         best, trace = self._detect_best(q, timer)
-        return self.conclude(best, "single view", timer.finish(), trace)
+        return self.conclude(best, "single view", timer, q, trace)
 
 
 class TopViewPolicy(Policy):
@@ -322,7 +324,7 @@ class TopViewPolicy(Policy):
         if not arrived:
             return Decision("move", goal=self.goal, timings=timer.finish())
         best, trace = self._detect_best(q, timer)
-        return self.conclude(best, "top view reached", timer.finish(), trace)
+        return self.conclude(best, "top view reached", timer, q, trace)
 
 
 def make_policy(name: str, config: PolicyConfig, vgn: VGN, ik: PoseIK,

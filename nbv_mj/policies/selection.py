@@ -11,7 +11,7 @@ along the approach (:mod:`nbv_mj.robot.table_clearance`).
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 
 import numpy as np
@@ -23,7 +23,14 @@ from nbv_mj.policies.config import SelectionConfig
 from nbv_mj.kernels.hand_clearance import HandClearance
 from nbv_mj.policies.hand_path import open_hand_points, site_path
 from nbv_mj.policies.scene_map import SceneMap
-from nbv_mj.robot.grasp_execution import MAX_WIDTH, GraspExecutionConfig, GraspPlan, plan_grasp, replan_grasp
+from nbv_mj.robot.grasp_execution import (
+    MAX_WIDTH,
+    GraspExecutionConfig,
+    GraspPlan,
+    plan_entry,
+    plan_grasp,
+    replan_grasp,
+)
 from nbv_mj.robot.ik import PoseIK
 from nbv_mj.robot.table_clearance import TableClearance
 
@@ -118,12 +125,24 @@ class GraspSelector:
             plans[grasp.voxel, variant] = plan
             if self.into_table(plan):
                 continue
-            if not self.path_blocked(q_seed, plan.pregrasp_q):
+            if not self.path_blocked(q_seed, plan.to_pregrasp_q):
                 # without the width filter a grasp may be predicted wider than the hand opens
                 width = min(grasp.width, MAX_WIDTH)
                 T_task_candidate = grasp.T_task_tcp @ invert(grasp.T_base_tcp) @ candidate
                 return PlannedGrasp(T_task_candidate, candidate, width, grasp.quality, grasp.voxel, plan)
         return None
+
+    def entered(self, grasp: PlannedGrasp, q_start: np.ndarray) -> PlannedGrasp:
+        """``grasp`` to be executed from ``q_start``, with the entry of its plan
+        (:func:`plan_entry`) where the arm can come in along the approach axis and, with the
+        hand check on, the joint path through it keeps the open hand out of the map; else as
+        it is, straight to the pre-grasp. Once per episode: the update's select chose the
+        grasp by that straight path."""
+        entry = plan_entry(self.ik, grasp.T_base_tcp, grasp.plan, self.grasp_config)
+        if entry is None:
+            return grasp
+        entered = replace(grasp, plan=replace(grasp.plan, entry_q=entry))
+        return grasp if self.path_blocked(q_start, entered.plan.to_pregrasp_q) else entered
 
     def _plan(self, candidate: np.ndarray, q_seed: np.ndarray, previous: GraspPlan | None) -> GraspPlan | None:
         """The motion plan of ``candidate``: re-solved from ``previous``, the plan of the same
@@ -142,13 +161,16 @@ class GraspSelector:
         table at a pose of the straight approach, the pre-grasp and the grasp included?"""
         return self.table is not None and self.table.depth(plan.approach_q) > self.config.table_depth
 
-    def path_blocked(self, q_start: np.ndarray, q_pregrasp: np.ndarray) -> bool:
+    def path_blocked(self, q_start: np.ndarray, waypoints: np.ndarray) -> bool:
         """With ``map_collision_depth`` > 0: does the open hand enter an observed object of the
-        map on the straight joint path from ``q_start`` to the pre-grasp, both ends included
-        (the move :func:`execute_grasp` makes)?"""
+        map on the joint path from ``q_start`` through the (M, 7) ``waypoints``, straight
+        between each two, both ends included (the move :func:`execute_grasp` makes to the
+        pre-grasp)?"""
         if self.hand is None:
             return False
-        T_task_tcps = invert(self.map.T_base_task)[None] @ site_path(self.ik.forward_batch, q_start, q_pregrasp)
+        corners = np.vstack([q_start, waypoints])
+        path = np.concatenate([site_path(self.ik.forward_batch, a, b) for a, b in zip(corners[:-1], corners[1:])])
+        T_task_tcps = invert(self.map.T_base_task)[None] @ path
         tsdf = self.map.tsdf  # the live grids, read in place
         return self.hand.blocked(tsdf.values_wp, tsdf.weights_wp, tsdf.voxel_size, tsdf.truncation, T_task_tcps,
                                  self.config.map_collision_depth)

@@ -1,6 +1,7 @@
 """Grasp execution through the robot interface: pre-grasp, straight approach, close, lift.
 
-Planning is kinematic: IK for the pre-grasp, the approach, the grasp and the lifted pose. A
+Planning is kinematic: IK for the pre-grasp, the approach, the grasp and the lifted pose, and
+for the entry, the approach axis behind the pre-grasp that the arm passes on its way there. A
 grasp that cannot be reached is reported as ``no_motion_plan``, never as a failed grasp, as in
 the paper; so is a motion step the robot refuses to run (:class:`GraspMotionError`) and, in
 simulation, a pre-grasp that collides with the scene.
@@ -21,12 +22,19 @@ from nbv_mj.robot.interface import Robot
 from nbv_mj.robot.panda import MAX_WIDTH
 
 
+MAX_BRANCH_STEP = 0.35  # rad: neighbouring poses of a straight motion further apart left the IK branch
+
+
 @dataclass(frozen=True)
 class GraspExecutionConfig:
     """Paper defaults: 6 cm pre-grasp offset along the approach axis; the grasp force and the
     lift are ``physics``'s, the same the data generation's grasp trials use."""
 
     pregrasp_offset: float = 0.06
+    # m: the arm reaches the pre-grasp along the approach axis from this much farther back
+    # (:func:`plan_entry`), so that the wrist turns far from the objects (ours: the authors'
+    # MoveIt plans around the map instead)
+    entry_offset: float = 0.1
     approach_steps: int = 4
     min_width: float = 0.002
     approach_speed_scale: float = 0.2
@@ -48,6 +56,13 @@ class GraspPlan:
     pregrasp_q: np.ndarray
     approach_q: np.ndarray  # (approach_steps + 1, 7), from pre-grasp to grasp
     lift_q: np.ndarray
+    # (approach_steps, 7) from ``plan_entry``, farthest first; None: straight to the pre-grasp
+    entry_q: np.ndarray | None = None
+
+    @property
+    def to_pregrasp_q(self) -> np.ndarray:
+        """(M, 7): the waypoints from wherever the arm is to the pre-grasp, the entry first."""
+        return np.vstack([self.pregrasp_q] if self.entry_q is None else [*self.entry_q, self.pregrasp_q])
 
 
 class GraspMotionError(NbvError):
@@ -106,13 +121,30 @@ def _plan_or_failure(ik: PoseIK, T_base_grasp: np.ndarray, start: np.ndarray | G
         seed = result.q
     approach_q = np.array(qs)
     # A straight Cartesian approach needs neighbouring IK solutions in the same branch.
-    if np.max(np.abs(np.diff(approach_q, axis=0))) > 0.35:
+    if np.max(np.abs(np.diff(approach_q, axis=0))) > MAX_BRANCH_STEP:
         return "branch"
     lift_seed = approach_q[-1] if warm_start is None else warm_start.lift_q
     lift = ik.solve(make_pose(T[:3, :3], T[:3, 3] + [0.0, 0.0, config.lift_height]), lift_seed)
     if not lift.reachable:
         return "lift"
     return GraspPlan(approach_q[0], approach_q, lift.q)
+
+
+def plan_entry(ik: PoseIK, T_base_grasp: np.ndarray, plan: GraspPlan,
+               config: GraspExecutionConfig = GraspExecutionConfig()) -> np.ndarray | None:
+    """The entry of ``plan`` (the grasp's): joints on the approach axis from ``entry_offset``
+    behind the pre-grasp up to it, in ``approach_steps`` steps, farthest first. Each is solved
+    from its neighbour nearer the pre-grasp and held to the approach's IK branch, so that the
+    joint path through them runs along the axis; None where a pose has no solution there."""
+    T_pregrasp = approach_poses(check_rigid(T_base_grasp, "grasp pose"), config.pregrasp_offset, 1)[0]
+    poses = approach_poses(T_pregrasp, config.entry_offset, config.approach_steps)[:-1]
+    qs = [plan.pregrasp_q]
+    for pose in poses[::-1]:  # outwards from the pre-grasp
+        result = ik.solve(pose, qs[-1])
+        if not result.reachable or np.max(np.abs(result.q - qs[-1])) > MAX_BRANCH_STEP:
+            return None
+        qs.append(result.q)
+    return np.array(qs[:0:-1])
 
 
 GRASP_STEPS = ("pre-grasp", "approach", "close", "lift")  # the motion's steps, in order
@@ -143,7 +175,7 @@ def execute_grasp(robot: Robot, plan: GraspPlan, width: float,
     done = after_step or (lambda step: None)
     q_now = robot.joint_state().position
     robot.open_gripper(max(MAX_WIDTH, width))
-    _move(robot, "pre-grasp", np.vstack([q_now, plan.pregrasp_q]), 1.0)
+    _move(robot, "pre-grasp", np.vstack([q_now, plan.to_pregrasp_q]), 1.0)
     done("pre-grasp")
     _move(robot, "approach", plan.approach_q, config.approach_speed_scale)
     done("approach")

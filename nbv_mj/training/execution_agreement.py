@@ -43,7 +43,7 @@ def arm_outcome(sim: Simulation, robot: SimRobot, ik, T_base_tcp: np.ndarray,
     plan = plan_grasp(ik, T_base_tcp, robot.joint_state().position, config)
     if plan is None:
         return "no_ik"
-    if not ArmCollisionChecker(sim).free(plan.pregrasp_q):
+    if not ArmCollisionChecker(sim).free(plan.to_pregrasp_q):
         return "pregrasp_collision"
     before = {n: sim.object_pose(n)[0][2] for n in sim.object_body_ids}
     try:
