@@ -1,7 +1,7 @@
 """Does a datagen label predict the arm? Each sampled labelled grasp of a datagen scene is
 executed by the simulated Panda in the experiments' arm world, as an episode executes its
-grasp (IK plan, pre-grasp collision check, approach, close, lift, judge), and the arm's outcome
-is set against the label.
+grasp (IK plan and entry, pre-grasp collision check, approach, close, lift, judge), and the
+arm's outcome is set against the label.
 
 The arm world is built once per scene from the same settled scene the free-hand world was
 built from, and reset to its rest state before every grasp, so grasps never see each other.
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterator
+from dataclasses import replace
 from pathlib import Path
 
 import mujoco
@@ -22,7 +23,7 @@ from scipy.spatial.transform import Rotation
 from nbv_mj.errors import ConfigError
 from nbv_mj.geometry import make_pose
 from nbv_mj.robot import panda
-from nbv_mj.robot.grasp_execution import GraspExecutionConfig, GraspMotionError, execute_grasp, plan_grasp
+from nbv_mj.robot.grasp_execution import GraspExecutionConfig, GraspMotionError, execute_grasp, plan_entry, plan_grasp
 from nbv_mj.robot.ik import PoseIK
 from nbv_mj.sim.object_sets import load_object_set
 from nbv_mj.sim.robot import SimRobot
@@ -43,6 +44,7 @@ def arm_outcome(sim: Simulation, robot: SimRobot, ik, T_base_tcp: np.ndarray,
     plan = plan_grasp(ik, T_base_tcp, robot.joint_state().position, config)
     if plan is None:
         return "no_ik"
+    plan = replace(plan, entry_q=plan_entry(ik, T_base_tcp, plan, config))  # as the policies execute
     if not ArmCollisionChecker(sim).free(plan.to_pregrasp_q):
         return "pregrasp_collision"
     before = {n: sim.object_pose(n)[0][2] for n in sim.object_body_ids}
