@@ -28,9 +28,8 @@ from nbv_mj.experiments.trial import run_posed_trial
 from nbv_mj.geometry import invert, look_at, make_pose, on_sphere
 from nbv_mj.grasping.detection import VGN
 from nbv_mj.policies.config import PolicyConfig
-from nbv_mj.robot import panda
+from nbv_mj.policies.loop import robot_only_ik
 from nbv_mj.robot.grasp_execution import GraspExecutionConfig
-from nbv_mj.robot.ik import PoseIK
 from nbv_mj.sim.camera import DepthCamera
 from nbv_mj.sim.objects import ObjectModel
 from nbv_mj.sim.robot import SimRobot
@@ -131,7 +130,7 @@ def arm_attempts(sim: Simulation, target: str, T_world_tcps: np.ndarray, config:
     if not len(T_world_tcps):
         return []
     robot = SimRobot(sim)
-    ik = PoseIK(panda.panda_spec().compile(), panda.TCP_SITE, list(panda.ARM_JOINTS), panda.HOME)
+    ik = robot_only_ik()  # the episodes' planner
     rest = np.empty(mujoco.mj_stateSize(sim.model, _STATE))
     mujoco.mj_getState(sim.model, sim.data, rest, _STATE)
     grasp_config = GraspExecutionConfig(physics=config.physics)

@@ -22,7 +22,7 @@ from scipy.spatial.transform import Rotation
 
 from nbv_mj.errors import ConfigError
 from nbv_mj.geometry import make_pose
-from nbv_mj.robot import panda
+from nbv_mj.policies.loop import robot_only_ik
 from nbv_mj.robot.grasp_execution import GraspExecutionConfig, GraspMotionError, execute_grasp, plan_entry, plan_grasp
 from nbv_mj.robot.ik import PoseIK
 from nbv_mj.sim.object_sets import load_object_set
@@ -36,7 +36,7 @@ from nbv_mj.workspace import WORKSPACE
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
-def arm_outcome(sim: Simulation, robot: SimRobot, ik, T_base_tcp: np.ndarray,
+def arm_outcome(sim: Simulation, robot: SimRobot, ik: PoseIK, T_base_tcp: np.ndarray,
                 config: GraspExecutionConfig, target: str | None = None) -> str:
     """``succeeded`` or ``failed`` of the arm executing one grasp from the current state
     (success: an object held by both fingers, ``target`` where given, rose more than half the
@@ -68,7 +68,7 @@ def scene_rows(scene_id: int, config: DatagenConfig, models: list, grasps: int,
     grasp_config = GraspExecutionConfig(physics=config.physics)
     sim = Simulation(scene, {m.name: m for m in models}, physics=config.physics)
     robot = SimRobot(sim)
-    ik = PoseIK(panda.panda_spec().compile(), panda.TCP_SITE, list(panda.ARM_JOINTS), panda.HOME)  # as the episodes plan
+    ik = robot_only_ik()  # the episodes' planner
     rest = np.empty(mujoco.mj_stateSize(sim.model, _STATE))
     mujoco.mj_getState(sim.model, sim.data, rest, _STATE)
     T_base_task = make_pose(np.eye(3), WORKSPACE.lower)
