@@ -29,6 +29,8 @@ class HeightLimitedIK:
         self.solved.append(T[:3, 3].copy())
         return IKResult(np.full(7, T[2, 3]), bool(T[2, 3] < self.max_z), 0.0, 0.0, 1)
 
+    solve_checked = solve  # PoseIK's unchecked twin, for poses built from checked ones
+
     def forward_batch(self, qs: np.ndarray) -> np.ndarray:
         far = make_pose(np.eye(3), [10.0, 10.0, 10.0])  # far outside every map: paths stay free
         return np.repeat(far[None], len(qs), axis=0)

@@ -74,3 +74,49 @@ def test_ik_rejects_bad_seeds(seed):
 def test_ik_rejects_non_rigid_targets():
     with pytest.raises(InputError, match="not orthonormal"):
         robot_only_ik().solve(np.diag([1.0, 1.0, 2.0, 1.0]))
+
+
+def test_a_step_is_minks_qp_solution_with_or_without_an_active_limit():
+    # _step solves the unconstrained minimum directly where it keeps within the limits, and
+    # hands the QP to daqp where it does not: both must be what mink.solve_ik returns.
+    import mink
+
+    ik = robot_only_ik()
+    rng = np.random.default_rng(3)
+    constrained = 0
+    for trial in range(30):
+        q = ik._q.copy()
+        # Half the seeds sit near a limit of joint 4, where a long step must stop at it.
+        q[ik.qpos_ids] = np.clip(panda.HOME + rng.uniform(-0.6, 0.6, 7), ik._lower, ik._upper)
+        if trial % 2:
+            q[ik.qpos_ids[3]] = ik._upper[3] - 1e-3
+        ik.configuration.update(q)
+        ik.posture.set_target(q)
+        target = _fk(ik.model, np.clip(q[ik.qpos_ids] + rng.uniform(-0.5, 0.5, 7), ik._lower, ik._upper))
+        ik.task.set_target(mink.SE3.from_matrix(target))
+        expected = mink.solve_ik(ik.configuration, [ik.task, ik.posture], 1.0, "daqp",
+                                 damping=ik.config.damping, limits=ik.limits)
+        problem = mink.build_ik(ik.configuration, [ik.task, ik.posture], 1.0, damping=ik.config.damping,
+                                limits=ik.limits)
+        free = np.linalg.solve(problem.P, -problem.q)
+        constrained += bool(np.any(problem.G @ free > problem.h))
+        np.testing.assert_allclose(ik._step(), expected, atol=1e-7)
+    assert 3 <= constrained <= 27  # both branches are compared
+
+
+def test_the_fingers_rest_mid_range_so_no_step_starts_at_their_limits():
+    ik = robot_only_ik()
+    for joint in panda.FINGER_JOINTS:
+        j = ik.model.joint(joint).id
+        assert ik._q[ik.model.jnt_qposadr[j]] == pytest.approx(ik.model.jnt_range[j].mean())
+
+
+def test_the_unchecked_solve_answers_as_the_checked_one():
+    ik = robot_only_ik()
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        T = _fk(ik.model, np.clip(panda.HOME + rng.uniform(-0.5, 0.5, 7), panda.Q_MIN + 0.05, panda.Q_MAX - 0.05))
+        seed = panda.HOME + rng.uniform(-0.2, 0.2, 7)
+        checked, unchecked = ik.solve(T, seed), ik.solve_checked(T, seed)
+        assert checked.reachable == unchecked.reachable
+        np.testing.assert_array_equal(checked.q, unchecked.q)

@@ -90,6 +90,8 @@ class CountingIK:
         self.steps += result.iterations
         return result
 
+    solve_checked = solve  # PoseIK's unchecked twin, for poses built from checked ones
+
 
 def test_the_next_update_replans_its_grasp_from_the_last_plan():
     ik = CountingIK()
@@ -118,6 +120,8 @@ class TiltLimitedIK:
     def solve(self, T: np.ndarray, seed: np.ndarray) -> IKResult:
         tilt = np.degrees(np.arccos(np.clip(-T[2, 2], -1.0, 1.0)))
         return IKResult(np.full(7, T[2, 3]), bool(tilt < self.max_deg), 0.0, 0.0, 1)
+
+    solve_checked = solve  # PoseIK's unchecked twin, for poses built from checked ones
 
 
 def test_an_unreachable_approach_is_replaced_by_a_steeper_one(tilted_tcp_pose):

@@ -54,3 +54,13 @@ def test_the_closed_form_depth_is_mujocos_collision_depth():
     theirs = np.array([_mujoco_depth(q, 0.3) for q in qs])
     assert (ours > 0).sum() >= 10  # the comparison covers real penetrations
     np.testing.assert_allclose(ours, theirs, atol=1e-6)
+
+
+def test_the_stacked_lowest_points_are_each_configurations_own():
+    rng = np.random.default_rng(1)
+    table = TableClearance()
+    qs = rng.uniform(panda.Q_MIN, panda.Q_MAX, size=(6, 7))
+    stacked = table.lowest(qs)
+    assert stacked.shape == (6, len(table.geoms))
+    for q, row in zip(qs, stacked):
+        np.testing.assert_array_equal(table.lowest(q)[0], row)

@@ -114,7 +114,14 @@ def _plan_or_failure(ik: PoseIK, T_base_grasp: np.ndarray, start: np.ndarray | G
     qs = []
     seed = None if warm_start else np.asarray(start, dtype=np.float64)
     for i, pose in enumerate(poses):
-        result = ik.solve(pose, seed if warm_start is None else warm_start.approach_q[i])
+        # The poses are built from the checked grasp pose, and every seed but a cold start's
+        # first is an IK solution: only that one needs the checks.
+        if warm_start is not None:
+            result = ik.solve_checked(pose, warm_start.approach_q[i])
+        elif i == 0:
+            result = ik.solve(pose, seed)
+        else:
+            result = ik.solve_checked(pose, seed)
         if not result.reachable:
             return "pre-grasp" if i == 0 else "approach"
         qs.append(result.q)
@@ -124,7 +131,7 @@ def _plan_or_failure(ik: PoseIK, T_base_grasp: np.ndarray, start: np.ndarray | G
     if np.max(np.abs(np.diff(approach_q, axis=0))) > MAX_BRANCH_STEP:
         return "branch"
     lift_seed = approach_q[-1] if warm_start is None else warm_start.lift_q
-    lift = ik.solve(make_pose(T[:3, :3], T[:3, 3] + [0.0, 0.0, config.lift_height]), lift_seed)
+    lift = ik.solve_checked(make_pose(T[:3, :3], T[:3, 3] + [0.0, 0.0, config.lift_height]), lift_seed)
     if not lift.reachable:
         return "lift"
     return GraspPlan(approach_q[0], approach_q, lift.q)
@@ -140,7 +147,7 @@ def plan_entry(ik: PoseIK, T_base_grasp: np.ndarray, plan: GraspPlan,
     poses = approach_poses(T_pregrasp, config.entry_offset, config.approach_steps)[:-1]
     qs = [plan.pregrasp_q]
     for pose in poses[::-1]:  # outwards from the pre-grasp
-        result = ik.solve(pose, qs[-1])
+        result = ik.solve_checked(pose, qs[-1])  # built from the checked grasp pose
         if not result.reachable or np.max(np.abs(result.q - qs[-1])) > MAX_BRANCH_STEP:
             return None
         qs.append(result.q)

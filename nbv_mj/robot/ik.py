@@ -1,9 +1,10 @@
 """Pose inverse kinematics with mink: a pose in, a joint configuration or a clear "unreachable" out.
 
 Each solve runs damped Gauss-Newton steps from a seed until the frame is within tolerance, and
-retries from the home posture if the seed's basin fails. A step is one ``mink.solve_ik`` QP
+retries from the home posture if the seed's basin fails. A step is one QP of ``mink.build_ik``
 (a frame task with Levenberg-Marquardt damping, a small posture task, and the configuration
-limit), solved by daqp with a unit time step. It works on a robot-only model, so it never
+limit) with a unit time step: where its unconstrained minimum keeps within the limits, as most
+do, that minimum is the step; else daqp solves it, as ``mink.solve_ik`` would. It works on a robot-only model, so it never
 disturbs the simulation state. ``bench/bench_control.py`` times it.
 """
 
@@ -15,6 +16,7 @@ import mink
 import mujoco
 import numpy as np
 import numpy.typing as npt
+import qpsolvers
 
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import check_rigid
@@ -66,24 +68,39 @@ class PoseIK:
                                    lm_damping=config.damping)
         self.posture = mink.PostureTask(model, cost=config.posture_cost)
         self.limits = [mink.ConfigurationLimit(model, min_distance_from_limits=config.limit_margin)]
+        self._tasks = [self.task, self.posture]
+        # The joints the IK does not solve for (the fingers) rest mid-range: at a limit they
+        # would make every step's limit constraint active, and a QP without one active is
+        # solved by one linear solve (:meth:`_step`). The site does not move with them.
         self._q = self.configuration.q.copy()
+        scalar = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+        others = [j for j in range(model.njnt)
+                  if j not in joints and model.jnt_limited[j] and int(model.jnt_type[j]) in scalar]
+        self._q[model.jnt_qposadr[others]] = model.jnt_range[others].mean(axis=1)
         self._fk = mujoco.MjData(model)  # forward kinematics' own state
         self._fk.qpos[:] = self._q
 
     def solve(self, T_base_site: npt.ArrayLike, seed: npt.ArrayLike | None = None) -> IKResult:
         """Solve from ``seed`` (default: home), then from home if that fails."""
         T = check_rigid(T_base_site, "IK target pose")
-        self.task.set_target(mink.SE3.from_matrix(T))
+        if seed is None:
+            return self.solve_checked(T, None)
+        s = np.asarray(seed, dtype=np.float64)
+        if s.shape != self.home_q.shape or not np.all(np.isfinite(s)):
+            raise InputError(f"IK seed must be {self.home_q.size} finite joint angles, got {s.tolist()}")
+        return self.solve_checked(T, s)
+
+    def solve_checked(self, T_base_site: np.ndarray, seed: np.ndarray | None = None) -> IKResult:
+        """:meth:`solve` without its input checks, for a pose and seed its caller already knows
+        to be valid: a float64 rigid 4x4 and 7 finite joint angles (e.g. the poses of a grasp
+        motion, built from a checked grasp pose, each seeded by an IK solution). A grasp's plan
+        takes six solves per update, and the checks cost a tenth of one."""
+        self.task.set_target(mink.SE3.from_matrix(T_base_site))
         seeds = [self.home_q]
-        if seed is not None:
-            s = np.asarray(seed, dtype=np.float64)
-            if s.shape != self.home_q.shape or not np.all(np.isfinite(s)):
-                raise InputError(f"IK seed must be {self.home_q.size} finite joint angles, "
-                                 f"got {s.tolist()}")
-            # np.allclose's test (rtol 1e-5, atol 1e-8) without its overhead, a tenth of a
-            # solve that needs no step, and a grasp's plan takes six such solves per update
-            if np.any(np.abs(s - self.home_q) > 1e-8 + 1e-5 * np.abs(self.home_q)):
-                seeds.insert(0, s)
+        # np.allclose's test (rtol 1e-5, atol 1e-8) without its overhead, a tenth of a
+        # solve that needs no step
+        if seed is not None and np.any(np.abs(seed - self.home_q) > 1e-8 + 1e-5 * np.abs(self.home_q)):
+            seeds.insert(0, seed)
         best: IKResult | None = None
         for s in seeds:
             result = self._solve_from(np.clip(s, self._lower, self._upper))
@@ -116,6 +133,20 @@ class PoseIK:
             pose[:3, 3] = self._fk.site_xpos[self.site_id]
         return poses
 
+    def _step(self) -> np.ndarray:
+        """One Gauss-Newton step: mink's QP for the frame and posture tasks under the joint
+        limits. Where its unconstrained minimum keeps within the limits, that minimum is the QP's
+        solution, found by one 9x9 solve instead of daqp's active-set iterations."""
+        problem = mink.build_ik(self.configuration, self._tasks, 1.0, damping=self.config.damping,
+                                limits=self.limits)
+        step = np.linalg.solve(problem.P, -problem.q)
+        if problem.G is None or np.all(problem.G @ step <= problem.h):
+            return step
+        result = qpsolvers.solve_problem(problem, solver="daqp")
+        if not result.found:
+            raise mink.NoSolutionFound("daqp")
+        return result.x
+
     def _solve_from(self, seed: np.ndarray) -> IKResult:
         cfg = self.config
         q = self._q.copy()
@@ -136,8 +167,6 @@ class PoseIK:
                 -1 - cfg.stall_window]
             if it == cfg.max_iterations or stalled:
                 break
-            v = mink.solve_ik(self.configuration, [self.task, self.posture], 1.0, "daqp",
-                              damping=cfg.damping, limits=self.limits)
-            self.configuration.integrate_inplace(v, 1.0)
+            self.configuration.integrate_inplace(self._step(), 1.0)
         q_arm = np.clip(self.configuration.q[self.qpos_ids], self._lower, self._upper)
         return IKResult(q_arm, False, pos_err, rot_err, it)

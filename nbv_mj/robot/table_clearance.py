@@ -43,16 +43,21 @@ class TableClearance:
         self._types = types
         self._size = m.geom_size[self.geoms]
 
-    def lowest(self, q: npt.ArrayLike) -> np.ndarray:
-        """(G,) height of each checked geom's lowest point at arm joints ``q`` (m, base frame)."""
+    def lowest(self, qs: npt.ArrayLike) -> np.ndarray:
+        """(K, G) height of each checked geom's lowest point at each row of the (K, 7) arm joints
+        ``qs`` (m, base frame). The kinematics run per row, the closed forms once on the stack."""
         m, d = self.model, self.data
-        d.qpos[self._arm] = q
-        mujoco.mj_kinematics(m, d)
-        z = d.geom_xpos[self.geoms, 2]
-        up = d.geom_xmat[self.geoms].reshape(-1, 3, 3)[:, 2, :]  # world z of each local axis
+        qs = np.atleast_2d(np.asarray(qs, dtype=np.float64))
+        z = np.empty((len(qs), len(self.geoms)))
+        up = np.empty((len(qs), len(self.geoms), 3))  # world z of each local axis
+        for k, q in enumerate(qs):
+            d.qpos[self._arm] = q
+            mujoco.mj_kinematics(m, d)
+            z[k] = d.geom_xpos[self.geoms, 2]
+            up[k] = d.geom_xmat[self.geoms].reshape(-1, 3, 3)[:, 2, :]
         s, t = self._size, self._types
-        axis = np.abs(up[:, 2])  # of the local z axis, the capsule's and cylinder's
-        low = np.where(t == _BOX, z - (np.abs(up) * s).sum(axis=1), z - s[:, 0])  # spheres: z - r
+        axis = np.abs(up[..., 2])  # of the local z axis, the capsule's and cylinder's
+        low = np.where(t == _BOX, z - (np.abs(up) * s).sum(axis=-1), z - s[:, 0])  # spheres: z - r
         low = np.where(t == _CAPSULE, z - axis * s[:, 1] - s[:, 0], low)
         return np.where(t == _CYLINDER, z - axis * s[:, 1] - s[:, 0] * np.sqrt(np.maximum(0.0, 1.0 - axis**2)),
                         low)
@@ -60,5 +65,4 @@ class TableClearance:
     def depth(self, qs: npt.ArrayLike) -> float:
         """Deepest penetration (m, >= 0) of any arm or hand geom into the table over the (k, 7)
         configurations ``qs``."""
-        qs = np.atleast_2d(np.asarray(qs, dtype=np.float64))
-        return max(0.0, max(self.height - float(self.lowest(q).min()) for q in qs))
+        return max(0.0, self.height - float(self.lowest(qs).min()))
