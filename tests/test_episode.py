@@ -68,3 +68,12 @@ def test_an_episode_whose_controller_is_infeasible_ends_with_a_reason(two_boxes,
     result = run_episode(scene, models, "top-view", FAST, untrained_vgn)
     assert result.outcome == "aborted" and result.reason == "top view unreachable"
     assert 1.0 <= result.search_s < 2.0  # dropped after the stall time, not at the 60 s limit
+
+
+def test_a_search_past_its_time_limit_concludes_with_that_reason(untrained_vgn, two_boxes):
+    scene, models = two_boxes
+    config = PolicyConfig(quality_threshold=0.99, max_updates=50, window=10, min_gain=0.0, policy_rate=8.0,
+                          max_search_time=0.2)  # s: the second update is past it
+    result = run_episode(scene, models, "nbv", config, untrained_vgn)
+    assert result.outcome == "aborted" and "search time limit" in result.reason
+    assert 2 <= result.updates < 50

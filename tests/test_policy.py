@@ -59,7 +59,7 @@ class ScriptedVGN:
     def __init__(self, qualities: list[float], outside: frozenset[int] = frozenset()) -> None:
         self.qualities, self.outside, self.calls = qualities, outside, 0
 
-    def detect_with_quality(self, values, weights, T_base_task, voxel_size, config):
+    def start_detection(self, values, weights, T_base_task, voxel_size, config):
         from types import SimpleNamespace
 
         from nbv_mj.grasping.detection import QualityGrid
@@ -72,7 +72,8 @@ class ScriptedVGN:
         surface = torch.ones((40, 40, 40), dtype=torch.bool)
         surface[VOXEL] = n not in self.outside
         grasp = PlannedGrasp(np.eye(4), np.eye(4), 0.05, float(smoothed[VOXEL]), VOXEL, plan=None)
-        return SimpleNamespace(grasps=[grasp], quality=QualityGrid(smoothed, surface))
+        detection = SimpleNamespace(grasps=[grasp], quality=QualityGrid(smoothed, surface))
+        return SimpleNamespace(result=lambda: detection)  # a PendingDetection's interface
 
 
 def _scripted_policy(config: PolicyConfig, vgn: ScriptedVGN, gain: float = 100.0) -> NextBestViewPolicy:

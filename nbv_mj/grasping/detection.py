@@ -212,37 +212,56 @@ class VGN:
     def detect(self, values, weights, T_base_task, voxel_size: float,
                config: DetectionConfig | None = None) -> list[Grasp]:
         """Grasps for one TSDF, best first; same result as ``detect_grasps(predict(...), ...)``."""
-        return self._detect(values, weights, T_base_task, voxel_size, config)[0]
+        return self._start(values, weights, T_base_task, voxel_size, config)()[0]
 
     def detect_with_quality(self, values, weights, T_base_task, voxel_size: float,
                             config: DetectionConfig | None = None) -> Detection:
         """:meth:`detect` plus the smoothed dense quality and the surface mask it was detected in
         (the per-update grid the policy's stability criterion averages), and what more grasps
         are read from (:meth:`Detection.best_where`)."""
-        grasps, smoothed, surface, rest = self._detect(values, weights, T_base_task, voxel_size, config)
-        return Detection(grasps, QualityGrid(smoothed, surface), rest)
+        return self.start_detection(values, weights, T_base_task, voxel_size, config).result()
 
-    def _detect(self, values, weights, T_base_task, voxel_size: float,
-                config: DetectionConfig | None) -> tuple[list[Grasp], Tensor, Tensor, DetectionPass]:
+    def start_detection(self, values, weights, T_base_task, voxel_size: float,
+                        config: DetectionConfig | None = None) -> PendingDetection:
+        """:meth:`detect_with_quality`, begun: on CUDA the detection's graph is on its way when
+        this returns and the host is free until :meth:`PendingDetection.result` waits for it
+        (read it before the next detection starts, which reuses the graph's buffers); on a CPU
+        all the work is ``result``'s."""
+        return PendingDetection(self._start(values, weights, T_base_task, voxel_size, config))
+
+    def _start(self, values, weights, T_base_task, voxel_size: float,
+               config: DetectionConfig | None) -> Callable[[], tuple[list[Grasp], Tensor, Tensor, DetectionPass]]:
+        """Check the pose and voxel size and begin; the call returned finishes the detection."""
         config = config or DetectionConfig()
         T_base_task = check_rigid(T_base_task, "T_base_task")
         voxel_size = _check_voxel_size(voxel_size)
-        with torch.inference_mode():
-            if self.device.type == "cuda":  # one graph launch instead of ~100 small ones
+        if self.device.type == "cuda":  # one graph launch instead of ~100 small ones
+            with torch.inference_mode():
                 graphed = self._graphed(config, voxel_size)
-                rows, q, surface = graphed(values, weights)
-                # the dense heads, copied before the next replay overwrites them
-                rest = DensePass(q, graphed.outputs.rotation.clone(), graphed.outputs.width.clone(),
-                                 T_base_task, voxel_size, config, self.conventions)
-                return grasps_from_rows(rows, T_base_task, voxel_size, self.conventions), q, surface, rest
-            x, v, w = self._input(values, weights)
-            coarse, quality = self.quality_volume(x)
-            # once: the grasps and the grid share it
-            q = scored_quality(quality.float(), config.sigma, self.conventions.quality_logit_offset)
-            surface = surface_mask(v, w, config, self.conventions)
-            rest = SparsePass(self, coarse, q, T_base_task, voxel_size, config)
-            grasps = self.grasps_from_quality(coarse, q, surface, T_base_task, voxel_size, config)
-            return grasps, q, surface, rest
+                graphed.launch(values, weights)
+
+            def read_graph() -> tuple[list[Grasp], Tensor, Tensor, DetectionPass]:
+                with torch.inference_mode():
+                    rows, q, surface = graphed.read()
+                    # the dense heads, copied before the next replay overwrites them
+                    rest = DensePass(q, graphed.outputs.rotation.clone(), graphed.outputs.width.clone(),
+                                     T_base_task, voxel_size, config, self.conventions)
+                    return grasps_from_rows(rows, T_base_task, voxel_size, self.conventions), q, surface, rest
+
+            return read_graph
+
+        def run_sparse() -> tuple[list[Grasp], Tensor, Tensor, DetectionPass]:
+            with torch.inference_mode():
+                x, v, w = self._input(values, weights)
+                coarse, quality = self.quality_volume(x)
+                # once: the grasps and the grid share it
+                q = scored_quality(quality.float(), config.sigma, self.conventions.quality_logit_offset)
+                surface = surface_mask(v, w, config, self.conventions)
+                rest = SparsePass(self, coarse, q, T_base_task, voxel_size, config)
+                grasps = self.grasps_from_quality(coarse, q, surface, T_base_task, voxel_size, config)
+                return grasps, q, surface, rest
+
+        return run_sparse
 
     def _graphed(self, config: DetectionConfig, voxel_size: float):
         """The :class:`~nbv_mj.grasping.graphed.GraphedDetection` of this network, config and voxel
@@ -355,3 +374,15 @@ class Detection:
             region[voxels] = True
             grasps = self._pass.grasps(surface & region, config)
         return next((g for g in grasps if accept(g)), None)
+
+
+class PendingDetection:
+    """A detection begun by :meth:`VGN.start_detection`; :meth:`result` finishes it, once."""
+
+    def __init__(self, finish: Callable[[], tuple[list[Grasp], Tensor, Tensor, DetectionPass]]) -> None:
+        self._finish = finish
+
+    def result(self) -> Detection:
+        """The detection, waiting for the device where it still runs."""
+        grasps, smoothed, surface, rest = self._finish()
+        return Detection(grasps, QualityGrid(smoothed, surface), rest)

@@ -13,7 +13,8 @@ the width and orientation heads are evaluated densely, which a GPU does in one c
   the maxima's rows in a second (how many there are is known only after the graph).
 
 :class:`GraphedDetection` captures the first once per network, config and voxel size, and per
-update copies the TSDF into the graph's input buffers, replays it and runs the second. The
+update copies the TSDF into the graph's input buffers and replays it (:meth:`~GraphedDetection.launch`,
+which returns at once), then runs the second (:meth:`~GraphedDetection.read`, which waits). The
 results equal the CPU's sparse path up to float rounding (the heads are the same weights,
 gathered after a dense convolution instead of evaluated per voxel).
 """
@@ -123,15 +124,25 @@ class GraphedDetection:
         with torch.cuda.graph(self.graph):
             self.outputs = run()
 
-    def __call__(self, values, weights) -> tuple[np.ndarray, Tensor, Tensor]:
-        """Detect in a checked TSDF: the grasps' rows (:func:`read_ranked`, step 5's input), and
-        copies of the smoothed quality and the surface mask (the graph's own buffers change at
-        the next call)."""
+    def launch(self, values, weights) -> None:
+        """Start detecting in a TSDF (its layout checked here): the copies into the graph's input
+        buffers and the replay are queued on the GPU, and the host goes on. :meth:`read` the
+        results before the next launch, which overwrites them."""
         check_tsdf_layout(values, weights)
         self.values.copy_(as_tensor(values, self.values.device))
         self.weights.copy_(as_tensor(weights, self.weights.device))
         self.graph.replay()
+
+    def read(self) -> tuple[np.ndarray, Tensor, Tensor]:
+        """The launched detection's grasp rows (:func:`read_ranked`, step 5's input), waiting for
+        the GPU, and copies of the smoothed quality and the surface mask (the graph's own buffers
+        change at the next launch); raises if the TSDF's values fail the input check."""
         out = self.outputs
         extrema, rows = read_ranked(out, self.config)
         check_tsdf_statistics(*statistics_from_extrema(*extrema))
         return rows, out.smoothed.clone(), out.surface.clone()
+
+    def __call__(self, values, weights) -> tuple[np.ndarray, Tensor, Tensor]:
+        """:meth:`launch` then :meth:`read`."""
+        self.launch(values, weights)
+        return self.read()

@@ -133,9 +133,7 @@ def search(robot: Robot, policy: Policy, config: PolicyConfig, result: EpisodeRe
         if decision.action != "move":
             return decision
         if robot.time() - t_start > config.max_search_time:
-            from nbv_mj.policies.policy import StageTimer
-
-            return policy.conclude(decision.grasp, "search time limit", StageTimer(), robot.joint_state().position)
+            return policy.conclude(decision.grasp, "search time limit", robot.joint_state().position)
         next_update = robot.time() + period
         while robot.time() < next_update - 1e-9:
             T_base_cam = robot.camera_pose()

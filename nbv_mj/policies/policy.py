@@ -17,7 +17,7 @@ import numpy as np
 
 from nbv_mj.errors import ConfigError
 from nbv_mj.geometry import invert
-from nbv_mj.grasping.detection import VGN, Detection, QualityGrid
+from nbv_mj.grasping.detection import VGN, Detection, PendingDetection, QualityGrid
 from nbv_mj.grasping.grasp import Grasp
 from nbv_mj.kernels.information_gain import rear_side_gain
 from nbv_mj.kernels.tsdf import TSDFVolume
@@ -170,11 +170,19 @@ class Policy:
         """The camera stalled on its way to ``goal`` (a move decision's): never head there again."""
         raise NotImplementedError
 
-    def _detect_best(self, q: np.ndarray, timer: StageTimer) -> tuple[PlannedGrasp | None, UpdateTrace]:
-        """Detect in the map and select the best target grasp; the trace of what was seen."""
+    def _start_detection(self) -> PendingDetection:
+        """Begin detecting in the map (on a GPU the host goes on while it runs)."""
         m = self.map  # zero-copy torch views of the TSDF: on a GPU the grid never leaves the device
-        detection = self.vgn.detect_with_quality(m.tsdf.values_torch(), m.tsdf.weights_torch(), m.T_base_task,
-                                                 self.config.voxel_size, self.detection)
+        return self.vgn.start_detection(m.tsdf.values_torch(), m.tsdf.weights_torch(), m.T_base_task,
+                                        self.config.voxel_size, self.detection)
+
+    def _detect_best(self, q: np.ndarray, timer: StageTimer,
+                     pending: PendingDetection | None = None) -> tuple[PlannedGrasp | None, UpdateTrace]:
+        """Detect in the map (finishing ``pending``, the map's detection begun by
+        :meth:`_start_detection`, where given) and select the best target grasp; the trace of
+        what was seen."""
+        m = self.map
+        detection = (pending or self._start_detection()).result()
         timer.lap("vgn")
         best = self.selector.select(detection.grasps, q)
         timer.lap("select")
@@ -182,10 +190,12 @@ class Policy:
                             m.box_voxels(), m.box_voxels(self.config.selection.bbox_margin), m.tsdf)
         return best, trace
 
-    def conclude(self, best: PlannedGrasp | None, reason: str, timer: StageTimer, q: np.ndarray,
+    def conclude(self, best: PlannedGrasp | None, reason: str, q: np.ndarray, timer: StageTimer | None = None,
                  trace: UpdateTrace | None = None) -> Decision:
         """Stop searching: grasp the best grasp if there is one, from joints ``q`` by way of its
-        entry where it has one (:meth:`GraspSelector.entered`, timed as ``select``), else abort."""
+        entry where it has one (:meth:`GraspSelector.entered`, timed as ``select`` on ``timer``,
+        the update's, or a new one outside an update), else abort."""
+        timer = timer or StageTimer()
         if best is None:
             return Decision("abort", reason=f"no grasp on the target ({reason})", timings=timer.finish(), trace=trace)
         grasp = self.selector.entered(best, q)
@@ -230,26 +240,32 @@ class NextBestViewPolicy(Policy):
         rule = self.stopping
         reason = rule.before_frame(self.history, self.best, self.views)
         if reason is not None:
-            return self.conclude(self.best, reason, timer, q)
+            return self.conclude(self.best, reason, q, timer)
         self.integrate(frame)
         timer.lap("tsdf")
-        self.best, trace = self._detect_best(q, timer)
+        # The views' gains read only the map, not the detection: on a GPU the host scores them
+        # while the detection's graph runs instead of waiting for it. An update that stops at
+        # the detection leaves them unused (one per episode, at its end).
+        pending = self._start_detection()
+        timer.lap("vgn")
+        gains = self._gains(self.candidates) if len(self.candidates) else None
+        timer.lap("ig")
+        self.best, trace = self._detect_best(q, timer, pending)
         self.history.push(rule.history_grid(trace.grid))
         reason = rule.after_detection(self.history, self.best, self.views)
-        if reason is None and len(self.candidates) == 0:
+        if reason is None and gains is None:
             reason = "no reachable view candidate"
         if reason is None:
-            i, gain = self._next_view(trace, timer)
+            i, gain = self._next_view(trace, gains)
             reason = rule.after_gain(self.views, gain)
         if reason is not None:
-            return self.conclude(self.best, reason, timer, q, trace)
+            return self.conclude(self.best, reason, q, timer, trace)
         return Decision("move", goal=self.candidates[i], grasp=self.best, timings=timer.finish(), trace=trace)
 
-    def _next_view(self, trace: UpdateTrace, timer: StageTimer) -> tuple[int, float]:
-        """Index and gain of the view of highest utility: the normalised gain minus the paper's
-        constant cost, so the view of highest gain (the first of equal ones)."""
-        gains = self._gains(self.candidates)
-        timer.lap("ig")
+    def _next_view(self, trace: UpdateTrace, gains: np.ndarray) -> tuple[int, float]:
+        """Index and gain of the view of highest utility among the candidates of ``gains``: the
+        normalised gain minus the paper's constant cost, so the view of highest gain (the first
+        of equal ones)."""
         i = int(np.argmax(gains))
         trace.view_positions = self.candidates[:, :3, 3].copy()
         trace.view_gains, trace.chosen_view = gains, i
@@ -285,7 +301,7 @@ class InitialViewPolicy(Policy):
         self.updates += 1
         timer.lap("tsdf")
         best, trace = self._detect_best(q, timer)
-        return self.conclude(best, "single view", timer, q, trace)
+        return self.conclude(best, "single view", q, timer, trace)
 
 
 class TopViewPolicy(Policy):
@@ -324,7 +340,7 @@ class TopViewPolicy(Policy):
         if not arrived:
             return Decision("move", goal=self.goal, timings=timer.finish())
         best, trace = self._detect_best(q, timer)
-        return self.conclude(best, "top view reached", timer, q, trace)
+        return self.conclude(best, "top view reached", q, timer, trace)
 
 
 def make_policy(name: str, config: PolicyConfig, vgn: VGN, ik: PoseIK,
