@@ -17,6 +17,7 @@ import warp as wp
 
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import MILLIMETRE_MEDIAN, RIGID_TOLERANCE, Intrinsics, check_depth, check_rigid_batch
+from nbv_mj.kernels._readback import Readback
 
 wp.set_module_options({"enable_backward": False})
 
@@ -106,6 +107,7 @@ class DepthUpload:
         self.device = device
         self._buffer: wp.array | None = None
         self._counts = wp.zeros(3, dtype=wp.int32, device=device)
+        self._read_counts = Readback(self._counts)
 
     def __call__(self, depth: npt.ArrayLike, intrinsics: Intrinsics) -> wp.array:
         shape = (intrinsics.height, intrinsics.width)
@@ -119,7 +121,7 @@ class DepthUpload:
         self._counts.zero_()
         wp.launch(_count_depth, dim=int(_COUNT_THREADS), device=self.device,
                   inputs=[self._buffer, float(MILLIMETRE_MEDIAN)], outputs=[self._counts])
-        negative, n_valid, n_large = (int(c) for c in self._counts.numpy())
+        negative, n_valid, n_large = (int(c) for c in self._read_counts())
         if not _fast_path_accepts(negative > 0, n_valid, n_large):
             depth_image(d, intrinsics)  # raises, or accepts an image only the full check clears
         return self._buffer

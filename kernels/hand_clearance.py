@@ -21,6 +21,7 @@ import warp as wp
 
 from nbv_mj.errors import InputError
 from nbv_mj.kernels import _checks
+from nbv_mj.kernels._readback import Readback
 
 wp.set_module_options({"enable_backward": False, "fuse_fp": False})
 
@@ -96,7 +97,7 @@ class HandClearance:
         self.device = _checks.device_of(device, {})
         self._points = wp.array(pts, dtype=wp.vec3d, device=self.device)
         self._hits = wp.zeros(1, dtype=wp.int32, device=self.device)
-        self._hits_host = self._hits.numpy() if self.device.is_cpu else None  # a view on CPU
+        self._read_hits = Readback(self._hits)  # on CPU the array's own memory
         self._capacity = 0
         self._per_point = not self.device.is_cpu  # thread layout; both give the same answer
 
@@ -125,7 +126,7 @@ class HandClearance:
         poses = self._pose_buffer(K)
         if self.device.is_cpu:
             poses.numpy()[:] = rows
-            self._hits_host[0] = 0
+            self._read_hits.view[0] = 0
         else:
             poses.assign(rows)
             self._hits.zero_()
@@ -135,5 +136,4 @@ class HandClearance:
                   inputs=[self._points, poses, values_wp, weights_wp, float(voxel_size), float(-depth / truncation),
                           run],
                   outputs=[self._hits])
-        hits = self._hits_host if self.device.is_cpu else self._hits.numpy()
-        return bool(hits[0] > 0)
+        return bool(self._read_hits()[0] > 0)

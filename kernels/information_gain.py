@@ -42,6 +42,7 @@ import warp as wp
 from nbv_mj.errors import InputError
 from nbv_mj.geometry import Intrinsics
 from nbv_mj.kernels import _checks
+from nbv_mj.kernels._readback import Readback
 
 wp.set_module_options({"enable_backward": False, "fuse_fp": False})
 
@@ -365,6 +366,7 @@ class RearSideGain:
         self._rects = wp.empty((K, 4), dtype=wp.int32, device=device)
         self._marks = wp.empty(K * int(np.prod(box_n)), dtype=wp.int32, device=device)
         self._gains = wp.empty(K, dtype=wp.int32, device=device)
+        self._read_gains = Readback(self._gains)
         self._state = wp.empty(grid, dtype=wp.uint8, device=device)
         self._state_flat = self._state.flatten()
         # numpy views of CPU buffers are written in place: no allocation or copy call per launch
@@ -455,7 +457,7 @@ class RearSideGain:
                               rays_per_view, camera.fx, camera.fy, camera.cx, camera.cy, near, far,
                               float(voxel_size), *box_args],
                       outputs=[marks, gains])
-        result = gains.numpy().astype(np.int64)
+        result = self._read_gains().astype(np.int64)
         if not return_masks:
             return result
         masks = np.zeros((K, *shape), dtype=bool)

@@ -113,3 +113,14 @@ def test_hand_check_cuda_matches_cpu() -> None:
         assert a == b
         answers.append(a)
     assert any(answers) and not all(answers)
+
+
+def test_a_readback_reuses_its_pinned_buffer_and_sees_each_new_result() -> None:
+    from nbv_mj.kernels._readback import Readback
+
+    a = wp.zeros(5, dtype=wp.int32, device="cuda")
+    read = Readback(a)
+    for fill in (3, 7):  # the second read must not return the first one's values
+        a.fill_(fill)
+        out = read()
+        assert out is read.view and np.all(out == fill)
