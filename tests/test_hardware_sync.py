@@ -38,3 +38,17 @@ def test_pose_buffer_refuses_frames_it_cannot_place() -> None:
     buf.add(11.0, np.eye(4))  # a 1 s hole in the stream is not interpolated across
     with pytest.raises(SafetyStop, match="nearest 490 ms"):
         buf.at(10.5, 0.05)
+
+
+def test_a_frame_newer_than_every_pose_waits_for_the_next_sample() -> None:
+    import threading
+
+    buf = PoseBuffer()
+    buf.add(10.0, make_pose(np.eye(3), [0.0, 0.0, 0.0]))
+    assert not buf.wait_for(10.02, timeout=0.01)  # none comes: the caller's at() decides
+    late = threading.Timer(0.02, buf.add, args=(10.04, make_pose(np.eye(3), [0.04, 0.0, 0.0])))
+    late.start()
+    assert buf.wait_for(10.02, timeout=2.0)  # the sampler's next sample, from another thread
+    late.join()
+    np.testing.assert_allclose(buf.at(10.02, max_gap=0.05)[:3, 3], [0.02, 0.0, 0.0], atol=1e-12)
+    assert buf.wait_for(10.04, timeout=0.0)  # already there: no wait

@@ -182,6 +182,9 @@ class FrankaRobot(Robot):
         with self.guard("depth frame"):
             self._check_health()
             frame = self._camera.next_frame(self.cfg.safety.frame_timeout)
+            # a pose after the frame, if the sampler brings one within the gap; at() then
+            # interpolates, or refuses a stalled stream
+            self._poses.wait_for(frame.stamp, self.cfg.camera.max_pose_gap)
             T_base_flange = self._poses.at(frame.stamp, self.cfg.camera.max_pose_gap)
             return DepthFrame(frame.depth, frame.intrinsics, T_base_flange @ self._T_flange_cam, frame.stamp)
 

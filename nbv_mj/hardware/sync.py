@@ -33,6 +33,7 @@ class PoseBuffer:
         self._stamps: deque[float] = deque(maxlen=capacity)
         self._poses: deque[np.ndarray] = deque(maxlen=capacity)
         self._lock = threading.Lock()
+        self._added = threading.Condition(self._lock)
 
     def __len__(self) -> int:
         with self._lock:
@@ -45,6 +46,15 @@ class PoseBuffer:
                 return
             self._stamps.append(float(stamp))
             self._poses.append(np.array(pose, dtype=np.float64))
+            self._added.notify_all()
+
+    def wait_for(self, stamp: float, timeout: float) -> bool:
+        """Wait up to ``timeout`` wall-clock seconds for a sample at or after ``stamp``; whether
+        one is there. A frame exposed after the newest sample (the sampler's next sample is on
+        its way, or its first one after a busy start) is then interpolated, not placed at an
+        older pose."""
+        with self._added:
+            return self._added.wait_for(lambda: bool(self._stamps) and self._stamps[-1] >= stamp, timeout)
 
     def at(self, stamp: float, max_gap: float) -> np.ndarray:
         """Pose at ``stamp``: interpolated between the samples around it, or the nearest sample.
