@@ -1,8 +1,8 @@
 """Grasp-data generation benchmark: labelled grasps per second per core, positive rate, phases.
 
 Usage: ``MUJOCO_GL=egl python bench/bench_datagen.py [--scenes N] [--kinds packed pile]
-[--objects SET] [--pile-objects SET] [--vgn] [--single] [--workers W [W ...]] [--pool-scenes N]
-[--tsdf warp|numpy] [--json]``.
+[--objects SET] [--pile-objects SET] [--vgn] [--single] [--workers W [W ...]]
+[--pool-scenes N [N2]] [--tsdf warp|numpy] [--json]``.
 
 With ``--vgn`` each kind also runs on VGN's meshes (``vgn:packed/train`` and
 ``vgn:pile/train``, rows named ``datagen_<kind>_vgn_...``) next to the baseline on
@@ -27,6 +27,11 @@ in this process (one core) and reports, per kind:
   included) into a temporary directory. Several values (``--workers 2 14``) run one pool each,
   in the same call, and ``datagen_<kind>_pool_W_vs_<first>_ratio`` compares each with the
   first (a 16-core host against a 2-worker run).
+- with two ``--pool-scenes`` lengths (``--pool-scenes 8 24``): each worker count runs a pool of
+  each, and the difference of the two separates a pool's fixed cost (the workers' start, the
+  last stragglers) from its rate once running, what a long data run gets:
+  ``datagen_<kind>_pool_running_grasps_per_s`` (the extra labels over the extra wall time),
+  ``datagen_<kind>_pool_fixed_s``, and ``datagen_<kind>_pool_running_W_vs_<first>_ratio``.
 """
 
 from __future__ import annotations
@@ -49,7 +54,7 @@ NOTES = ("scenes", "grasps", "objects", "workers", "tsdf")
 
 
 def bench_kind(kind: str, objects: str, scenes: int, workers: list[int], tsdf: str,
-               label: str | None = None, pool_scenes: int = 4, robust: bool = True) -> list[dict]:
+               label: str | None = None, pool_scenes: tuple[int, ...] = (4,), robust: bool = True) -> list[dict]:
     from nbv_mj.training.datagen import DatagenConfig, generate_scene, run_datagen
     from nbv_mj.training.grasp_trial import Outcome
     from nbv_mj.sim.object_sets import load_object_set
@@ -86,18 +91,41 @@ def bench_kind(kind: str, objects: str, scenes: int, workers: list[int], tsdf: s
     for phase, seconds in phases.items():
         results.append(value(f"datagen_{kind_name}_{phase.removesuffix('_s')}_cpu_ms_per_scene",
                              1e3 * seconds / scenes, "ms", **ctx))
-    rates = {}
+    pools: dict[tuple[int, int], dict] = {}  # (workers, scenes a worker) -> run_datagen's summary
     for w in workers:
-        n = pool_scenes * w * config.grasps_per_scene
-        with tempfile.TemporaryDirectory() as out:
-            summary = run_datagen(replace(config, grasps=n, workers=w, out=out))
-        rates[w] = summary["grasps_per_s"]
-        results.append(value(f"datagen_{kind_name}_pool_grasps_per_s", summary["grasps_per_s"], "1/s",
-                             scenes=summary["scenes"], grasps=summary["grasps"], objects=objects,
-                             workers=w, tsdf=tsdf))
-    for w in workers[1:]:
-        results.append(value(f"datagen_{kind_name}_pool_{w}_vs_{workers[0]}_ratio", rates[w] / rates[workers[0]],
-                             "ratio", objects=objects, workers=f"{w} vs {workers[0]}", tsdf=tsdf))
+        for per_worker in pool_scenes:
+            n = per_worker * w * config.grasps_per_scene
+            with tempfile.TemporaryDirectory() as out:
+                summary = run_datagen(replace(config, grasps=n, workers=w, out=out))
+            pools[w, per_worker] = summary
+            results.append(value(f"datagen_{kind_name}_pool_grasps_per_s", summary["grasps_per_s"], "1/s",
+                                 scenes=summary["scenes"], grasps=summary["grasps"], objects=objects,
+                                 workers=w, tsdf=tsdf))
+    for per_worker in pool_scenes:
+        for w in workers[1:]:
+            ratio = pools[w, per_worker]["grasps_per_s"] / pools[workers[0], per_worker]["grasps_per_s"]
+            results.append(value(f"datagen_{kind_name}_pool_{w}_vs_{workers[0]}_ratio", ratio, "ratio",
+                                 objects=objects, workers=f"{w} vs {workers[0]}", tsdf=tsdf,
+                                 scenes=f"{per_worker} a worker"))
+    if len(pool_scenes) == 2 and workers:
+        running = {}
+        for w in workers:
+            short, long = pools[w, min(pool_scenes)], pools[w, max(pool_scenes)]
+            extra_s = long["wall_s"] - short["wall_s"]
+            if extra_s <= 0:  # the longer pool was not slower: no rate to take from the difference
+                print(f"bench_datagen: {w} workers' {max(pool_scenes)}-scene pool took no longer than the "
+                      f"{min(pool_scenes)}-scene one; no running rate (use lengths further apart)", file=sys.stderr)
+                return results
+            running[w] = (long["grasps"] - short["grasps"]) / extra_s
+            fixed = short["wall_s"] - short["grasps"] / running[w]
+            results.append(value(f"datagen_{kind_name}_pool_running_grasps_per_s", running[w], "1/s",
+                                 objects=objects, workers=w, tsdf=tsdf))
+            results.append(value(f"datagen_{kind_name}_pool_fixed_s", fixed, "s", objects=objects, workers=w,
+                                 tsdf=tsdf))
+        for w in workers[1:]:
+            results.append(value(f"datagen_{kind_name}_pool_running_{w}_vs_{workers[0]}_ratio",
+                                 running[w] / running[workers[0]], "ratio", objects=objects,
+                                 workers=f"{w} vs {workers[0]}", tsdf=tsdf))
     return results
 
 
@@ -116,12 +144,16 @@ def main() -> None:
                         help="also time run_datagen with W workers (several: one pool each, ratios to the first)")
     parser.add_argument("--single", action="store_true",
                         help="also label the same scenes by one trial per candidate, for the robust labels' cost")
-    parser.add_argument("--pool-scenes", type=int, default=4,
-                        help="scenes per worker of the --workers run (default 4; more spread its startup thinner)")
+    parser.add_argument("--pool-scenes", type=int, nargs="+", default=[4],
+                        help="scenes per worker of the --workers run (default 4; more spread its startup thinner); "
+                             "two lengths also give the running rate and the fixed cost")
     parser.add_argument("--tsdf", default="warp", choices=["warp", "numpy"],
                         help="TSDF backend (numpy where Warp is not installed)")
     parser.add_argument("--json", action="store_true", help="one JSON object per line")
     args = parser.parse_args()
+    if len(args.pool_scenes) > 2 or len(set(args.pool_scenes)) < len(args.pool_scenes) or min(args.pool_scenes) < 1:
+        parser.error(f"--pool-scenes {' '.join(map(str, args.pool_scenes))}: give one length, or two different "
+                     "ones (e.g. 8 24), each >= 1")
 
     if args.tsdf == "warp":
         import warp as wp
@@ -131,7 +163,7 @@ def main() -> None:
     results = []
     for kind in args.kinds:
         objects = args.objects if kind == "packed" else (args.pile_objects or args.objects)
-        base = bench_kind(kind, objects, args.scenes, args.workers, args.tsdf, pool_scenes=args.pool_scenes)
+        base = bench_kind(kind, objects, args.scenes, args.workers, args.tsdf, pool_scenes=tuple(args.pool_scenes))
         results += base
         if args.single:
             single = bench_kind(kind, objects, args.scenes, [], args.tsdf, f"{kind}_single", robust=False)
@@ -142,7 +174,7 @@ def main() -> None:
                                  "ratio", objects=objects))
         if args.vgn:
             vgn = bench_kind(kind, f"vgn:{kind}/train", args.scenes, args.workers, args.tsdf, f"{kind}_vgn",
-                             args.pool_scenes)
+                             tuple(args.pool_scenes))
             results += vgn
             rate = {r["name"]: r["value"] for r in base + vgn}
             key = "grasps_per_cpu_s"
