@@ -37,11 +37,13 @@ in this process (one core) and reports, per kind:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import tempfile
 import time
 from collections import Counter
+from collections.abc import Iterator
 from dataclasses import replace
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -51,6 +53,21 @@ import numpy as np  # noqa: E402
 from _common import emit, machine, value  # noqa: E402
 
 NOTES = ("scenes", "grasps", "objects", "workers", "tsdf")
+
+
+@contextlib.contextmanager
+def stdout_to_stderr() -> Iterator[None]:
+    """Point file descriptor 1 at stderr for the block: the pool's worker processes inherit it
+    and print Warp's start-up banner there, which kept ``--json``'s stdout from being JSON lines."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    os.dup2(2, 1)
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def bench_kind(kind: str, objects: str, scenes: int, workers: list[int], tsdf: str,
@@ -95,7 +112,7 @@ def bench_kind(kind: str, objects: str, scenes: int, workers: list[int], tsdf: s
     for w in workers:
         for per_worker in pool_scenes:
             n = per_worker * w * config.grasps_per_scene
-            with tempfile.TemporaryDirectory() as out:
+            with tempfile.TemporaryDirectory() as out, stdout_to_stderr():
                 summary = run_datagen(replace(config, grasps=n, workers=w, out=out))
             pools[w, per_worker] = summary
             results.append(value(f"datagen_{kind_name}_pool_grasps_per_s", summary["grasps_per_s"], "1/s",
