@@ -7,7 +7,7 @@ vertical axis (k), and over the half turn alone. Output: output.txt beside it, f
 
 where DATA holds the held-out folders of `scripts/datagen_vgn.sh` (seed 0; here regenerated with
 `nbv-mj datagen --scene K --objects vgn:K/train@heldout --grasps 24000 --workers 2 --seed 0`)."""
-import json, sys
+import sys
 import numpy as np, torch
 from nbv_mj.grasping.checkpoint import read_checkpoint
 from nbv_mj.grasping.detection import DetectionConfig
