@@ -14,7 +14,9 @@ up stops the job (:mod:`nbv_mj.cluster`).
 from __future__ import annotations
 
 import multiprocessing as mp
+import pickle
 import signal
+import tempfile
 from collections.abc import Iterable, Iterator
 from typing import Any
 
@@ -23,10 +25,12 @@ from nbv_mj.jobs import Job, TaskFailure, WorkerContext, run_item, start_worker
 __all__ = ["Job", "TaskFailure", "WorkerContext", "run_tasks"]  # the job's names, for the callers
 
 
-def _start_pool_worker(job: Job) -> None:
+def _start_pool_worker(job_file: str) -> None:
     # Ctrl-C (or `timeout -s INT`) reaches the whole process group: the driver alone handles it
     # and stops the pool, keeping what has finished.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    with open(job_file, "rb") as f:
+        job = pickle.load(f)
     start_worker(job, WorkerContext(), keep_error=True)  # a raising initializer restarts forever
 
 
@@ -49,17 +53,24 @@ def run_tasks(job: Job, items: Iterable[Any], processes: int | None = None,
     if processes is None:
         yield from _in_this_process(job, items)
         return
-    # spawn: each worker starts clean and opens its own OpenGL context; nothing GL is inherited.
-    pool = mp.get_context("spawn").Pool(max(1, min(processes, len(items))), initializer=_start_pool_worker,
-                                        initargs=(job,))
-    try:
-        yield from pool.imap_unordered(run_item, items)
-        pool.close()
-    except BaseException:
-        pool.terminate()  # Ctrl-C, an error or an early close: stop what still runs
-        raise
-    finally:
-        pool.join()
+    with tempfile.TemporaryDirectory(prefix="nbv_mj-job-") as folder:
+        # The job reaches the workers through a file: spawn writes a worker's start-up arguments
+        # into a pipe, and a write larger than the pipe waits until that worker has imported its
+        # modules, so a pool of an object set's models started its workers one after another.
+        job_file = f"{folder}/job.pkl"
+        with open(job_file, "wb") as f:
+            pickle.dump(job, f)
+        # spawn: each worker starts clean and opens its own OpenGL context; nothing GL is inherited.
+        pool = mp.get_context("spawn").Pool(max(1, min(processes, len(items))), initializer=_start_pool_worker,
+                                            initargs=(job_file,))
+        try:
+            yield from pool.imap_unordered(run_item, items)
+            pool.close()
+        except BaseException:
+            pool.terminate()  # Ctrl-C, an error or an early close: stop what still runs
+            raise
+        finally:
+            pool.join()
 
 
 def _in_this_process(job: Job, items: list[Any]) -> Iterator[Any]:

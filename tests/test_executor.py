@@ -68,3 +68,33 @@ def test_closing_the_results_stops_the_workers(job):
     assert not isinstance(first, TaskFailure)
     assert list(results) == []  # closed: nothing more comes
     assert list(run_tasks(job, [])) == []
+
+
+def test_workers_get_the_job_from_a_file_not_their_start_up_pipe(job, monkeypatch):
+    """spawn pipes a worker's start-up arguments to it, and a write larger than the pipe waits
+    until that worker has imported its modules: a large job (an object set's models) then
+    started the pool's workers one after another. The arguments must stay a few bytes."""
+    import multiprocessing as mp
+    import pickle
+
+    import nbv_mj.executor as executor
+
+    large = Job(offset_setup_ignoring_extra, (*job.setup_args, b"x" * 1_000_000), square_task, job.files)
+    spawned_args = []
+    spawn = mp.get_context("spawn")
+
+    class RecordingContext:
+        def Pool(self, processes, initializer, initargs):  # noqa: N802 - multiprocessing's name
+            spawned_args.append(initargs)
+            return spawn.Pool(processes, initializer=initializer, initargs=initargs)
+
+    monkeypatch.setattr(executor.mp, "get_context", lambda method: RecordingContext())
+    values, failures = split(list(run_tasks(large, range(3), processes=2)))
+    assert failures == {} and [v for v, _, _ in values] == [105, 106, 109]
+    (initargs,) = spawned_args
+    assert len(pickle.dumps(initargs)) < 1000
+    assert not Path(initargs[0]).exists()  # the job's file goes with the pool
+
+
+def offset_setup_ignoring_extra(context: WorkerContext, offset: int, path: str, extra: bytes) -> dict:
+    return offset_setup(context, offset, path)
