@@ -116,12 +116,9 @@ def _plan_or_failure(ik: PoseIK, T_base_grasp: np.ndarray, start: np.ndarray | G
     for i, pose in enumerate(poses):
         # The poses are built from the checked grasp pose, and every seed but a cold start's
         # first is an IK solution: only that one needs the checks.
-        if warm_start is not None:
-            result = ik.solve_checked(pose, warm_start.approach_q[i])
-        elif i == 0:
-            result = ik.solve(pose, seed)
-        else:
-            result = ik.solve_checked(pose, seed)
+        pose_seed = seed if warm_start is None else warm_start.approach_q[i]
+        solve = ik.solve if warm_start is None and i == 0 else ik.solve_checked
+        result = solve(pose, pose_seed)
         if not result.reachable:
             return "pre-grasp" if i == 0 else "approach"
         qs.append(result.q)
